@@ -1,0 +1,60 @@
+# vservo: `make demo` and `make test` each work on a fresh Debian machine with
+# only Python 3 and make present.
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+SYSLIBS := libx11-6 libsm6 libglib2.0-0
+SHELL  := /bin/bash
+
+.PHONY: demo test bench lint syslibs clean
+
+demo: $(VENV)/.installed
+	$(BIN)/vservo scenarios
+	$(BIN)/vservo model puma560 --q qn
+
+test: $(VENV)/.installed-test
+	$(BIN)/python -m pytest
+
+bench: $(VENV)/.installed
+	@set -e; shopt -s nullglob; for script in benchmarks/*.py; do \
+	  echo "== $$script"; $(BIN)/python $$script; done
+
+lint: $(VENV)/.installed-test
+	$(BIN)/ruff check .
+
+# Drake's wheel links against X11, SM and GLib. Install them when run as root,
+# otherwise say exactly what to run.
+syslibs:
+	@missing=""; \
+	for lib in libX11.so.6 libSM.so.6 libglib-2.0.so.0; do \
+	  /sbin/ldconfig -p 2>/dev/null | grep -q "$$lib" || missing="yes"; done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = "0" ]; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(SYSLIBS); \
+	  else \
+	    echo "Drake needs system libraries; run:  sudo apt-get install -y $(SYSLIBS)"; exit 1; \
+	  fi; \
+	fi
+
+$(VENV)/bin/python:
+	@if ! $(PYTHON) -c 'import ensurepip, venv' 2>/dev/null; then \
+	  if [ "$$(id -u)" = "0" ]; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv; \
+	  else \
+	    echo "Python's venv module is missing; run:  sudo apt-get install -y python3-venv"; exit 1; \
+	  fi; \
+	fi
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(VENV)/.installed: pyproject.toml $(VENV)/bin/python | syslibs
+	$(BIN)/python -m pip install --quiet -e .
+	touch $@
+
+$(VENV)/.installed-test: pyproject.toml $(VENV)/bin/python | syslibs
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@ $(VENV)/.installed
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

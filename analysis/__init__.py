@@ -1,0 +1,1 @@
+"""Stability analysis, maps and reports; builds every diagram through vservo.diagrams."""

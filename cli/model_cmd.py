@@ -1,0 +1,76 @@
+"""``vservo model``: a robot model's parameter table and, at a configuration, its numbers."""
+
+import numpy as np
+
+from vservo.cli.output import print_json, print_table
+from vservo.systems.robots import (
+    MODEL_NAMES,
+    check_joint_limits,
+    load_parameters,
+    make_robot_plant,
+    parse_configuration,
+)
+
+__all__ = ["register", "model_report"]
+
+
+def register(sub) -> None:
+    """Add the ``model`` command."""
+    p = sub.add_parser("model", help="print a robot model's parameters (and, with --q, "
+                       "its kinematics and dynamics at a configuration)")
+    p.add_argument("name", metavar="NAME", help=f"robot model: {', '.join(MODEL_NAMES)}")
+    p.add_argument("--preset", default="", help="parameter set (default: the model's default)")
+    p.add_argument("--q", default=None, metavar="Q",
+                   help="joint configuration: comma-separated radians or a name such as qn")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_model)
+
+
+def model_report(name: str, preset: str = "", q_text: str | None = None) -> dict:
+    """Return the model's report: flange and tool position, M(q) and g(q) at ``q_text``.
+
+    The planar arm's tip is its flange; its tool is the marker's centre.
+    """
+    params = load_parameters(name, preset or None)
+    report = {"model": params.model, "preset": params.preset, "q": None,
+              "flange_position_m": None, "tool_position_m": None,
+              "mass_matrix": None, "gravity_torque": None}
+    if q_text is None:
+        return report
+    q = parse_configuration(q_text, params)
+    check_joint_limits(q, params)
+    plant = make_robot_plant(params)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    report.update(
+        q=q,
+        flange_position_m=plant.GetFrameByName(params.flange_frame).CalcPoseInWorld(
+            context).translation(),
+        tool_position_m=plant.GetFrameByName(params.tool_frame).CalcPoseInWorld(
+            context).translation(),
+        mass_matrix=plant.CalcMassMatrix(context),
+        gravity_torque=-plant.CalcGravityGeneralizedForces(context),
+    )
+    return report
+
+
+def _model(args) -> int:
+    report = model_report(args.name, args.preset, args.q)
+    if args.json:
+        print_json(report)
+        return 0
+    params = load_parameters(args.name, args.preset or None)
+    print(f"{params.model} / {params.preset}: {params.description}")
+    print(f"source: {' '.join(params.source.split())}")
+    head, rows = params.table()
+    print_table(rows, headers=head)
+    if report["q"] is None:
+        return 0
+    np.set_printoptions(precision=5, suppress=True, linewidth=120)
+    print(f"\nq (rad): {report['q']}")
+    print(f"flange position in the world (m): {report['flange_position_m']}")
+    print(f"tool position in the world (m):   {report['tool_position_m']}")
+    print(f"gravity torque g(q) (N m):        {report['gravity_torque']}")
+    print("mass matrix M(q):")
+    print(report["mass_matrix"])
+    return 0

@@ -1,0 +1,50 @@
+"""``vservo scenarios`` and ``vservo show``: the built-in scenarios and a resolved one."""
+
+from vservo.cli.output import print_json, print_table
+from vservo.diagrams.scenario import (
+    dump_scenario,
+    list_scenarios,
+    load_scenario,
+    scenario_to_data,
+)
+
+__all__ = ["register", "add_scenario_arguments"]
+
+
+def add_scenario_arguments(parser) -> None:
+    """Add the SCENARIO argument and ``--set`` overrides to a command's parser."""
+    parser.add_argument("scenario", metavar="SCENARIO",
+                        help="built-in scenario name (see `vservo scenarios`) or a YAML file")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE",
+                        help="override a scenario value, e.g. --set timing.T_v=0.005 "
+                             "(repeatable; list items as key[i])")
+
+
+def register(sub) -> None:
+    """Add the ``scenarios`` and ``show`` commands."""
+    p = sub.add_parser("scenarios", help="list the built-in scenarios")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_scenarios)
+    p = sub.add_parser("show", help="print a fully resolved scenario")
+    add_scenario_arguments(p)
+    p.add_argument("--json", action="store_true", help="print JSON instead of YAML")
+    p.set_defaults(func=_show)
+
+
+def _scenarios(args) -> int:
+    rows = list_scenarios()
+    if args.json:
+        print_json([{"name": n, "description": d} for n, d in rows])
+    else:
+        print_table(rows, headers=("scenario", "description"))
+    return 0
+
+
+def _show(args) -> int:
+    scenario = load_scenario(args.scenario, args.overrides)
+    if args.json:
+        print_json(scenario_to_data(scenario))
+    else:
+        print(dump_scenario(scenario), end="")
+    return 0

@@ -1,0 +1,1 @@
+"""Diagram factories, typed scenarios and their loading, the simulate-and-log runner."""

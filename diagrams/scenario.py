@@ -1,0 +1,312 @@
+"""Scenario loading: built-in or user YAML files, ``--set`` overrides, presets, checking.
+
+A scenario file is loaded untyped first, so that ``--set dotted.key=value`` overrides
+and camera presets can be merged into it; the merged data is then checked against the
+schema its ``kind`` names (every key known, every value of the right type, with the
+key and the file named in the message), handed to Drake's ``yaml_load_typed``, and
+finally checked for meaning by the schema's ``validate``.
+"""
+
+import dataclasses as dc
+import re
+import types
+import typing
+from pathlib import Path
+
+from pydrake.common.yaml import yaml_dump, yaml_dump_typed, yaml_load, yaml_load_typed
+
+from vservo.diagrams.scenario_types import (
+    SCENARIO_KINDS,
+    Scenario,
+    ScenarioValueError,
+)
+from vservo.models import MODELS_DIR
+
+__all__ = [
+    "ScenarioError",
+    "SCENARIOS_DIR",
+    "CAMERAS_DIR",
+    "list_scenarios",
+    "list_camera_presets",
+    "load_scenario",
+    "scenario_from_data",
+    "scenario_to_data",
+    "apply_overrides",
+    "dump_scenario",
+    "schema_keys",
+]
+
+SCENARIOS_DIR = MODELS_DIR / "scenarios"
+"""Folder of the built-in scenario files."""
+
+CAMERAS_DIR = MODELS_DIR / "cameras"
+"""Folder of the built-in camera presets."""
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be loaded; the message names the file and the key."""
+
+
+def list_scenarios() -> list[tuple[str, str]]:
+    """Return (name, description) of every built-in scenario, sorted by name."""
+    out = []
+    for path in sorted(SCENARIOS_DIR.glob("*.yaml")):
+        data = yaml_load(filename=str(path))
+        out.append((path.stem, str(data.get("description", ""))))
+    return out
+
+
+def list_camera_presets() -> list[str]:
+    """Return the names of the built-in camera presets, sorted."""
+    return sorted(p.stem for p in CAMERAS_DIR.glob("*.yaml"))
+
+
+def _scenario_path(name_or_path: str) -> Path:
+    builtin = SCENARIOS_DIR / f"{name_or_path}.yaml"
+    if builtin.is_file():
+        return builtin
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml") or "/" in name_or_path:
+        if not path.is_file():
+            raise ScenarioError(f"{name_or_path}: no such scenario file")
+        return path
+    names = ", ".join(n for n, _ in list_scenarios())
+    raise ScenarioError(f"unknown scenario '{name_or_path}' (built-in: {names}; "
+                        "or give a path to a .yaml file)")
+
+
+def load_scenario(name_or_path: str, overrides: typing.Sequence[str] = ()) -> Scenario:
+    """Load a built-in scenario by name, or a user's scenario file, with overrides.
+
+    Parameters
+    ----------
+    name_or_path : str
+        A built-in scenario name (``vservo scenarios`` lists them) or a path to a YAML file.
+    overrides : sequence of str
+        ``dotted.key=value`` assignments applied before checking; values are YAML
+        (``0.005``, ``[100, 100]``, ``held-velocity``); list items as ``key[i]``.
+
+    Returns
+    -------
+    KellyScenario, PumaCalibrationScenario or PumaHybridScenario
+
+    Raises
+    ------
+    ScenarioError
+        Unknown scenario, bad YAML, unknown key, wrong type or meaningless value; the
+        message names the file and the key.
+
+    """
+    path = _scenario_path(name_or_path)
+    try:
+        data = yaml_load(filename=str(path))
+    except Exception as e:  # PyYAML's errors have no common public base here
+        raise ScenarioError(f"{path}: not valid YAML: {str(e).splitlines()[0]}") from None
+    if data.get("name", None) in (None, "") and path.parent == SCENARIOS_DIR:
+        data["name"] = path.stem
+    return scenario_from_data(data, overrides, source=str(path))
+
+
+def scenario_from_data(data: dict, overrides: typing.Sequence[str] = (), *,
+                       source: str = "<data>") -> Scenario:
+    """Build a checked scenario from plain data (as :func:`scenario_to_data` gives).
+
+    Parameters
+    ----------
+    data : dict
+        Untyped scenario data; not modified.
+    overrides : sequence of str
+        ``dotted.key=value`` assignments, as for :func:`load_scenario`.
+    source : str
+        Where the data came from, for messages.
+
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: a scenario must be a mapping of keys to values")
+    data = yaml_load(data=yaml_dump(data)) if data else {}
+    kind = data.get("kind")
+    if kind not in SCENARIO_KINDS:
+        known = ", ".join(SCENARIO_KINDS)
+        problem = "missing" if kind is None else f"unknown scenario kind '{kind}'"
+        raise ScenarioError(f"{source}: kind: {problem} (known: {known})")
+    schema = SCENARIO_KINDS[kind]
+    for text in overrides:
+        _apply_override(data, schema, text, source)
+    _resolve_camera_preset(data, source)
+    checked = _check(data, schema, "", source)
+    scenario = yaml_load_typed(schema=schema, data=yaml_dump(checked))
+    try:
+        scenario.validate()
+    except ScenarioValueError as e:
+        raise ScenarioError(f"{source}: {e}") from None
+    return scenario
+
+
+def scenario_to_data(scenario: Scenario) -> dict:
+    """Return the scenario as plain data (dicts, lists, numbers, strings)."""
+    return yaml_load(data=yaml_dump_typed(scenario))
+
+
+def dump_scenario(scenario: Scenario) -> str:
+    """Return the fully resolved scenario as YAML text."""
+    return yaml_dump_typed(scenario)
+
+
+def apply_overrides(scenario: Scenario, overrides: typing.Sequence[str]) -> Scenario:
+    """Return a copy of ``scenario`` with ``dotted.key=value`` overrides applied and checked."""
+    return scenario_from_data(scenario_to_data(scenario), overrides,
+                              source=f"scenario '{scenario.name}'")
+
+
+def _resolve_camera_preset(data: dict, source: str) -> None:
+    camera = data.get("camera")
+    if not isinstance(camera, dict) or not camera.get("preset"):
+        return
+    path = CAMERAS_DIR / f"{camera['preset']}.yaml"
+    if not path.is_file():
+        known = ", ".join(list_camera_presets())
+        raise ScenarioError(f"{source}: camera.preset: unknown camera preset "
+                            f"'{camera['preset']}' (known: {known})")
+    merged = yaml_load(filename=str(path))
+    merged.update(camera)
+    data["camera"] = merged
+
+
+_KEY = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
+
+
+def _apply_override(data: dict, schema: type, text: str, source: str) -> None:
+    key, sep, value_text = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ScenarioError(f"--set '{text}': expected dotted.key=value")
+    try:
+        value = yaml_load(data=f"value: {value_text}")["value"] if value_text.strip() else ""
+    except Exception:
+        raise ScenarioError(f"--set '{text}': the value is not valid YAML") from None
+    parts = key.split(".")
+    node, typ = data, schema
+    for i, part in enumerate(parts):
+        match = _KEY.match(part)
+        if not match:
+            raise ScenarioError(f"--set '{text}': malformed key part '{part}'")
+        name, index = match.group(1), match.group(2)
+        fields = _fields(typ)
+        here = ".".join(parts[:i] + [name])
+        if fields is None or name not in fields:
+            known = ", ".join(fields) if fields else "none"
+            raise ScenarioError(f"{source}: --set {key}: unknown key '{here}' "
+                                f"(known here: {known})")
+        typ = fields[name]
+        last = i == len(parts) - 1
+        if index is None:
+            if last:
+                node[name] = value
+            else:
+                node = node.setdefault(name, {})
+                if not isinstance(node, dict):
+                    raise ScenarioError(f"{source}: --set {key}: '{here}' is not a mapping")
+            continue
+        items = node.get(name)
+        element = _list_element_type(typ)
+        if element is None or not isinstance(items, list):
+            raise ScenarioError(f"{source}: --set {key}: '{here}' is not a list")
+        if int(index) >= len(items):
+            raise ScenarioError(f"{source}: --set {key}: index {index} is out of range "
+                                f"('{here}' has {len(items)} items)")
+        if last:
+            items[int(index)] = value
+        else:
+            node, typ = items[int(index)], element
+
+
+def schema_keys(schema: type, prefix: str = "") -> list[str]:
+    """Return every dotted key of ``schema`` that holds a value (for help and checks)."""
+    out = []
+    for name, typ in (_fields(schema) or {}).items():
+        key = f"{prefix}{name}"
+        if _fields(typ):
+            out.extend(schema_keys(typ, key + "."))
+        else:
+            out.append(key)
+    return out
+
+
+def _fields(typ) -> dict | None:
+    """Field names and types of a dataclass or a Drake-bound schema, else None."""
+    if dc.is_dataclass(typ):
+        hints = typing.get_type_hints(typ)
+        return {f.name: hints[f.name] for f in dc.fields(typ)}
+    if hasattr(typ, "__fields__"):
+        return {f.name: f.type for f in typ.__fields__}
+    return None
+
+
+def _list_element_type(typ):
+    if typing.get_origin(typ) is list:
+        return typing.get_args(typ)[0]
+    return None
+
+
+def _type_name(typ) -> str:
+    names = {float: "a number", int: "a whole number", str: "text", bool: "true or false"}
+    if typ in names:
+        return names[typ]
+    if typing.get_origin(typ) is list:
+        return "a list"
+    return "a mapping"
+
+
+def _check(value, typ, key: str, source: str):
+    """Return ``value`` checked against ``typ`` (numbers coerced), or raise ScenarioError."""
+    where = f"{source}: {key or '<top level>'}"
+    origin = typing.get_origin(typ)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(typ) if a is not type(None)]
+        if value is None:
+            return None
+        return _check(value, args[0], key, source)
+    fields = _fields(typ)
+    if fields is not None:
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{where}: must be a mapping, got {value!r}")
+        unknown = [k for k in value if k not in fields]
+        if unknown:
+            path = f"{key}.{unknown[0]}" if key else unknown[0]
+            raise ScenarioError(f"{source}: {path}: unknown key (known: {', '.join(fields)})")
+        return {k: _check(v, fields[k], f"{key}.{k}" if key else k, source)
+                for k, v in value.items()}
+    if origin is list:
+        if not isinstance(value, list):
+            raise ScenarioError(f"{where}: must be a list, got {value!r}")
+        (element,) = typing.get_args(typ)
+        return [_check(v, element, f"{key}[{i}]", source) for i, v in enumerate(value)]
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{where}: must be a mapping, got {value!r}")
+        _, element = typing.get_args(typ)
+        return {str(k): _check(v, element, f"{key}.{k}", source) for k, v in value.items()}
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{where}: must be true or false, got {value!r}")
+        return value
+    if typ is float:
+        if isinstance(value, str):
+            try:
+                return float(value)
+            except ValueError:
+                pass
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ScenarioError(f"{where}: must be {_type_name(typ)}, got {value!r}")
+        return float(value)
+    if typ is int:
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"{where}: must be {_type_name(typ)}, got {value!r}")
+        return value
+    if typ is str:
+        if not isinstance(value, str):
+            raise ScenarioError(f"{where}: must be {_type_name(typ)}, got {value!r}")
+        return value
+    raise TypeError(f"scenario schema type {typ!r} at {key} is not supported")

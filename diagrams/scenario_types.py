@@ -1,0 +1,467 @@
+"""Typed scenarios: the dataclasses that scenario YAML files are loaded into.
+
+A scenario names its ``kind`` -- ``kelly``, ``puma-calibration`` or ``puma-hybrid`` --
+which selects its schema. Every field has a one-line docstring; units are SI unless the
+name says otherwise (``_deg``, ``_px``). Each schema's ``validate`` checks what types
+alone cannot, and names the offending key.
+"""
+
+import dataclasses as dc
+import math
+
+from pydrake.systems.analysis import SimulatorConfig
+
+from vservo.systems.camera import CameraConfig
+from vservo.systems.robots import load_parameters
+
+__all__ = [
+    "RobotConfig",
+    "InnerLoopGains",
+    "TimingConfig",
+    "SimulationConfig",
+    "CameraModelError",
+    "KellyController",
+    "TargetConfig",
+    "KellyScenario",
+    "KinematicError",
+    "CalibrationMotion",
+    "PumaCalibrationScenario",
+    "HybridControl",
+    "PumaHybridScenario",
+    "SCENARIO_KINDS",
+    "Scenario",
+]
+
+
+class ScenarioValueError(ValueError):
+    """A scenario value that its type allows but the model does not; names the key."""
+
+    def __init__(self, key: str, problem: str):
+        super().__init__(f"{key}: {problem}")
+        self.key = key
+
+
+def _require(condition: bool, key: str, problem: str) -> None:
+    if not condition:
+        raise ScenarioValueError(key, problem)
+
+
+def _require_length(values, n: int, key: str) -> None:
+    _require(len(values) == n, key, f"needs {n} values, got {len(values)}")
+
+
+def _require_positive(values, key: str) -> None:
+    _require(all(math.isfinite(x) and x > 0 for x in values), key,
+             "every value must be positive and finite")
+
+
+@dc.dataclass
+class RobotConfig:
+    """The simulated robot: which model and preset, where it starts, what friction it has."""
+
+    model: str = "cicese"
+    """Robot model name (``cicese``, ``puma560``)."""
+    preset: str = ""
+    """Parameter set of the model; empty for the model's default."""
+    q0_deg: list[float] = dc.field(default_factory=list)
+    """Initial joint positions (deg)."""
+    qdot0_deg: list[float] = dc.field(default_factory=list)
+    """Initial joint velocities (deg/s); empty for rest."""
+    viscous_friction: bool = True
+    """Keep the published viscous friction (joint damping)."""
+    coulomb_friction: bool = True
+    """Add the published Coulomb friction, smoothed as fc tanh(qdot / coulomb_velocity)."""
+    coulomb_velocity: float = 0.05
+    """Velocity scale of the smoothed Coulomb friction (rad/s)."""
+    torque_limits: bool = True
+    """Saturate the actuators at the published torque limits."""
+
+    def validate(self, key: str = "robot") -> None:
+        """Check the values against the robot model they name."""
+        try:
+            params = load_parameters(self.model, self.preset or None)
+        except ValueError as e:
+            raise ScenarioValueError(f"{key}.model", str(e)) from None
+        n = params.num_joints
+        _require_length(self.q0_deg, n, f"{key}.q0_deg")
+        if self.qdot0_deg:
+            _require_length(self.qdot0_deg, n, f"{key}.qdot0_deg")
+        lower, upper = params.joint_limits
+        for i, x in enumerate(self.q0_deg):
+            _require(math.degrees(lower[i]) <= x <= math.degrees(upper[i]), f"{key}.q0_deg",
+                     f"joint {i + 1} = {x} deg is outside its limits "
+                     f"[{math.degrees(lower[i]):.1f}, {math.degrees(upper[i]):.1f}] deg")
+        _require_positive([self.coulomb_velocity], f"{key}.coulomb_velocity")
+
+
+@dc.dataclass
+class InnerLoopGains:
+    """Gains of the inverse-dynamics joint-velocity loop (Kelly eq. 8-9), diagonal."""
+
+    Kp: list[float] = dc.field(default_factory=list)
+    """Integral gain on z = integral of the velocity error (1/s^2)."""
+    Kv: list[float] = dc.field(default_factory=list)
+    """Proportional gain on the velocity error (1/s)."""
+
+    def validate(self, n: int, key: str = "inner_loop") -> None:
+        """Check sizes and signs against a robot of ``n`` joints."""
+        for name in ("Kp", "Kv"):
+            _require_length(getattr(self, name), n, f"{key}.{name}")
+            _require_positive(getattr(self, name), f"{key}.{name}")
+
+
+@dc.dataclass
+class TimingConfig:
+    """The two rates of the loop: control period T_c and vision period T_v."""
+
+    T_c: float = 0.0025
+    """Control (inner-loop) period (s)."""
+    T_v: float = 0.05
+    """Vision period: images are sampled and held this often (s)."""
+    latency_steps: int = 0
+    """Delay from an image's exposure to its use, in whole control periods."""
+
+    @property
+    def steps_per_image(self) -> int:
+        """Number of control periods in one vision period, T_v / T_c."""
+        return round(self.T_v / self.T_c)
+
+    def validate(self, key: str = "timing") -> None:
+        """Check that the periods fit together."""
+        _require_positive([self.T_c], f"{key}.T_c")
+        _require_positive([self.T_v], f"{key}.T_v")
+        n = self.T_v / self.T_c
+        _require(n >= 1 and abs(n - round(n)) < 1e-9, f"{key}.T_v",
+                 f"must be a whole multiple of T_c = {self.T_c} s (got T_v/T_c = {n:.6g})")
+        _require(0 <= self.latency_steps < round(n), f"{key}.latency_steps",
+                 f"must be in [0, T_v/T_c) = [0, {round(n)})")
+
+
+@dc.dataclass
+class SimulationConfig:
+    """How a scenario is simulated and logged."""
+
+    duration: float = 10.0
+    """Simulated time (s)."""
+    camera: str = "rendered"
+    """``rendered`` (RgbdSensor and the feature extractor) or ``analytic`` (projection)."""
+    sampling: str = "multirate"
+    """``multirate`` (holds at T_c and T_v) or ``continuous`` (the papers' idealisation)."""
+    log_period: float = 0.0025
+    """Period of the logged signals (s)."""
+    simulator: SimulatorConfig = dc.field(default_factory=lambda: SimulatorConfig(
+        integration_scheme="runge_kutta3", max_step_size=0.0025, accuracy=1e-5))
+    """Drake's integrator settings."""
+
+    def validate(self, key: str = "simulation") -> None:
+        """Check the choices and the periods."""
+        _require(self.duration >= 0 and math.isfinite(self.duration), f"{key}.duration",
+                 "must be a finite number of seconds >= 0")
+        _require(self.camera in ("rendered", "analytic"), f"{key}.camera",
+                 f"must be 'rendered' or 'analytic', got '{self.camera}'")
+        _require(self.sampling in ("multirate", "continuous"), f"{key}.sampling",
+                 f"must be 'multirate' or 'continuous', got '{self.sampling}'")
+        _require_positive([self.log_period], f"{key}.log_period")
+        _require_positive([self.simulator.max_step_size], f"{key}.simulator.max_step_size")
+
+
+@dc.dataclass
+class CameraModelError:
+    """How the controller's camera model differs from the true camera (Kelly eq. 5)."""
+
+    theta_deg: float = 0.0
+    """Error of the camera rotation theta about the optical axis (deg)."""
+    alpha_scale: float = 1.0
+    """Factor on the scale factors alpha_u, alpha_v."""
+    depth_scale: float = 1.0
+    """Factor on the camera distance o_C3."""
+
+    def validate(self, key: str) -> None:
+        """Check the factors are positive."""
+        _require_positive([self.alpha_scale], f"{key}.alpha_scale")
+        _require_positive([self.depth_scale], f"{key}.depth_scale")
+
+
+@dc.dataclass
+class KellyController:
+    """The image-based outer loop of Kelly et al. and the models it uses."""
+
+    law: str = "tanh"
+    """``tanh`` (Kelly eq. 14-15) or ``linear`` (Kelly eq. 11-12)."""
+    K: list[float] = dc.field(default_factory=list)
+    """Outer gain, diagonal: px/s for the tanh law, 1/s for the linear law."""
+    Gamma: list[float] = dc.field(default_factory=list)
+    """Slope of the tanh law, diagonal (1/px); unused by the linear law."""
+    outer_loop: str = "held-feature"
+    """``held-feature``: the law runs every T_c on the held image feature;
+    ``held-velocity``: it runs once per image and its desired velocity is held."""
+    model_preset: str = ""
+    """Controller's own model of M, C, g and of the arm's kinematics; empty: the robot's."""
+    camera_error: CameraModelError = dc.field(default_factory=CameraModelError)
+    """How the controller's camera model differs from the true camera."""
+
+    def validate(self, key: str = "controller") -> None:
+        """Check the law, the gains and the discretisation."""
+        _require(self.law in ("tanh", "linear"), f"{key}.law",
+                 f"must be 'tanh' or 'linear', got '{self.law}'")
+        _require_length(self.K, 2, f"{key}.K")
+        _require_positive(self.K, f"{key}.K")
+        if self.law == "tanh":
+            _require_length(self.Gamma, 2, f"{key}.Gamma")
+            _require_positive(self.Gamma, f"{key}.Gamma")
+        _require(self.outer_loop in ("held-feature", "held-velocity"), f"{key}.outer_loop",
+                 f"must be 'held-feature' or 'held-velocity', got '{self.outer_loop}'")
+        self.camera_error.validate(f"{key}.camera_error")
+
+
+@dc.dataclass
+class TargetConfig:
+    """The desired image feature u_d(t), v_d(t) (Kelly §5)."""
+
+    kind: str = "circle"
+    """``circle``: centre + radius (sin t, cos t); ``static``: the point ``center_px``;
+    ``expression``: the functions of t in ``u`` and ``v``."""
+    center_px: list[float] = dc.field(default_factory=lambda: [220.0, 220.0])
+    """Centre of the circle, or the static point (px)."""
+    radius_px: float = 55.0
+    """Radius of the circle (px)."""
+    omega: float = 1.0
+    """Angular rate of the circle (rad/s)."""
+    u: str = ""
+    """u_d as an expression of t, e.g. ``220 + 55*sin(t)`` (kind ``expression``)."""
+    v: str = ""
+    """v_d as an expression of t (kind ``expression``)."""
+
+    def validate(self, key: str = "target") -> None:
+        """Check the kind and its values."""
+        _require(self.kind in ("circle", "static", "expression"), f"{key}.kind",
+                 f"must be 'circle', 'static' or 'expression', got '{self.kind}'")
+        _require_length(self.center_px, 2, f"{key}.center_px")
+        if self.kind == "expression":
+            _require(bool(self.u.strip()), f"{key}.u", "needs an expression of t")
+            _require(bool(self.v.strip()), f"{key}.v", "needs an expression of t")
+
+
+@dc.dataclass
+class KellyScenario:
+    """Two-loop direct visual servo of the planar arm (Kelly et al.)."""
+
+    kind: str = "kelly"
+    """Scenario kind; selects this schema."""
+    name: str = ""
+    """Scenario name."""
+    description: str = ""
+    """One line saying what the scenario shows."""
+    robot: RobotConfig = dc.field(default_factory=RobotConfig)
+    """The simulated robot."""
+    camera: CameraConfig = dc.field(default_factory=CameraConfig)
+    """The fixed camera."""
+    inner_loop: InnerLoopGains = dc.field(default_factory=InnerLoopGains)
+    """Inner velocity loop gains (Kelly eq. 8-9)."""
+    controller: KellyController = dc.field(default_factory=KellyController)
+    """Image-based outer loop (Kelly eq. 11-15)."""
+    target: TargetConfig = dc.field(default_factory=TargetConfig)
+    """Desired image feature."""
+    timing: TimingConfig = dc.field(default_factory=TimingConfig)
+    """Control and vision periods."""
+    simulation: SimulationConfig = dc.field(default_factory=SimulationConfig)
+    """Simulation and logging settings."""
+
+    def validate(self) -> None:
+        """Check every section."""
+        self.robot.validate()
+        _require(self.robot.model == "cicese", "robot.model",
+                 "the Kelly scheme is for the planar arm 'cicese'")
+        if self.controller.model_preset:
+            try:
+                load_parameters(self.robot.model, self.controller.model_preset)
+            except ValueError as e:
+                raise ScenarioValueError("controller.model_preset", str(e)) from None
+        self.camera.validate()
+        self.inner_loop.validate(2)
+        self.controller.validate()
+        self.target.validate()
+        self.timing.validate()
+        self.simulation.validate()
+
+
+@dc.dataclass
+class KinematicError:
+    """How the controller's kinematic model differs from the true robot (CH §5)."""
+
+    joint_offsets_deg: list[float] = dc.field(default_factory=list)
+    """Encoder offsets: the model sees q + offset (deg); empty for none."""
+    joint_origin_offsets_m: list[list[float]] = dc.field(default_factory=list)
+    """Per joint, the error [dx, dy, dz] of its origin in its parent link's frame (m),
+    i.e. link-length errors; empty for none."""
+
+    def validate(self, n: int, key: str = "kinematic_error") -> None:
+        """Check sizes against a robot of ``n`` joints."""
+        if self.joint_offsets_deg:
+            _require_length(self.joint_offsets_deg, n, f"{key}.joint_offsets_deg")
+        if self.joint_origin_offsets_m:
+            _require_length(self.joint_origin_offsets_m, n, f"{key}.joint_origin_offsets_m")
+            for i, d in enumerate(self.joint_origin_offsets_m):
+                _require_length(d, 3, f"{key}.joint_origin_offsets_m[{i}]")
+
+
+@dc.dataclass
+class CalibrationMotion:
+    """The calibration procedure of CH §3: where the tool goes and how it is measured.
+
+    The tool keeps the orientation it starts in (``robot.q0_deg``) throughout.
+    """
+
+    points: int = 20
+    """Number of tool positions (at least 7)."""
+    distance_m: float = 1.65
+    """Distance from the optical centre, along the axis, of the middle of the volume."""
+    depth_range_m: float = 0.3
+    """Spread of the positions along the optical axis (m)."""
+    image_margin_px: float = 40.0
+    """Keep every position's image this far inside the image border (px)."""
+    move_s: float = 1.0
+    """Duration of each move between positions (s)."""
+    dwell_s: float = 0.4
+    """Duration of the dwell at each position, during which images are recorded (s)."""
+    noise_px: float = 0.0
+    """Standard deviation of Gaussian noise added to each measured image coordinate (px)."""
+    seed: int = 0
+    """Seed of the position layout and of the noise."""
+
+    def validate(self, key: str = "calibration") -> None:
+        """Check counts, durations and the noise level."""
+        _require(self.points >= 7, f"{key}.points",
+                 f"needs at least 7 positions (CH eq. 10 has 7 unknowns), got {self.points}")
+        _require_positive([self.distance_m, self.depth_range_m, self.move_s, self.dwell_s],
+                          key + ".distance_m/depth_range_m/move_s/dwell_s")
+        _require(self.noise_px >= 0, f"{key}.noise_px", "must be >= 0")
+
+
+@dc.dataclass
+class PumaCalibrationScenario:
+    """Camera calibration with the PUMA 560 (CH §3)."""
+
+    kind: str = "puma-calibration"
+    """Scenario kind; selects this schema."""
+    name: str = ""
+    """Scenario name."""
+    description: str = ""
+    """One line saying what the scenario shows."""
+    robot: RobotConfig = dc.field(default_factory=lambda: RobotConfig(model="puma560"))
+    """The simulated robot."""
+    camera: CameraConfig = dc.field(default_factory=CameraConfig)
+    """The fixed camera."""
+    inner_loop: InnerLoopGains = dc.field(default_factory=InnerLoopGains)
+    """Joint-velocity loop gains."""
+    timing: TimingConfig = dc.field(default_factory=TimingConfig)
+    """Control and vision periods."""
+    simulation: SimulationConfig = dc.field(default_factory=SimulationConfig)
+    """Simulation and logging settings."""
+    calibration: CalibrationMotion = dc.field(default_factory=CalibrationMotion)
+    """The calibration motion and measurement."""
+    kinematic_error: KinematicError = dc.field(default_factory=KinematicError)
+    """The controller's kinematic model error."""
+
+    def validate(self) -> None:
+        """Check every section."""
+        _validate_puma(self)
+
+
+@dc.dataclass
+class HybridControl:
+    """The hybrid vision/position loop of CH §5 and its task."""
+
+    target_px: list[float] = dc.field(default_factory=lambda: [256.0, 240.0])
+    """Target pixel (I*, J*) of the tool centre."""
+    distance_m: float = 1.65
+    """Target distance d_I* of the tool centre from the optical centre, along the axis."""
+    gain: float = 4.0
+    """Gain of the resolved-rate loop on [I, J, d] (1/s)."""
+    orientation_gain: float = 4.0
+    """Gain of the loop that holds the tool orientation (1/s)."""
+    tolerance_px: float = 0.5
+    """Image error at which the loop counts as converged (px)."""
+    tolerance_m: float = 0.001
+    """Depth error at which the loop counts as converged (m)."""
+    open_loop_s: float = 2.0
+    """Duration of the open-loop move (s)."""
+    settle_s: float = 3.0
+    """Time given to the closed loop before the ray motion (s)."""
+    ray_travel_m: float = 0.25
+    """Distance travelled along the projection ray, out and back (m)."""
+    ray_duration_s: float = 6.0
+    """Duration of the out-and-back motion along the ray (s)."""
+    damping: float = 0.02
+    """Largest damping of the damped least-squares joint-velocity solution."""
+    calibration_file: str = ""
+    """Saved calibration (JSON of ``vservo calibrate --json``); empty: run the calibration."""
+
+    def validate(self, key: str = "hybrid") -> None:
+        """Check the target, gains and durations."""
+        _require_length(self.target_px, 2, f"{key}.target_px")
+        _require_positive([self.distance_m], f"{key}.distance_m")
+        _require_positive([self.gain, self.orientation_gain], f"{key}.gain/orientation_gain")
+        _require_positive([self.tolerance_px, self.tolerance_m],
+                          f"{key}.tolerance_px/tolerance_m")
+        _require_positive([self.open_loop_s, self.settle_s, self.ray_duration_s],
+                          f"{key}.open_loop_s/settle_s/ray_duration_s")
+        _require(self.ray_travel_m >= 0, f"{key}.ray_travel_m", "must be >= 0")
+        _require(self.damping >= 0, f"{key}.damping", "must be >= 0")
+
+
+@dc.dataclass
+class PumaHybridScenario:
+    """Calibrate, position open loop, close the hybrid loop, move along the ray (CH)."""
+
+    kind: str = "puma-hybrid"
+    """Scenario kind; selects this schema."""
+    name: str = ""
+    """Scenario name."""
+    description: str = ""
+    """One line saying what the scenario shows."""
+    robot: RobotConfig = dc.field(default_factory=lambda: RobotConfig(model="puma560"))
+    """The simulated robot."""
+    camera: CameraConfig = dc.field(default_factory=CameraConfig)
+    """The fixed camera."""
+    inner_loop: InnerLoopGains = dc.field(default_factory=InnerLoopGains)
+    """Joint-velocity loop gains."""
+    timing: TimingConfig = dc.field(default_factory=TimingConfig)
+    """Control and vision periods."""
+    simulation: SimulationConfig = dc.field(default_factory=SimulationConfig)
+    """Simulation and logging settings."""
+    calibration: CalibrationMotion = dc.field(default_factory=CalibrationMotion)
+    """The calibration run of step 1."""
+    kinematic_error: KinematicError = dc.field(default_factory=KinematicError)
+    """The controller's kinematic model error."""
+    hybrid: HybridControl = dc.field(default_factory=HybridControl)
+    """The hybrid loop and its task."""
+
+    def validate(self) -> None:
+        """Check every section."""
+        _validate_puma(self)
+        self.hybrid.validate()
+
+
+def _validate_puma(scenario) -> None:
+    """Check the sections the two PUMA scenarios share."""
+    scenario.robot.validate()
+    _require(scenario.robot.model == "puma560", "robot.model",
+             "the Castano-Hutchinson scenarios are for 'puma560'")
+    scenario.camera.validate()
+    scenario.inner_loop.validate(6)
+    scenario.timing.validate()
+    scenario.simulation.validate()
+    scenario.calibration.validate()
+    scenario.kinematic_error.validate(6)
+
+
+Scenario = KellyScenario | PumaCalibrationScenario | PumaHybridScenario
+"""Any scenario."""
+
+SCENARIO_KINDS: dict[str, type] = {
+    "kelly": KellyScenario,
+    "puma-calibration": PumaCalibrationScenario,
+    "puma-hybrid": PumaHybridScenario,
+}
+"""Scenario schemas by ``kind``."""

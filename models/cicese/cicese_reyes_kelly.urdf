@@ -1,0 +1,84 @@
+<?xml version="1.0"?>
+<!-- CICESE direct-drive planar arm, parameter set "reyes-kelly".
+     Numbers and their source: reyes-kelly.yaml next to this file (keep the two in step;
+     tests/test_models.py checks this file against it).
+     Frames: world = Kelly's Sigma_R (x right, y up, z towards the camera); joints about z;
+     q1 from the downward vertical, q2 relative to link 1. Gravity is along -y: the scene
+     sets it (MultibodyPlant's default is -z). -->
+<robot name="cicese" xmlns:drake="http://drake.mit.edu">
+  <material name="base_grey"><color rgba="0.55 0.55 0.58 1"/></material>
+  <material name="link_grey"><color rgba="0.85 0.85 0.87 1"/></material>
+  <material name="marker_black"><color rgba="0.02 0.02 0.02 1"/></material>
+  <link name="base">
+    <visual>
+      <origin xyz="0 0 -0.03"/>
+      <geometry><cylinder radius="0.07" length="0.04"/></geometry>
+      <material name="base_grey"/>
+    </visual>
+  </link>
+  <link name="link1">
+    <inertial>
+      <origin xyz="0 -0.091 0"/>
+      <mass value="23.902"/>
+      <inertia ixx="1.266" iyy="1.266" izz="1.266" ixy="0" ixz="0" iyz="0"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 -0.225 0"/>
+      <geometry><box size="0.06 0.45 0.02"/></geometry>
+      <material name="link_grey"/>
+    </visual>
+  </link>
+  <joint name="joint1" type="revolute">
+    <parent link="base"/>
+    <child link="link1"/>
+    <origin xyz="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit effort="150" lower="-3.14159265358979" upper="3.14159265358979" velocity="100"/>
+    <dynamics damping="2.288"/>
+  </joint>
+  <transmission name="transmission1">
+    <type>transmission_interface/SimpleTransmission</type>
+    <joint name="joint1"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
+    <actuator name="motor1"/>
+  </transmission>
+  <link name="link2">
+    <inertial>
+      <origin xyz="0 -0.048 0"/>
+      <mass value="3.88"/>
+      <inertia ixx="0.093" iyy="0.093" izz="0.093" ixy="0" ixz="0" iyz="0"/>
+    </inertial>
+    <visual>
+      <origin xyz="0 -0.225 0"/>
+      <geometry><box size="0.045 0.45 0.02"/></geometry>
+      <material name="link_grey"/>
+    </visual>
+    <visual>
+      <!-- the marker: a black disc whose face is 0.02 m in front of the link plane -->
+      <origin xyz="0 -0.45 0.018"/>
+      <geometry><cylinder radius="0.01" length="0.004"/></geometry>
+      <material name="marker_black"/>
+    </visual>
+    <visual>
+      <origin xyz="0 -0.45 0.013"/>
+      <geometry><cylinder radius="0.018" length="0.006"/></geometry>
+      <material name="link_grey"/>
+    </visual>
+  </link>
+  <joint name="joint2" type="revolute">
+    <parent link="link1"/>
+    <child link="link2"/>
+    <origin xyz="0 -0.45 0"/>
+    <axis xyz="0 0 1"/>
+    <limit effort="15" lower="-3.14159265358979" upper="3.14159265358979" velocity="100"/>
+    <dynamics damping="0.175"/>
+  </joint>
+  <transmission name="transmission2">
+    <type>transmission_interface/SimpleTransmission</type>
+    <joint name="joint2"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
+    <actuator name="motor2"/>
+  </transmission>
+  <!-- tip: end of link 2 in the arm plane (x = l1 sin q1 + l2 sin(q1+q2), y = -l1 cos q1 - l2 cos(q1+q2)) -->
+  <frame name="tip" link="link2" xyz="0 -0.45 0"/>
+  <!-- marker: centre of the marker disc's face, the point whose image is the feature -->
+  <frame name="marker" link="link2" xyz="0 -0.45 0.02"/>
+</robot>

@@ -1,0 +1,130 @@
+"""One physical camera: a fixed pose X_WC and pinhole intrinsics.
+
+Pixel convention, used everywhere in vservo: pixel (i, j) -- column i, row j -- has its
+centre at image coordinates (u, v) = (i, j); u (CH's I) grows to the right along a row,
+v (CH's J) grows downwards along a column. This is the convention of OpenCV's image
+moments, so a centroid needs no correction. Drake's ``CameraInfo`` puts pixel centres at
+half-integers, so the principal point handed to Drake is (cx + 0.5, cy + 0.5); that
+conversion happens in :func:`drake_camera_info` and nowhere else.
+
+The camera frame C has x along u (right), y along v (down) and z along the optical axis
+(into the scene), as Drake's render cameras do.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.sensors import CameraInfo
+
+__all__ = [
+    "CameraConfig",
+    "camera_rotation",
+    "pinhole_project",
+    "drake_camera_info",
+]
+
+
+@dc.dataclass
+class CameraConfig:
+    """A fixed pinhole camera: pose in the world and intrinsics (the scenario's camera)."""
+
+    preset: str = ""
+    """Name of the preset in ``models/cameras`` this camera started from, if any."""
+    description: str = ""
+    """One line saying what the camera is."""
+    assumed: list[str] = dc.field(default_factory=list)
+    """Every number that is chosen or derived rather than published, and why."""
+    width: int = 640
+    """Image width (pixels)."""
+    height: int = 480
+    """Image height (pixels)."""
+    fx: float = 800.0
+    """Focal length along u (pixels)."""
+    fy: float = 800.0
+    """Focal length along v (pixels)."""
+    cx: float = 319.5
+    """Principal point u0 (pixels, pixel-centre convention)."""
+    cy: float = 239.5
+    """Principal point v0 (pixels, pixel-centre convention)."""
+    position: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 1.0])
+    """Optical centre C in the world frame (m)."""
+    look_at: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """A world point on the optical axis (m)."""
+    up: list[float] = dc.field(default_factory=lambda: [0.0, 1.0, 0.0])
+    """A world direction that appears upwards (towards -v) in the image."""
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first field that makes no camera."""
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError("camera width and height must be positive")
+        if not (self.fx > 0 and self.fy > 0):
+            raise ValueError("camera fx and fy must be positive")
+        for name in ("position", "look_at", "up"):
+            value = getattr(self, name)
+            if len(value) != 3 or not np.all(np.isfinite(value)):
+                raise ValueError(f"camera {name} must be 3 finite numbers")
+        axis = np.subtract(self.look_at, self.position)
+        if np.linalg.norm(axis) < 1e-9:
+            raise ValueError("camera look_at must differ from its position")
+        if np.linalg.norm(np.cross(axis, self.up)) < 1e-9 * np.linalg.norm(axis):
+            raise ValueError("camera up must not be parallel to the optical axis")
+
+    @property
+    def C(self) -> np.ndarray:
+        """Optical centre in the world frame (m)."""
+        return np.asarray(self.position, dtype=float)
+
+    @property
+    def R_WC(self) -> np.ndarray:
+        """Rotation of the camera frame in the world: columns x_C (u), y_C (v), z_C (axis)."""
+        return camera_rotation(self.position, self.look_at, self.up)
+
+    @property
+    def X_WC(self) -> RigidTransform:
+        """Pose of the camera frame in the world."""
+        return RigidTransform(RotationMatrix(self.R_WC), self.C)
+
+    @property
+    def K(self) -> np.ndarray:
+        """Intrinsic matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (pixel-centre convention)."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def project(self, P):
+        """Project world points (..., 3) to pixels (..., 2) with :func:`pinhole_project`."""
+        return pinhole_project(P, self.R_WC, self.C, self.fx, self.fy, self.cx, self.cy)
+
+
+def camera_rotation(position, look_at, up) -> np.ndarray:
+    """Return R_WC for a camera at ``position`` looking at ``look_at`` with ``up`` upwards.
+
+    z_C points along the optical axis, y_C (image down) is -up made normal to it, and
+    x_C = y_C x z_C completes a right-handed frame.
+    """
+    z = np.subtract(look_at, position).astype(float)
+    z /= np.linalg.norm(z)
+    y = -(np.asarray(up, dtype=float) - np.dot(up, z) * z)
+    y /= np.linalg.norm(y)
+    x = np.cross(y, z)
+    return np.column_stack([x, y, z])
+
+
+def pinhole_project(P, R_WC, C, fx, fy, cx, cy):
+    """Pinhole projection of world points P (..., 3) to pixel coordinates (..., 2).
+
+    u = fx X/Z + cx, v = fy Y/Z + cy with [X, Y, Z] = R_WC^T (P - C). Generic in the
+    scalar type of P.
+    """
+    p_C = (np.asarray(P) - C) @ R_WC
+    u = fx * p_C[..., 0] / p_C[..., 2] + cx
+    v = fy * p_C[..., 1] / p_C[..., 2] + cy
+    return np.stack([u, v], axis=-1)
+
+
+def drake_camera_info(camera: CameraConfig) -> CameraInfo:
+    """Drake intrinsics of ``camera``: the one place where pixel centres move by half a pixel.
+
+    Drake puts the centre of pixel (i, j) at (i + 0.5, j + 0.5); vservo at (i, j).
+    """
+    return CameraInfo(width=camera.width, height=camera.height, focal_x=camera.fx,
+                      focal_y=camera.fy, center_x=camera.cx + 0.5, center_y=camera.cy + 0.5)

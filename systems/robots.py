@@ -1,0 +1,359 @@
+"""Robot models: the published parameter sets of ``models/`` and the plants built from them.
+
+Two models are known by name: ``cicese`` (the direct-drive planar arm of Kelly et al.,
+presets ``reyes-kelly`` and ``pelican``) and ``puma560`` (the robot of Castaño &
+Hutchinson, preset ``toolbox``). Each preset is a YAML file holding the published
+numbers with their source; the URDF it names carries the same numbers for Drake.
+"""
+
+
+import dataclasses as dc
+import math
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+
+from vservo.models import MODELS_DIR, PACKAGE_XML
+
+__all__ = [
+    "PlanarLink",
+    "PlanarArmParameters",
+    "DHJoint",
+    "PumaParameters",
+    "RobotParameters",
+    "MODEL_NAMES",
+    "default_preset",
+    "list_presets",
+    "load_parameters",
+    "add_robot",
+    "make_robot_plant",
+    "parse_configuration",
+    "check_joint_limits",
+]
+
+
+@dc.dataclass
+class PlanarLink:
+    """One link of the planar arm, as published (SI units)."""
+
+    length: float = 0.0
+    """Link length l (m)."""
+    com: float = 0.0
+    """Distance lc from the joint to the centre of mass, along the link (m)."""
+    mass: float = 0.0
+    """Mass m (kg)."""
+    inertia: float = 0.0
+    """Inertia I about the centre of mass, normal to the plane (kg m^2)."""
+    viscous: float = 0.0
+    """Viscous friction fv (N m s/rad)."""
+    coulomb: float = 0.0
+    """Coulomb friction fc (N m)."""
+    torque_limit: float = math.inf
+    """Actuator torque limit (N m)."""
+    lower_deg: float = -180.0
+    """Lower joint limit (deg)."""
+    upper_deg: float = 180.0
+    """Upper joint limit (deg)."""
+
+
+@dc.dataclass
+class DHJoint:
+    """One joint and link of the PUMA 560 in standard DH form (SI units)."""
+
+    d: float = 0.0
+    """DH offset d along the previous z axis (m)."""
+    a: float = 0.0
+    """DH length a along the new x axis (m)."""
+    alpha: float = 0.0
+    """DH twist alpha about the new x axis (rad)."""
+    mass: float = 0.0
+    """Link mass (kg)."""
+    com: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Centre of mass r in the link's DH frame (m)."""
+    inertia: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Published principal inertias Ixx, Iyy, Izz about the centre of mass (kg m^2)."""
+    valid_inertia: list[float] | None = None
+    """The inertias the URDF carries where the published ones are not physically valid."""
+    Jm: float = 0.0
+    """Motor (rotor) inertia, motor side (kg m^2)."""
+    G: float = 1.0
+    """Gear ratio, motor turns per joint turn (sign gives the direction)."""
+    B: float = 0.0
+    """Viscous friction, motor side (N m s/rad)."""
+    coulomb: list[float] = dc.field(default_factory=lambda: [0.0, 0.0])
+    """Coulomb friction, motor side, for positive and negative velocity (N m)."""
+    lower_deg: float = -180.0
+    """Lower joint limit (deg)."""
+    upper_deg: float = 180.0
+    """Upper joint limit (deg)."""
+
+
+@dc.dataclass
+class _Common:
+    model: str = ""
+    """Model name (``cicese``, ``puma560``)."""
+    preset: str = ""
+    """Parameter-set name."""
+    description: str = ""
+    """One line saying what the set is."""
+    source: str = ""
+    """Where the numbers come from."""
+    assumed: list[str] = dc.field(default_factory=list)
+    """Every number that is assumed rather than published, and why."""
+    urdf: str = ""
+    """``package://`` URL of the robot description carrying these numbers."""
+    gravity: float = 9.81
+    """Magnitude of gravity (m/s^2)."""
+    marker_diameter: float = 0.02
+    """Diameter of the dark marker on the tool (m)."""
+    configurations: dict[str, list[float]] = dc.field(default_factory=dict)
+    """Named joint configurations (rad)."""
+
+
+@dc.dataclass
+class PlanarArmParameters(_Common):
+    """The CICESE direct-drive planar arm (Kelly §4): two links in the vertical plane."""
+
+    links: list[PlanarLink] = dc.field(default_factory=list)
+    """The two links, from the base out."""
+    marker_offset: float = 0.02
+    """Distance of the marker disc's face in front of the arm plane, towards the camera (m)."""
+
+    flange_frame = "tip"
+    tool_frame = "marker"
+    marker_shape = "disc"
+
+    @property
+    def gravity_vector(self) -> np.ndarray:
+        """Gravity in the world frame: the arm's plane is vertical, y is up."""
+        return np.array([0.0, -self.gravity, 0.0])
+
+    @property
+    def num_joints(self) -> int:
+        """Number of joints."""
+        return len(self.links)
+
+    @property
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper joint limits (rad)."""
+        return (np.radians([k.lower_deg for k in self.links]),
+                np.radians([k.upper_deg for k in self.links]))
+
+    @property
+    def torque_limits(self) -> np.ndarray:
+        """Actuator torque limits (N m)."""
+        return np.array([k.torque_limit for k in self.links])
+
+    @property
+    def viscous(self) -> np.ndarray:
+        """Joint-side viscous friction coefficients (N m s/rad)."""
+        return np.array([k.viscous for k in self.links])
+
+    @property
+    def coulomb(self) -> np.ndarray:
+        """Joint-side Coulomb friction levels (N m)."""
+        return np.array([k.coulomb for k in self.links])
+
+    def table(self) -> tuple[list[str], list[list[float]]]:
+        """Return the parameter table: column headings and one row per link."""
+        head = ["link", "l (m)", "lc (m)", "m (kg)", "I (kg m^2)", "fv (N m s)",
+                "fc (N m)", "tau max (N m)", "q min (deg)", "q max (deg)"]
+        rows = [[i, k.length, k.com, k.mass, k.inertia, k.viscous, k.coulomb,
+                 k.torque_limit, k.lower_deg, k.upper_deg]
+                for i, k in enumerate(self.links, start=1)]
+        return head, rows
+
+
+@dc.dataclass
+class PumaParameters(_Common):
+    """The PUMA 560 (CH §6): six joints, standard DH, motor inertias and gear ratios."""
+
+    joints: list[DHJoint] = dc.field(default_factory=list)
+    """The six joints, from the base out."""
+    tool_offset: float = 0.15
+    """Distance of the tool centre from the flange along the flange z axis (m)."""
+
+    flange_frame = "flange"
+    tool_frame = "tool"
+    marker_shape = "ball"
+
+    @property
+    def gravity_vector(self) -> np.ndarray:
+        """Gravity in the world frame (the DH base frame, z up)."""
+        return np.array([0.0, 0.0, -self.gravity])
+
+    @property
+    def num_joints(self) -> int:
+        """Number of joints."""
+        return len(self.joints)
+
+    @property
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper joint limits (rad)."""
+        return (np.radians([j.lower_deg for j in self.joints]),
+                np.radians([j.upper_deg for j in self.joints]))
+
+    @property
+    def torque_limits(self) -> np.ndarray:
+        """Actuator torque limits (N m): none are published for this model."""
+        return np.full(self.num_joints, np.inf)
+
+    @property
+    def viscous(self) -> np.ndarray:
+        """Joint-side viscous friction B G^2 (N m s/rad)."""
+        return np.array([j.B * j.G**2 for j in self.joints])
+
+    @property
+    def coulomb(self) -> np.ndarray:
+        """Joint-side Coulomb friction: the mean of the two published levels times |G|."""
+        return np.array([0.5 * (j.coulomb[0] - j.coulomb[1]) * abs(j.G) for j in self.joints])
+
+    @property
+    def reflected_inertia(self) -> np.ndarray:
+        """Motor inertia seen at each joint, Jm G^2 (kg m^2)."""
+        return np.array([j.Jm * j.G**2 for j in self.joints])
+
+    def table(self) -> tuple[list[str], list[list[float]]]:
+        """Return the DH table: column headings and one row per joint."""
+        head = ["j", "d (m)", "a (m)", "alpha (deg)", "m (kg)", "r (m)", "Ixx, Iyy, Izz",
+                "Jm", "G", "q min (deg)", "q max (deg)"]
+        rows = [[i, j.d, j.a, math.degrees(j.alpha), j.mass,
+                 ", ".join(f"{x:g}" for x in j.com), ", ".join(f"{x:g}" for x in j.inertia),
+                 j.Jm, j.G, j.lower_deg, j.upper_deg]
+                for i, j in enumerate(self.joints, start=1)]
+        return head, rows
+
+
+RobotParameters = PlanarArmParameters | PumaParameters
+"""Either parameter set."""
+
+_SCHEMAS: dict[str, tuple[type, str]] = {
+    "cicese": (PlanarArmParameters, "reyes-kelly"),
+    "puma560": (PumaParameters, "toolbox"),
+}
+
+MODEL_NAMES = tuple(_SCHEMAS)
+"""The robot models known by name."""
+
+
+def _model_dir(model: str) -> Path:
+    if model not in _SCHEMAS:
+        raise ValueError(f"unknown model '{model}' (known: {', '.join(MODEL_NAMES)})")
+    return MODELS_DIR / model
+
+
+def default_preset(model: str) -> str:
+    """Return the name of the default parameter set of ``model``."""
+    _model_dir(model)
+    return _SCHEMAS[model][1]
+
+
+def list_presets(model: str) -> list[str]:
+    """Return the parameter-set names available for ``model``, sorted."""
+    return sorted(p.stem for p in _model_dir(model).glob("*.yaml"))
+
+
+def load_parameters(model: str, preset: str | None = None) -> RobotParameters:
+    """Load a published parameter set.
+
+    Parameters
+    ----------
+    model : str
+        ``cicese`` or ``puma560``.
+    preset : str, optional
+        Parameter-set name; the model's default when empty or None.
+
+    Returns
+    -------
+    PlanarArmParameters or PumaParameters
+
+    Raises
+    ------
+    ValueError
+        For an unknown model or preset.
+
+    """
+    folder = _model_dir(model)
+    preset = preset or default_preset(model)
+    path = folder / f"{preset}.yaml"
+    if not path.is_file():
+        raise ValueError(f"unknown preset '{preset}' of model '{model}' "
+                         f"(known: {', '.join(list_presets(model))})")
+    return yaml_load_typed(schema=_SCHEMAS[model][0], filename=str(path))
+
+
+def add_robot(plant: MultibodyPlant, params: RobotParameters, *, viscous: bool = True):
+    """Add the robot to an unfinalised plant, base welded to the world, gravity set.
+
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        Not yet finalised.
+    params : PlanarArmParameters or PumaParameters
+        The parameter set whose URDF to load.
+    viscous : bool
+        Keep the joint damping (viscous friction) of the description; False zeroes it.
+
+    Returns
+    -------
+    ModelInstanceIndex
+
+    """
+    parser = Parser(plant)
+    parser.package_map().AddPackageXml(str(PACKAGE_XML))
+    (instance,) = parser.AddModels(url=params.urdf)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", instance))
+    plant.mutable_gravity_field().set_gravity_vector(params.gravity_vector)
+    if not viscous:
+        for index in plant.GetJointIndices(instance):
+            joint = plant.get_joint(index)
+            if joint.num_velocities() == 1:
+                joint.set_default_damping(0.0)
+    return instance
+
+
+def make_robot_plant(params: RobotParameters, *, viscous: bool = True) -> MultibodyPlant:
+    """Return a finalised continuous MultibodyPlant holding only the robot."""
+    plant = MultibodyPlant(time_step=0.0)
+    add_robot(plant, params, viscous=viscous)
+    plant.Finalize()
+    return plant
+
+
+def parse_configuration(text: str, params: RobotParameters) -> np.ndarray:
+    """Parse a joint configuration: a named one (``qn``) or comma-separated radians.
+
+    Raises
+    ------
+    ValueError
+        Malformed text or the wrong number of joints.
+
+    """
+    text = text.strip()
+    if text in params.configurations:
+        q = np.array(params.configurations[text], dtype=float)
+    else:
+        try:
+            q = np.array([float(x) for x in text.split(",")], dtype=float)
+        except ValueError:
+            names = ", ".join(sorted(params.configurations))
+            raise ValueError(f"malformed configuration '{text}': give comma-separated radians "
+                             f"or a name ({names})") from None
+        if not np.all(np.isfinite(q)):
+            raise ValueError(f"configuration '{text}' is not finite")
+    if q.size != params.num_joints:
+        raise ValueError(f"configuration '{text}' has {q.size} joint values; "
+                         f"{params.model} has {params.num_joints} joints")
+    return q
+
+
+def check_joint_limits(q: np.ndarray, params: RobotParameters) -> None:
+    """Raise ValueError naming the first joint of ``q`` outside its limits."""
+    lower, upper = params.joint_limits
+    for i, (x, lo, hi) in enumerate(zip(q, lower, upper, strict=True), start=1):
+        if not lo - 1e-12 <= x <= hi + 1e-12:
+            raise ValueError(f"joint {i} = {x:.6g} rad ({math.degrees(x):.2f} deg) is outside "
+                             f"its limits [{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg")

@@ -1,0 +1,47 @@
+"""Shared fixtures: the real ``vservo`` entry point, run as a subprocess."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def _entry_point() -> str:
+    candidate = Path(sys.executable).parent / "vservo"
+    if candidate.is_file():
+        return str(candidate)
+    found = shutil.which("vservo")
+    if not found:
+        pytest.fail("the `vservo` console script is not installed (run `make test`)")
+    return found
+
+
+@pytest.fixture(scope="session")
+def vservo():
+    """Run ``vservo ARGS...``; return the CompletedProcess (text, captured)."""
+    exe = _entry_point()
+
+    def run(*args, cwd=None, timeout=600):
+        env = dict(os.environ, MPLBACKEND="Agg")
+        return subprocess.run([exe, *map(str, args)], capture_output=True, text=True,
+                              cwd=cwd, timeout=timeout, env=env)
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def vservo_json(vservo):
+    """Run ``vservo ARGS... --json``, assert success, return the parsed object."""
+
+    def run(*args, **kwargs):
+        result = vservo(*args, "--json", **kwargs)
+        assert result.returncode == 0, result.stderr
+        return json.loads(result.stdout)
+
+    return run

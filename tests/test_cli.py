@@ -1,0 +1,57 @@
+"""Smoke tests of the ``vservo`` entry point, run as a subprocess, including error exits."""
+
+import numpy as np
+import pytest
+
+
+def test_scenarios_lists_builtins(vservo, vservo_json):
+    result = vservo("scenarios")
+    assert result.returncode == 0
+    for name in ("kelly-circle", "kelly-static", "puma-calibration", "puma-hybrid"):
+        assert name in result.stdout
+    assert {row["name"] for row in vservo_json("scenarios")} >= {"kelly-circle"}
+
+
+def test_show_resolves_presets_and_overrides(vservo, vservo_json):
+    data = vservo_json("show", "kelly-circle", "--set", "timing.T_v=0.01")
+    assert data["timing"]["T_v"] == 0.01
+    assert data["camera"]["width"] == 640
+    text = vservo("show", "puma-hybrid").stdout
+    assert "kind: puma-hybrid" in text and "fx: 1600.0" in text
+
+
+def test_model_json_has_exactly_the_keys(vservo_json):
+    data = vservo_json("model", "puma560", "--q", "qn")
+    assert set(data) == {"model", "preset", "q", "flange_position_m", "tool_position_m",
+                         "mass_matrix", "gravity_torque"}
+    # Robotics Toolbox: fkine(qn) = [0.5963, -0.1501, -0.0144] above the pedestal.
+    np.testing.assert_allclose(data["flange_position_m"], [0.5963, -0.15005, 0.65748],
+                               atol=1e-4)
+    assert np.array(data["mass_matrix"]).shape == (6, 6)
+    planar = vservo_json("model", "cicese", "--preset", "pelican", "--q", "0.1,0.2")
+    assert planar["preset"] == "pelican" and len(planar["gravity_torque"]) == 2
+
+
+def test_model_table_without_configuration(vservo):
+    result = vservo("model", "cicese")
+    assert result.returncode == 0
+    assert "23.902" in result.stdout and "Reyes & Kelly" in result.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (("model", "ur5"), "unknown model 'ur5'"),
+    (("model", "cicese", "--preset", "big"), "unknown preset 'big' of model 'cicese'"),
+    (("model", "puma560", "--q", "0,zero"), "malformed configuration '0,zero'"),
+    (("model", "puma560", "--q", "0,0,0"), "has 3 joint values; puma560 has 6 joints"),
+    (("model", "puma560", "--q", "0,4,0,0,0,0"), "joint 2 = 4 rad"),
+    (("show", "nope"), "unknown scenario 'nope'"),
+    (("show", "kelly-circle", "--set", "timing.Tv=1"), "unknown key 'timing.Tv'"),
+    (("frobnicate",), "invalid choice: 'frobnicate'"),
+])
+def test_bad_input_is_one_line_and_nonzero(vservo, args, message):
+    result = vservo(*args)
+    assert result.returncode != 0
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("vservo: error: ") and message in lines[0]
+    assert "Traceback" not in result.stderr
