@@ -1,1 +1,1 @@
-"""Drake systems of vservo: the papers' equations as plain functions, and thin LeafSystems over them."""
+"""Drake systems of vservo: the papers' equations as functions, and thin LeafSystems."""

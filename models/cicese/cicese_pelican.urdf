@@ -6,7 +6,7 @@
      q1 from the downward vertical, q2 relative to link 1. Gravity is along -y: the scene
      sets it (MultibodyPlant's default is -z). -->
 <robot name="cicese" xmlns:drake="http://drake.mit.edu">
-  <material name="base_grey"><color rgba="0.55 0.55 0.58 1"/></material>
+  <material name="base_grey"><color rgba="0.7 0.7 0.72 1"/></material>
   <material name="link_grey"><color rgba="0.85 0.85 0.87 1"/></material>
   <material name="marker_black"><color rgba="0.02 0.02 0.02 1"/></material>
   <link name="base">
@@ -53,14 +53,15 @@
       <material name="link_grey"/>
     </visual>
     <visual>
-      <!-- the marker: a black disc whose face is 0.02 m in front of the link plane -->
-      <origin xyz="0 -0.26 0.018"/>
-      <geometry><cylinder radius="0.01" length="0.004"/></geometry>
+      <!-- the marker: a black disc, 0.2 mm thin (a thicker one would show its dark side in
+           perspective and bias the centroid), whose face is 0.02 m in front of the link plane -->
+      <origin xyz="0 -0.26 0.0199"/>
+      <geometry><cylinder radius="0.01" length="0.0002"/></geometry>
       <material name="marker_black"/>
     </visual>
     <visual>
-      <origin xyz="0 -0.26 0.013"/>
-      <geometry><cylinder radius="0.018" length="0.006"/></geometry>
+      <origin xyz="0 -0.26 0.0149"/>
+      <geometry><cylinder radius="0.018" length="0.0098"/></geometry>
       <material name="link_grey"/>
     </visual>
   </link>

@@ -8,7 +8,7 @@
      the foot of the pedestal. Motor inertia Jm and gear ratio G sit on each actuator,
      so the joint-space inertia includes Jm G^2; viscous friction is joint damping B G^2. -->
 <robot name="puma560" xmlns:drake="http://drake.mit.edu">
-  <material name="base_grey"><color rgba="0.5 0.5 0.53 1"/></material>
+  <material name="base_grey"><color rgba="0.7 0.7 0.72 1"/></material>
   <material name="arm_grey"><color rgba="0.86 0.86 0.88 1"/></material>
   <material name="marker_black"><color rgba="0.02 0.02 0.02 1"/></material>
   <link name="base">

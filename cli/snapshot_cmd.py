@@ -1,0 +1,55 @@
+"""``vservo snapshot SCENARIO``: the camera's view at a configuration, feature marked."""
+
+from pathlib import Path
+
+import cv2
+
+from vservo.cli.output import print_json
+from vservo.cli.scenario_cmds import add_scenario_arguments
+from vservo.diagrams.scenario import load_scenario
+from vservo.diagrams.scene import initial_positions, robot_parameters
+from vservo.diagrams.snapshot import annotate, take_snapshot
+from vservo.systems.robots import check_joint_limits, parse_configuration
+
+__all__ = ["register"]
+
+
+def register(sub) -> None:
+    """Add the ``snapshot`` command."""
+    p = sub.add_parser("snapshot", help="render the scenario's camera view, mark the "
+                       "detected feature (green cross) and the analytic projection (red "
+                       "circle), save a PNG")
+    add_scenario_arguments(p)
+    p.add_argument("--q", default=None, metavar="Q",
+                   help="configuration: comma-separated radians or a name (default: the "
+                        "scenario's initial one)")
+    p.add_argument("--out", required=True, metavar="FILE.png", help="PNG file to write")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_snapshot)
+
+
+def _snapshot(args) -> int:
+    scenario = load_scenario(args.scenario, args.overrides)
+    if args.q is None:
+        q = initial_positions(scenario)
+    else:
+        params = robot_parameters(scenario)
+        q = parse_configuration(args.q, params)
+        check_joint_limits(q, params)
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        raise ValueError(f"--out {out}: the snapshot is a PNG file (name it .png)")
+    snap = take_snapshot(scenario, q)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(out.name + ".partial.png")
+    if not cv2.imwrite(str(partial), annotate(snap)):
+        raise OSError(f"could not write {out}")
+    partial.replace(out)
+    detected = None if snap.detected is None else snap.detected.tolist()
+    if args.json:
+        print_json({"feature_detected_px": detected,
+                    "feature_analytic_px": snap.analytic.tolist(),
+                    "visible": snap.detected is not None})
+    else:
+        print(f"wrote {out}: detected {detected}, analytic {snap.analytic.round(3).tolist()}")
+    return 0

@@ -1,0 +1,133 @@
+"""The robot-and-camera scene every diagram starts from.
+
+:func:`AddScene` puts the simulated robot (a continuous MultibodyPlant with its
+SceneGraph) into a builder and, for a rendered camera, the VTK renderer and the
+RgbdSensor at the scenario's camera pose. :func:`marker_search` says what the feature
+extractor should take for the marker in that scene.
+"""
+
+import dataclasses as dc
+import math
+
+import numpy as np
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+
+from vservo.diagrams.scenario_types import KellyScenario, Scenario
+from vservo.systems.analytic_camera import AnalyticCamera
+from vservo.systems.camera import CameraConfig
+from vservo.systems.ch_projection import ch_parameters_from_camera
+from vservo.systems.feature_extractor import DiscSearch
+from vservo.systems.kelly_camera import KellyParameters, kelly_parameters_from_camera
+from vservo.systems.rendered_camera import add_rendered_camera, add_renderer
+from vservo.systems.robot_model import RobotModel
+from vservo.systems.robots import RobotParameters, add_robot, load_parameters
+
+__all__ = [
+    "Scene",
+    "AddScene",
+    "analytic_camera",
+    "initial_positions",
+    "robot_parameters",
+    "true_robot_model",
+    "marker_search",
+    "marker_depth_range",
+    "kelly_camera_parameters",
+    "RENDER_THRESHOLD",
+]
+
+RENDER_THRESHOLD = 40.0
+"""Grey level below which a rendered pixel is dark: the marker renders below 10, the
+lit robot above 80."""
+
+
+@dc.dataclass
+class Scene:
+    """What :func:`AddScene` added to a builder."""
+
+    plant: object
+    """The simulated robot, a continuous MultibodyPlant."""
+    scene_graph: object
+    """Its SceneGraph."""
+    params: RobotParameters
+    """The robot's parameter set."""
+    sensor: object | None
+    """The rendered camera (RgbdSensor), or None for an analytic-camera diagram."""
+
+
+def robot_parameters(scenario: Scenario) -> RobotParameters:
+    """The parameter set of the scenario's simulated robot."""
+    return load_parameters(scenario.robot.model, scenario.robot.preset or None)
+
+
+def true_robot_model(scenario: Scenario) -> RobotModel:
+    """The exact model of the simulated robot (what the analytic camera sees through)."""
+    return RobotModel.build(robot_parameters(scenario),
+                            viscous=scenario.robot.viscous_friction)
+
+
+def AddScene(builder, scenario: Scenario, *, rendered: bool) -> Scene:
+    """Add the scenario's robot (and, if ``rendered``, its camera) to ``builder``.
+
+    The plant is finalised; its state port is ``plant.get_state_output_port()``.
+    """
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+    plant.set_name("plant")
+    params = robot_parameters(scenario)
+    add_robot(plant, params, viscous=scenario.robot.viscous_friction)
+    plant.Finalize()
+    sensor = None
+    if rendered:
+        add_renderer(scene_graph)
+        sensor = add_rendered_camera(builder, scene_graph, scenario.camera)
+    return Scene(plant=plant, scene_graph=scene_graph, params=params, sensor=sensor)
+
+
+def analytic_camera(scenario: Scenario) -> AnalyticCamera:
+    """An AnalyticCamera of the scenario's true camera and robot, named ``analytic_camera``."""
+    params = robot_parameters(scenario)
+    camera = AnalyticCamera(true_robot_model(scenario), params.tool_frame,
+                            ch_parameters_from_camera(scenario.camera))
+    camera.set_name("analytic_camera")
+    return camera
+
+
+def marker_depth_range(scenario: Scenario) -> tuple[float, float]:
+    """Nearest and farthest distance (along the optical axis) the marker is expected at."""
+    if isinstance(scenario, KellyScenario):
+        depth = kelly_camera_parameters(scenario).o_C[2]
+        return depth, depth
+    motion = scenario.calibration
+    near = motion.distance_m - motion.depth_range_m / 2
+    far = motion.distance_m + motion.depth_range_m / 2
+    hybrid = getattr(scenario, "hybrid", None)
+    if hybrid is not None:
+        near = min(near, hybrid.distance_m - hybrid.ray_travel_m)
+        far = max(far, hybrid.distance_m + hybrid.ray_travel_m)
+    return near - 0.1, far + 0.1
+
+
+def marker_search(scenario: Scenario) -> DiscSearch:
+    """What the feature extractor takes for the marker in this scene's renders.
+
+    The marker's expected area at the nearest and farthest depth, widened to 60% below
+    and 50% above, bounds the blob: a marker cut by the border or half occluded falls
+    below it and counts as not visible.
+    """
+    params = robot_parameters(scenario)
+    near, far = marker_depth_range(scenario)
+    f = math.sqrt(scenario.camera.fx * scenario.camera.fy)
+    area = [math.pi * (f * params.marker_diameter / (2 * z)) ** 2 for z in (far, near)]
+    return DiscSearch(min_area_px=0.6 * area[0], max_area_px=1.5 * area[1],
+                      min_circularity=0.85, threshold=RENDER_THRESHOLD, flatten=False)
+
+
+def kelly_camera_parameters(scenario: KellyScenario, camera: CameraConfig | None = None,
+                            lam: float = 0.008) -> KellyParameters:
+    """Exact Kelly eq. 5 parameters of the scenario's camera, for the marker's plane."""
+    params = robot_parameters(scenario)
+    return kelly_parameters_from_camera(camera or scenario.camera, params.marker_offset, lam)
+
+
+def initial_positions(scenario: Scenario) -> np.ndarray:
+    """Initial joint positions of the scenario (rad)."""
+    return np.radians(scenario.robot.q0_deg)

@@ -1,0 +1,86 @@
+"""One rendered view of a scenario at a configuration, with the feature found in it.
+
+The snapshot diagram is the scenario's scene with the rendered camera and the analytic
+camera side by side, so that the extracted feature and the projection can be compared.
+"""
+
+import dataclasses as dc
+
+import cv2
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+
+from vservo.diagrams.scenario_types import Scenario
+from vservo.diagrams.scene import AddScene, analytic_camera, marker_search
+from vservo.systems.feature_extractor import find_dark_discs
+
+__all__ = ["Snapshot", "MakeSnapshotDiagram", "take_snapshot", "annotate"]
+
+
+@dc.dataclass
+class Snapshot:
+    """A rendered image and what is seen in it."""
+
+    image: np.ndarray
+    """The colour image, RGBA (H, W, 4)."""
+    detected: np.ndarray | None
+    """The marker's extracted centroid [u, v] (pixels), None if not visible."""
+    analytic: np.ndarray
+    """The marker's analytic projection [u, v] (pixels)."""
+
+
+def MakeSnapshotDiagram(scenario: Scenario):
+    """Return (diagram, scene, camera): the rendered scene plus its analytic camera."""
+    builder = DiagramBuilder()
+    scene = AddScene(builder, scenario, rendered=True)
+    camera = builder.AddSystem(analytic_camera(scenario))
+    builder.Connect(scene.plant.get_state_output_port(), camera.state_input)
+    diagram = builder.Build()
+    diagram.set_name(f"{scenario.name}_snapshot")
+    return diagram, scene, camera
+
+
+class Snapshotter:
+    """Renders many configurations of one scenario with one diagram (for tests, benchmarks)."""
+
+    def __init__(self, scenario: Scenario):
+        """Build the snapshot diagram of ``scenario`` once."""
+        self.diagram, self.scene, self.camera = MakeSnapshotDiagram(scenario)
+        self.context = self.diagram.CreateDefaultContext()
+        self.search = marker_search(scenario)
+        self._plant_context = self.scene.plant.GetMyContextFromRoot(self.context)
+        self._sensor_context = self.scene.sensor.GetMyContextFromRoot(self.context)
+        self._camera_context = self.camera.GetMyContextFromRoot(self.context)
+
+    def __call__(self, q) -> Snapshot:
+        """Render at configuration ``q``; find the marker nearest its projection."""
+        self.scene.plant.SetPositions(self._plant_context, np.asarray(q, dtype=float))
+        image = np.array(self.scene.sensor.color_image_output_port().Eval(
+            self._sensor_context).data)
+        analytic = self.camera.feature_output.Eval(self._camera_context)
+        discs = find_dark_discs(image, self.search).discs
+        detected = None
+        if discs:
+            best = min(discs, key=lambda d: (d.u - analytic[0]) ** 2 + (d.v - analytic[1]) ** 2)
+            detected = np.array([best.u, best.v])
+        return Snapshot(image=image, detected=detected, analytic=np.array(analytic))
+
+
+def take_snapshot(scenario: Scenario, q) -> Snapshot:
+    """Render the scenario's camera view at ``q`` and measure the marker in it."""
+    return Snapshotter(scenario)(q)
+
+
+def annotate(snapshot: Snapshot) -> np.ndarray:
+    """Return a BGR copy of the image, detected feature and projection drawn on it.
+
+    The detected feature is a green cross, the analytic projection a red circle.
+    """
+    bgr = cv2.cvtColor(snapshot.image, cv2.COLOR_RGBA2BGR)
+    u, v = snapshot.analytic
+    cv2.circle(bgr, (round(u), round(v)), 16, (0, 0, 255), 1, cv2.LINE_AA)
+    if snapshot.detected is not None:
+        u, v = snapshot.detected
+        cv2.drawMarker(bgr, (round(u), round(v)), (0, 170, 0), cv2.MARKER_CROSS, 28, 1,
+                       cv2.LINE_AA)
+    return bgr

@@ -1,0 +1,79 @@
+"""The analytic camera: the marker's image computed by projection instead of rendering.
+
+It sees the robot through its own :class:`RobotModel` (the true one, built from the
+simulated robot's parameters) and projects the marker with CH eq. 8, which is exact for
+a pinhole camera; for the planar arm facing the camera this equals Kelly eq. 5.
+"""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from vservo.systems.ch_projection import CHParameters, ch_depth, ch_project
+from vservo.systems.robot_model import RobotModel
+
+__all__ = ["AnalyticCamera", "AnalyticCamera_"]
+
+
+@TemplateSystem.define("AnalyticCamera_")
+def AnalyticCamera_(T):
+    """Scalar-generic analytic camera; see :class:`AnalyticCamera`."""
+
+    class Impl(LeafSystem_[T]):
+        """Image feature and depth of the marker, from the robot's state.
+
+        .. pydrake_system::
+
+            name: AnalyticCamera
+            input_ports:
+            - state
+            output_ports:
+            - feature
+            - depth
+            - position
+
+        ``state`` is [q, qdot] of the robot; ``feature`` the marker's image [I, J] = [u, v]
+        (pixels, CH eq. 8); ``depth`` its d = a . P (CH eq. 14); ``position`` its world
+        position P (m).
+        """
+
+        def _construct(self, model: RobotModel, frame: str, camera: CHParameters,
+                       converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._source = model
+            self._model = model.ToScalarType(T)
+            self._frame = frame
+            self._camera = camera
+            n = model.n
+            self._n = n
+            self.state_input = self.DeclareVectorInputPort("state", 2 * n)
+            ticket = {self.input_port_ticket(self.state_input.get_index())}
+            self.feature_output = self.DeclareVectorOutputPort(
+                "feature", 2, self._calc_feature, prerequisites_of_calc=ticket)
+            self.depth_output = self.DeclareVectorOutputPort(
+                "depth", 1, self._calc_depth, prerequisites_of_calc=ticket)
+            self.position_output = self.DeclareVectorOutputPort(
+                "position", 3, self._calc_position, prerequisites_of_calc=ticket)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._source, other._frame, other._camera,
+                            converter=converter)
+
+        def _point(self, context):
+            q = self.state_input.Eval(context)[: self._n]
+            return self._model.position(q, self._frame)
+
+        def _calc_feature(self, context, output):
+            output.SetFromVector(ch_project(self._point(context), self._camera))
+
+        def _calc_depth(self, context, output):
+            output.SetFromVector(np.array([ch_depth(self._point(context), self._camera)]))
+
+        def _calc_position(self, context, output):
+            output.SetFromVector(self._point(context))
+
+    return Impl
+
+
+AnalyticCamera = AnalyticCamera_[None]
+"""The analytic camera in double; ``AnalyticCamera_[T]`` for other scalar types."""

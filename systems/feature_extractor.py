@@ -1,0 +1,287 @@
+"""The feature extractor: dark discs in an image, found and measured with OpenCV.
+
+:func:`find_dark_discs` is the detector both the simulation and ``vservo features``
+use. It copes with photographs as well as renders: the illumination is flattened by
+dividing by a morphological closing (which removes the dark discs and keeps the
+background), the threshold is Otsu's unless one is given, outer contours are filled
+(so a glare spot or a printed mark inside a disc does not move its centre), and blobs
+are kept only if their area and their circularity -- A^2 / (2 pi (mu20 + mu02)), which
+is 1 for a disc and smaller for anything elongated or ragged -- are those of a disc.
+The centroid is sub-pixel: image moments of the disc's darkness (coverage from 0 in the
+background to 1 inside), so blurred or anti-aliased edges count in proportion.
+
+Coordinates follow ``vservo.systems.camera``: pixel (i, j) is centred at (u, v) = (i, j).
+
+:class:`FeatureExtractor` wraps the detector as a Drake system that samples the
+rendered image once per vision period; it touches images, so it is double-only.
+"""
+
+import dataclasses as dc
+import math
+
+import cv2
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.sensors import ImageRgba8U
+
+__all__ = [
+    "Disc",
+    "DiscSearch",
+    "Detection",
+    "to_gray",
+    "find_dark_discs",
+    "FeatureExtractor",
+]
+
+REJECT_REASONS = ("too small", "too large", "not round", "cut by the image border")
+"""Why a dark blob is not reported as a disc."""
+
+
+@dc.dataclass(frozen=True)
+class Disc:
+    """A dark disc found in an image."""
+
+    u: float
+    """Sub-pixel centroid, column coordinate (pixels)."""
+    v: float
+    """Sub-pixel centroid, row coordinate (pixels)."""
+    area_px: float
+    """Area of the filled blob (pixels)."""
+    circularity: float
+    """A^2 / (2 pi (mu20 + mu02)): 1 for a disc."""
+
+
+@dc.dataclass(frozen=True)
+class DiscSearch:
+    """What counts as a dark disc."""
+
+    min_area_px: float = 20.0
+    """Smallest disc area (pixels)."""
+    max_area_px: float = 20000.0
+    """Largest disc area (pixels); also sets the scale of the illumination flattening."""
+    min_circularity: float = 0.85
+    """Smallest circularity of a disc (a half disc has 0.78)."""
+    threshold: float | None = None
+    """Grey level (0-255, after flattening) below which a pixel is dark; None for Otsu."""
+    flatten: bool = True
+    """Divide out slow illumination changes before thresholding."""
+
+
+@dc.dataclass(frozen=True)
+class Detection:
+    """Result of :func:`find_dark_discs`."""
+
+    discs: list[Disc]
+    """The discs, in reading order (by row, then column)."""
+    rejected: dict[str, int]
+    """Number of dark blobs rejected, by reason (see ``REJECT_REASONS``)."""
+    threshold: float
+    """The grey level used (Otsu's when not given)."""
+
+
+def to_gray(image: np.ndarray) -> np.ndarray:
+    """Return an 8-bit single-channel copy of a grey, RGB or RGBA image array."""
+    image = np.asarray(image)
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[:, :, 0]
+    if image.ndim == 2:
+        gray = image
+    elif image.ndim == 3 and image.shape[2] == 3:
+        gray = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
+    elif image.ndim == 3 and image.shape[2] == 4:
+        gray = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGBA2GRAY)
+    else:
+        raise ValueError(f"not an image array: shape {image.shape}")
+    if gray.dtype != np.uint8:
+        gray = cv2.normalize(gray, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    return gray
+
+
+def _flatten(gray: np.ndarray, max_area_px: float) -> np.ndarray:
+    """Divide by the background (a closing larger than any disc) and rescale to 0-255."""
+    size = 2 * int(math.ceil(math.sqrt(max_area_px / math.pi))) + 3
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (size, size))
+    background = cv2.morphologyEx(gray, cv2.MORPH_CLOSE, kernel)
+    background = cv2.blur(background, (size, size)).astype(np.float32)
+    flat = gray.astype(np.float32) / np.maximum(background, 1.0)
+    return np.clip(flat * 255.0, 0, 255).astype(np.uint8)
+
+
+def _centroid(flat: np.ndarray, filled: np.ndarray, x0: int, y0: int):
+    """Sub-pixel centroid of one blob from moments of its darkness, in image coordinates."""
+    inner = cv2.erode(filled, np.ones((3, 3), np.uint8))
+    near = cv2.dilate(filled, np.ones((5, 5), np.uint8))
+    ring = cv2.dilate(near, np.ones((3, 3), np.uint8)) & ~near
+    values = flat.astype(np.float32)
+    dark = float(np.median(values[inner > 0])) if inner.any() else float(values[filled > 0].min())
+    light = float(np.median(values[ring > 0])) if ring.any() else 255.0
+    if light - dark < 1.0:
+        weight = (filled > 0).astype(np.float32)
+    else:
+        weight = np.clip((light - values) / (light - dark), 0.0, 1.0)
+        weight[near == 0] = 0.0
+        weight[inner > 0] = 1.0
+    m = cv2.moments(weight)
+    return x0 + m["m10"] / m["m00"], y0 + m["m01"] / m["m00"]
+
+
+def _blobs(flat: np.ndarray, binary: np.ndarray, search: DiscSearch):
+    """Measure every outer contour of ``binary``: accepted discs, and rejected blobs.
+
+    Returns the discs and a list of (reason, filled mask, x0, y0) for the rejected ones.
+    """
+    contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    height, width = binary.shape
+    discs, rejected = [], []
+    pad = 4
+    for contour in contours:
+        x, y, w, h = cv2.boundingRect(contour)
+        if w * h < search.min_area_px:
+            rejected.append(("too small", None, x, y))
+            continue
+        x0, y0 = max(x - pad, 0), max(y - pad, 0)
+        x1, y1 = min(x + w + pad, width), min(y + h + pad, height)
+        filled = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        cv2.drawContours(filled, [contour], -1, 255, thickness=cv2.FILLED,
+                         offset=(-x0, -y0))
+        if x == 0 or y == 0 or x + w == width or y + h == height:
+            rejected.append(("cut by the image border", filled, x0, y0))
+            continue
+        m = cv2.moments(filled, binaryImage=True)
+        area = m["m00"]
+        if area < search.min_area_px:
+            rejected.append(("too small", None, x0, y0))
+            continue
+        if area > search.max_area_px:
+            rejected.append(("too large", filled, x0, y0))
+            continue
+        circularity = area**2 / (2.0 * math.pi * (m["mu20"] + m["mu02"]))
+        if circularity < search.min_circularity:
+            rejected.append(("not round", filled, x0, y0))
+            continue
+        u, v = _centroid(flat[y0:y1, x0:x1], filled, x0, y0)
+        discs.append(Disc(u=u, v=v, area_px=area, circularity=min(circularity, 1.0)))
+    return discs, rejected
+
+
+def find_dark_discs(image: np.ndarray, search: DiscSearch = DiscSearch()) -> Detection:
+    """Find every dark disc in an image.
+
+    With Otsu's threshold (``search.threshold`` None) a disc on a large mid-grey
+    surface (a robot link, a card) falls in the same dark class as the surface; so each
+    blob rejected as too large or cut by the border is searched once more, at Otsu's
+    threshold of its own pixels, and the discs found inside it are kept.
+
+    Parameters
+    ----------
+    image : ndarray
+        Grey (H, W), RGB (H, W, 3) or RGBA (H, W, 4) image.
+    search : DiscSearch
+        Area and shape bounds, threshold, illumination flattening.
+
+    Returns
+    -------
+    Detection
+        The discs with their sub-pixel centroids, and the rejected blobs by reason.
+
+    """
+    gray = to_gray(image)
+    flat = _flatten(gray, search.max_area_px) if search.flatten else gray
+    if search.threshold is None:
+        level, binary = cv2.threshold(flat, 0, 255, cv2.THRESH_BINARY_INV + cv2.THRESH_OTSU)
+    else:
+        level = float(search.threshold)
+        binary = np.where(flat < level, 255, 0).astype(np.uint8)
+    discs, rejected = _blobs(flat, binary, search)
+    counts = dict.fromkeys(REJECT_REASONS, 0)
+    for reason, filled, x0, y0 in rejected:
+        inner = []
+        if search.threshold is None and reason in ("too large", "cut by the image border"):
+            inner = _search_inside(flat, filled, x0, y0, search)
+        if inner:
+            discs.extend(inner)
+        else:
+            counts[reason] += 1
+    discs.sort(key=lambda d: (round(d.v), d.u))
+    return Detection(discs=discs, rejected=counts, threshold=float(level))
+
+
+def _search_inside(flat, filled, x0, y0, search: DiscSearch) -> list[Disc]:
+    """Discs inside one large dark blob, at Otsu's threshold of the blob's own pixels."""
+    h, w = filled.shape
+    patch = flat[y0:y0 + h, x0:x0 + w]
+    pixels = patch[filled > 0]
+    if pixels.size < 2 * search.min_area_px or int(pixels.max()) - int(pixels.min()) < 16:
+        return []
+    level, _ = cv2.threshold(pixels.reshape(1, -1), 0, 255,
+                             cv2.THRESH_BINARY_INV + cv2.THRESH_OTSU)
+    binary = np.where((patch < level) & (filled > 0), 255, 0).astype(np.uint8)
+    inner, _ = _blobs(patch, binary, search)
+    return [dc.replace(d, u=d.u + x0, v=d.v + y0) for d in inner]
+
+
+class FeatureExtractor(LeafSystem):
+    """Samples the rendered image once per vision period and measures the marker.
+
+    .. pydrake_system::
+
+        name: FeatureExtractor
+        input_ports:
+        - color_image
+        output_ports:
+        - feature
+        - visible
+
+    ``feature`` is the marker's sub-pixel centroid [u, v] (pixels) as of the last image
+    in which it was found; ``visible`` is 1 when the last image showed it and 0 when
+    it was missing, cut by the border or occluded (its area well below the expected
+    one), in which case ``feature`` holds the last good value. The marker is the disc
+    nearest the last good feature.
+    """
+
+    def __init__(self, period: float, search: DiscSearch, initial_feature, *,
+                 offset: float = 0.0):
+        """Build the extractor.
+
+        Parameters
+        ----------
+        period : float
+            Vision period T_v (s): one image is read and measured per period.
+        search : DiscSearch
+            What counts as the marker (area bounds from its expected size).
+        initial_feature : array-like
+            Feature held before the first image is found (pixels).
+        offset : float
+            Time of the first sample (s).
+
+        """
+        super().__init__()
+        self._search = search
+        self.image_input = self.DeclareAbstractInputPort(
+            "color_image", AbstractValue.Make(ImageRgba8U()))
+        initial = np.array([initial_feature[0], initial_feature[1], 0.0])
+        self._state = self.DeclareDiscreteState(BasicVector(initial))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._sample)
+        ticket = {self.discrete_state_ticket(self._state)}
+        self.feature_output = self.DeclareVectorOutputPort(
+            "feature", 2, self._calc_feature, prerequisites_of_calc=ticket)
+        self.visible_output = self.DeclareVectorOutputPort(
+            "visible", 1, self._calc_visible, prerequisites_of_calc=ticket)
+
+    def _sample(self, context, discrete_state):
+        last = context.get_discrete_state(self._state).get_value()
+        image = self.image_input.Eval(context)
+        discs = find_dark_discs(image.data, self._search).discs
+        out = discrete_state.get_mutable_vector(self._state)
+        if not discs:
+            out.SetFromVector([last[0], last[1], 0.0])
+            return
+        best = min(discs, key=lambda d: (d.u - last[0]) ** 2 + (d.v - last[1]) ** 2)
+        out.SetFromVector([best.u, best.v, 1.0])
+
+    def _calc_feature(self, context, output):
+        output.SetFromVector(context.get_discrete_state(self._state).get_value()[:2])
+
+    def _calc_visible(self, context, output):
+        output.SetFromVector(context.get_discrete_state(self._state).get_value()[2:])
