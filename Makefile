@@ -10,8 +10,7 @@ SHELL  := /bin/bash
 .PHONY: demo test bench lint syslibs clean
 
 demo: $(VENV)/.installed
-	$(BIN)/vservo scenarios
-	$(BIN)/vservo model puma560 --q qn
+	$(BIN)/vservo run kelly-circle
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest

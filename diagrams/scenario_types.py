@@ -147,11 +147,13 @@ class SimulationConfig:
     """``rendered`` (RgbdSensor and the feature extractor) or ``analytic`` (projection)."""
     sampling: str = "multirate"
     """``multirate`` (holds at T_c and T_v) or ``continuous`` (the papers' idealisation)."""
-    log_period: float = 0.0025
+    log_period: float = 0.005
     """Period of the logged signals (s)."""
     simulator: SimulatorConfig = dc.field(default_factory=lambda: SimulatorConfig(
-        integration_scheme="runge_kutta3", max_step_size=0.0025, accuracy=1e-5))
-    """Drake's integrator settings."""
+        integration_scheme="runge_kutta3", max_step_size=0.0025, use_error_control=False))
+    """Drake's integrator settings. The default, third-order Runge-Kutta at a fixed step of
+    2.5 ms (the control period, over which the torque is constant), stays within 0.004 px
+    of an error-controlled run at 1e-8 over 10 s of kelly-circle."""
 
     def validate(self, key: str = "simulation") -> None:
         """Check the choices and the periods."""

@@ -17,6 +17,7 @@ from vservo.systems.analytic_camera import AnalyticCamera
 from vservo.systems.camera import CameraConfig
 from vservo.systems.ch_projection import ch_parameters_from_camera
 from vservo.systems.feature_extractor import DiscSearch
+from vservo.systems.friction import add_coulomb_friction
 from vservo.systems.kelly_camera import KellyParameters, kelly_parameters_from_camera
 from vservo.systems.rendered_camera import add_rendered_camera, add_renderer
 from vservo.systems.robot_model import RobotModel
@@ -68,12 +69,16 @@ def true_robot_model(scenario: Scenario) -> RobotModel:
 def AddScene(builder, scenario: Scenario, *, rendered: bool) -> Scene:
     """Add the scenario's robot (and, if ``rendered``, its camera) to ``builder``.
 
-    The plant is finalised; its state port is ``plant.get_state_output_port()``.
+    The robot has the scenario's friction: viscous as joint damping, Coulomb as the
+    smooth model of ``vservo.systems.friction``. The plant is finalised; its state port
+    is ``plant.get_state_output_port()``.
     """
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
     plant.set_name("plant")
     params = robot_parameters(scenario)
     add_robot(plant, params, viscous=scenario.robot.viscous_friction)
+    if scenario.robot.coulomb_friction:
+        add_coulomb_friction(plant, params.coulomb, scenario.robot.coulomb_velocity)
     plant.Finalize()
     sensor = None
     if rendered:

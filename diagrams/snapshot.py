@@ -48,16 +48,16 @@ class Snapshotter:
         self.diagram, self.scene, self.camera = MakeSnapshotDiagram(scenario)
         self.context = self.diagram.CreateDefaultContext()
         self.search = marker_search(scenario)
-        self._plant_context = self.scene.plant.GetMyContextFromRoot(self.context)
-        self._sensor_context = self.scene.sensor.GetMyContextFromRoot(self.context)
-        self._camera_context = self.camera.GetMyContextFromRoot(self.context)
+        self.plant_context = self.scene.plant.GetMyContextFromRoot(self.context)
+        self.sensor_context = self.scene.sensor.GetMyContextFromRoot(self.context)
+        self.camera_context = self.camera.GetMyContextFromRoot(self.context)
 
     def __call__(self, q) -> Snapshot:
         """Render at configuration ``q``; find the marker nearest its projection."""
-        self.scene.plant.SetPositions(self._plant_context, np.asarray(q, dtype=float))
+        self.scene.plant.SetPositions(self.plant_context, np.asarray(q, dtype=float))
         image = np.array(self.scene.sensor.color_image_output_port().Eval(
-            self._sensor_context).data)
-        analytic = self.camera.feature_output.Eval(self._camera_context)
+            self.sensor_context).data)
+        analytic = self.camera.feature_output.Eval(self.camera_context)
         discs = find_dark_discs(image, self.search).discs
         detected = None
         if discs:

@@ -269,16 +269,21 @@ class FeatureExtractor(LeafSystem):
         self.visible_output = self.DeclareVectorOutputPort(
             "visible", 1, self._calc_visible, prerequisites_of_calc=ticket)
 
-    def _sample(self, context, discrete_state):
+    def _measure(self, context) -> np.ndarray:
+        """[u, v, visible] from the current image; the last good [u, v] if none is found."""
         last = context.get_discrete_state(self._state).get_value()
-        image = self.image_input.Eval(context)
-        discs = find_dark_discs(image.data, self._search).discs
-        out = discrete_state.get_mutable_vector(self._state)
+        discs = find_dark_discs(self.image_input.Eval(context).data, self._search).discs
         if not discs:
-            out.SetFromVector([last[0], last[1], 0.0])
-            return
+            return np.array([last[0], last[1], 0.0])
         best = min(discs, key=lambda d: (d.u - last[0]) ** 2 + (d.v - last[1]) ** 2)
-        out.SetFromVector([best.u, best.v, 1.0])
+        return np.array([best.u, best.v, 1.0])
+
+    def _sample(self, context, discrete_state):
+        discrete_state.get_mutable_vector(self._state).SetFromVector(self._measure(context))
+
+    def Prime(self, context) -> None:
+        """Measure the current image now, as the first sample will (see ``prime_holds``)."""
+        context.SetDiscreteState(self._state, self._measure(context))
 
     def _calc_feature(self, context, output):
         output.SetFromVector(context.get_discrete_state(self._state).get_value()[:2])

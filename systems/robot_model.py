@@ -77,9 +77,11 @@ class RobotModel:
 
     def set_state(self, q, v=None) -> None:
         """Set the model's configuration to q (+ encoder offsets) and velocity to v."""
-        self.plant.SetPositions(self.context, np.asarray(q) + self.joint_offsets)
-        if v is not None:
-            self.plant.SetVelocities(self.context, np.asarray(v))
+        q = np.asarray(q) + self.joint_offsets
+        if v is None:
+            self.plant.SetPositions(self.context, q)
+        else:
+            self.plant.SetPositionsAndVelocities(self.context, np.concatenate([q, v]))
 
     def mass_matrix(self, q):
         """Joint-space inertia M(q) (Kelly eq. 1)."""

@@ -14,11 +14,13 @@ robot:
 camera:
   preset: kelly-circle
 # The paper gives no gains; these are chosen.
-# Inner loop (eq. 8-9): s^2 + Kv s + Kp has roots -10 and -40 1/s, fast against the
-# outer loop and slow against T_c (40 * 2.5 ms = 0.1).
+# Inner loop (eq. 8-9): s^2 + Kv s + Kp has roots -20 and -80 1/s, fast against the
+# outer loop and slow against T_c (80 * 2.5 ms = 0.2). Its stiffness M Kp also sets how
+# far Coulomb friction (7.2 N m on joint 1) pulls the arm off when a joint reverses:
+# with Kp = 400 that was 13 px, with 1600 it is about 3 px.
 inner_loop:
-  Kp: [400.0, 400.0]
-  Kv: [50.0, 50.0]
+  Kp: [1600.0, 1600.0]
+  Kv: [100.0, 100.0]
 # Outer loop (eq. 14-15): K tanh(Gamma e) caps the commanded image speed at
 # K = 120 px/s (the initial error is 42 and 194 px; the circle moves at 55 px/s),
 # and its slope K Gamma = 4.8 1/s near zero error, 10x below the 2 / T_v = 40 1/s at

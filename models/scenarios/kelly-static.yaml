@@ -13,8 +13,8 @@ camera:
   preset: kelly-circle
 # Same gains as kelly-circle (see that file for why).
 inner_loop:
-  Kp: [400.0, 400.0]
-  Kv: [50.0, 50.0]
+  Kp: [1600.0, 1600.0]
+  Kv: [100.0, 100.0]
 controller:
   law: tanh
   K: [120.0, 120.0]

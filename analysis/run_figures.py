@@ -1,0 +1,61 @@
+"""Figures of a Kelly run, as the paper's: error (Fig. 3), image path (Fig. 4), torques."""
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from vservo.analysis.run_summary import feature_error
+from vservo.diagrams.files import atomic_output
+from vservo.diagrams.runner import RunLog
+
+__all__ = ["save_kelly_figures", "save_figure"]
+
+
+def save_figure(fig: Figure, path) -> None:
+    """Write a figure as PNG, atomically."""
+    with atomic_output(path) as handle:
+        fig.savefig(handle, format="png", dpi=110)
+
+
+def save_kelly_figures(log: RunLog, out_dir, *, width: int, height: int,
+                       torque_limits) -> list[str]:
+    """Write ``feature_error.png``, ``image_path.png`` and ``torques.png``; return the paths."""
+    s, t = log.signals, log.signals["time"]
+    paths = []
+    e = feature_error(log)
+    fig = Figure(figsize=(7, 3.6))
+    ax = fig.subplots()
+    ax.plot(t, e[:, 0], label=r"$\tilde u = u_d - u$")
+    ax.plot(t, e[:, 1], label=r"$\tilde v = v_d - v$")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set(xlabel="t (s)", ylabel="feature error (px)", title="Image feature error (Kelly Fig. 3)")
+    ax.legend()
+    fig.tight_layout()
+    paths.append(out_dir / "feature_error.png")
+    save_figure(fig, paths[-1])
+
+    fig = Figure(figsize=(6, 4.8))
+    ax = fig.subplots()
+    ax.plot(s["target"][:, 0], s["target"][:, 1], "--", color="0.5", label="desired")
+    ax.plot(s["feature_true"][:, 0], s["feature_true"][:, 1], label="tip")
+    ax.plot(*s["feature_true"][0], "o", color="C0")
+    ax.set(xlim=(0, width), ylim=(height, 0), xlabel="u (px)", ylabel="v (px)",
+           title="Path of the tip in the image (Kelly Fig. 4)", aspect="equal")
+    ax.legend()
+    fig.tight_layout()
+    paths.append(out_dir / "image_path.png")
+    save_figure(fig, paths[-1])
+
+    fig = Figure(figsize=(7, 4.8))
+    axes = fig.subplots(len(torque_limits), 1, sharex=True)
+    for i, (ax, limit) in enumerate(zip(np.atleast_1d(axes), torque_limits, strict=True)):
+        ax.plot(t, s["torque"][:, i], label="applied")
+        if np.isfinite(limit):
+            ax.axhline(limit, color="r", ls=":", lw=1)
+            ax.axhline(-limit, color="r", ls=":", lw=1)
+        ax.set_ylabel(rf"$\tau_{i + 1}$ (N m)")
+    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
+    np.atleast_1d(axes)[0].set_title("Joint torques (dotted: limits)")
+    fig.tight_layout()
+    paths.append(out_dir / "torques.png")
+    save_figure(fig, paths[-1])
+    return [str(p) for p in paths]

@@ -1,0 +1,50 @@
+"""Summary figures of a Kelly run: the error, the torques, how well it tracks.
+
+Feature errors are measured on the true image position of the tip (the analytic
+projection of the simulated arm, ``feature_true``), not on the held feature the
+controller saw: a held feature is up to T_v old, and its staleness is not tracking error.
+"""
+
+import numpy as np
+
+from vservo.diagrams.runner import RunLog
+
+__all__ = ["kelly_summary", "feature_error", "TAIL_S"]
+
+TAIL_S = 3.0
+"""The RMS error is taken over the last this many seconds of a run."""
+
+
+def feature_error(log: RunLog) -> np.ndarray:
+    """E = [u_d - u, v_d - v] at every logged sample (Kelly eq. 7), true feature (pixels)."""
+    return log.signals["target"][:, :2] - log.signals["feature_true"]
+
+
+def kelly_summary(log: RunLog, torque_limits) -> dict:
+    """Return the run's figures of merit (the numbers of ``vservo run --json``).
+
+    Parameters
+    ----------
+    log : RunLog
+        The run.
+    torque_limits : array-like
+        Actuator limits (N m), for the saturated fraction.
+
+    """
+    s = log.signals
+    if len(s["time"]) == 0:
+        raise ValueError("the run logged nothing")
+    e = np.linalg.norm(feature_error(log), axis=1)
+    tail = s["time"] >= s["time"][-1] - TAIL_S
+    commanded = np.abs(s["torque_commanded"])
+    saturated = np.any(commanded > np.asarray(torque_limits) * (1 - 1e-9), axis=1)
+    return {
+        "duration_s": log.duration_s,
+        "initial_feature_px": s["feature"][0],
+        "final_feature_error_px": float(e[-1]),
+        "rms_feature_error_px": float(np.sqrt(np.mean(e[tail] ** 2))),
+        "max_abs_torque_Nm": np.max(np.abs(s["torque"]), axis=0),
+        "torque_saturated_fraction": float(np.mean(saturated)),
+        "wall_time_s": log.wall_time_s,
+        "realtime_factor": log.realtime_factor if log.duration_s > 0 else None,
+    }

@@ -1,0 +1,211 @@
+"""The two-loop direct visual servo of Kelly et al. as a Drake diagram (Kelly Fig. 1, §3).
+
+    target --> outer loop (eq. 11-15) --qdot_d, qddot_d--> inner loop (eq. 8-9) --tau-->
+    [saturation] --> planar arm (with its friction) --> camera --> vision hold --> outer
+
+Multirate (the real loop): encoders and target are sampled every T_c, the image every
+T_v (rendered and measured by the feature extractor, or projected analytically), with
+an optional latency of whole control periods; the inner loop's integral is discrete.
+The outer loop is discretised ``held-feature`` (the law runs every T_c on the latest
+image and the fresh q, qdot) or ``held-velocity`` (it runs when an image arrives, on
+the state sampled then; its qdot_d is held and qddot_d is zero). Continuous: no holds,
+no delay, continuous integral -- the idealisation the paper's eq. 13 is about.
+"""
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, Saturation
+
+from vservo.diagrams.runner import RunLog, simulate
+from vservo.diagrams.scenario_types import KellyScenario, TargetConfig
+from vservo.diagrams.scene import (
+    AddScene,
+    analytic_camera,
+    kelly_camera_parameters,
+    marker_search,
+)
+from vservo.systems.feature_extractor import FeatureExtractor
+from vservo.systems.inner_loop import VelocityInnerLoop
+from vservo.systems.kelly_camera import KellyParameters
+from vservo.systems.kelly_outer_loop import KellyOuterLoop
+from vservo.systems.robot_model import RobotModel
+from vservo.systems.robots import load_parameters
+from vservo.systems.target import (
+    TargetGenerator,
+    TargetTrajectory,
+    circle_target,
+    expression_target,
+    static_target,
+)
+from vservo.systems.vision_sampling import AddSampleAndHold, AddVisionLatency
+
+__all__ = [
+    "MakeKellyDiagram",
+    "RunKelly",
+    "make_target",
+    "controller_camera",
+    "controller_model",
+    "KELLY_OUTPUTS",
+]
+
+KELLY_OUTPUTS = ("plant_state", "feature", "feature_true", "target", "visible",
+                 "torque_commanded", "torque", "qdot_d")
+"""Output ports every Kelly diagram exports."""
+
+
+def make_target(config: TargetConfig) -> TargetTrajectory:
+    """The desired-feature trajectory a scenario's ``target`` section describes."""
+    if config.kind == "circle":
+        return circle_target(config.center_px, config.radius_px, config.omega)
+    if config.kind == "static":
+        return static_target(config.center_px)
+    return expression_target(config.u, config.v)
+
+
+def controller_camera(scenario: KellyScenario) -> KellyParameters:
+    """The controller's camera model: the exact one, with the scenario's deliberate error."""
+    error = scenario.controller.camera_error
+    return kelly_camera_parameters(scenario).with_error(
+        error.theta_deg, error.alpha_scale, error.depth_scale)
+
+
+def controller_model(scenario: KellyScenario) -> RobotModel:
+    """The controller's model of M, C, g and of the arm's kinematics."""
+    preset = scenario.controller.model_preset or scenario.robot.preset or None
+    return RobotModel.build(load_parameters(scenario.robot.model, preset))
+
+
+def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
+                     sampling: str | None = None):
+    """Build the diagram of a ``kelly`` scenario.
+
+    Parameters
+    ----------
+    scenario : KellyScenario
+        The scenario; its ``simulation.camera`` and ``simulation.sampling`` are the
+        defaults of the two options below.
+    camera : {"rendered", "analytic"}, optional
+        Rendered camera and feature extractor, or the analytic projection.
+    sampling : {"multirate", "continuous"}, optional
+        The real multi-rate loop or its continuous idealisation.
+
+    Returns
+    -------
+    Diagram
+        Named after the scenario, exporting ``KELLY_OUTPUTS``.
+
+    """
+    camera = camera or scenario.simulation.camera
+    sampling = sampling or scenario.simulation.sampling
+    if camera not in ("rendered", "analytic"):
+        raise ValueError(f"camera must be 'rendered' or 'analytic', got '{camera}'")
+    if sampling not in ("multirate", "continuous"):
+        raise ValueError(f"sampling must be 'multirate' or 'continuous', got '{sampling}'")
+    if camera == "rendered" and sampling == "continuous":
+        raise ValueError("a rendered camera takes images at the vision period: use "
+                         "--sampling multirate, or --camera analytic for the continuous loop")
+    timing, gains, control = scenario.timing, scenario.inner_loop, scenario.controller
+    multirate = sampling == "multirate"
+    held_velocity = multirate and control.outer_loop == "held-velocity"
+
+    builder = DiagramBuilder()
+    scene = AddScene(builder, scenario, rendered=camera == "rendered")
+    plant, params = scene.plant, scene.params
+    plant.SetDefaultPositions(np.radians(scenario.robot.q0_deg))
+    state = plant.get_state_output_port()
+
+    truth = builder.AddSystem(analytic_camera(scenario))
+    builder.Connect(state, truth.state_input)
+    target = builder.AddSystem(TargetGenerator(make_target(scenario.target)))
+    target.set_name("target")
+    model = controller_model(scenario)
+    outer = builder.AddSystem(KellyOuterLoop(
+        controller_camera(scenario), [k.length for k in model.params.links], control.K,
+        control.Gamma, control.law, feedforward_acceleration=not held_velocity))
+    outer.set_name("outer_loop")
+    inner = builder.AddSystem(VelocityInnerLoop(model, gains.Kp, gains.Kv,
+                                                timing.T_c if multirate else 0.0))
+    inner.set_name("inner_loop")
+
+    if multirate:
+        encoders = AddSampleAndHold(builder, state, timing.T_c, name="encoders")
+        if camera == "rendered":
+            extractor = builder.AddSystem(FeatureExtractor(
+                timing.T_v, marker_search(scenario), truth_at_start(truth, plant)))
+            extractor.set_name("feature_extractor")
+            builder.Connect(scene.sensor.color_image_output_port(), extractor.image_input)
+            sampled, visible = extractor.feature_output, extractor.visible_output
+        else:
+            sampled = AddSampleAndHold(builder, truth.feature_output, timing.T_v,
+                                       name="vision_hold")
+            visible = None
+        feature = AddVisionLatency(builder, sampled, T_v=timing.T_v, T_c=timing.T_c,
+                                   latency_steps=timing.latency_steps)
+        if held_velocity:
+            offset = timing.latency_steps * timing.T_c
+            outer_state = AddSampleAndHold(builder, state, timing.T_v, offset=offset,
+                                           name="image_time_state")
+            outer_target = AddSampleAndHold(builder, target.target_output, timing.T_v,
+                                            offset=offset, name="image_time_target")
+        else:
+            outer_state = encoders
+            outer_target = AddSampleAndHold(builder, target.target_output, timing.T_c,
+                                            name="target_hold")
+        inner_state = encoders
+    else:
+        feature, visible = truth.feature_output, None
+        outer_state = inner_state = state
+        outer_target = target.target_output
+    if visible is None:
+        visible = builder.AddSystem(ConstantVectorSource([1.0])).get_output_port()
+
+    builder.Connect(feature, outer.feature_input)
+    builder.Connect(outer_state, outer.state_input)
+    builder.Connect(outer_target, outer.target_input)
+    builder.Connect(inner_state, inner.state_input)
+    builder.Connect(outer.qdot_d_output, inner.qdot_d_input)
+    builder.Connect(outer.qddot_d_output, inner.qddot_d_input)
+
+    torque = inner.torque_output
+    if scenario.robot.torque_limits:
+        limits = params.torque_limits
+        saturation = builder.AddSystem(Saturation(-limits, limits))
+        saturation.set_name("torque_limits")
+        builder.Connect(torque, saturation.get_input_port())
+        torque = saturation.get_output_port()
+    builder.Connect(torque, plant.get_actuation_input_port())
+
+    for name, port in (("plant_state", state), ("feature", feature),
+                       ("feature_true", truth.feature_output), ("target", target.target_output),
+                       ("visible", visible), ("torque_commanded", inner.torque_output),
+                       ("torque", torque), ("qdot_d", outer.qdot_d_output)):
+        builder.ExportOutput(port, name)
+    diagram = builder.Build()
+    diagram.set_name(scenario.name or "kelly")
+    return diagram
+
+
+def RunKelly(scenario: KellyScenario, *, camera: str | None = None,
+             sampling: str | None = None, duration: float | None = None,
+             progress: bool = False) -> RunLog:
+    """Build and simulate a ``kelly`` scenario; return its log (see :func:`simulate`)."""
+    diagram = MakeKellyDiagram(scenario, camera=camera, sampling=sampling)
+    qdot0 = np.radians(scenario.robot.qdot0_deg) if scenario.robot.qdot0_deg else None
+
+    def initialize(diagram, context):
+        if qdot0 is not None:
+            plant = diagram.GetSubsystemByName("plant")
+            plant.SetVelocities(plant.GetMyMutableContextFromRoot(context), qdot0)
+
+    return simulate(diagram, scenario.simulation.simulator,
+                    scenario.simulation.duration if duration is None else duration,
+                    log_period=scenario.simulation.log_period, initialize=initialize,
+                    progress=progress, description=scenario.name)
+
+
+def truth_at_start(truth, plant) -> np.ndarray:
+    """The marker's projection at the plant's default configuration (the first held value)."""
+    context = truth.CreateDefaultContext()
+    q = plant.GetDefaultPositions()
+    truth.state_input.FixValue(context, np.concatenate([q, np.zeros_like(q)]))
+    return truth.feature_output.Eval(context).copy()

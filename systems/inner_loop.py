@@ -1,0 +1,133 @@
+"""The inverse-dynamics joint-velocity inner loop with integral action (Kelly eq. 8-9).
+
+    tau = M(q) [qddot_d + Kv qtilde_dot + Kp z] + C(q, qdot) qdot + g(q)     (Kelly eq. 8)
+    dz/dt = qtilde_dot = qdot_d - qdot                                        (Kelly eq. 9)
+
+M, C and g are the controller's own model (a :class:`RobotModel`, possibly not the
+simulated robot's). With an exact model the closed loop is the linear system
+d/dt [z, qtilde_dot] = [qtilde_dot, -Kp z - Kv qtilde_dot] (Kelly §3.1, read as in
+design.md), whose eigenvalues are those of [[0, I], [-Kp, -Kv]].
+"""
+
+import numpy as np
+from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from vservo.systems.robot_model import RobotModel
+
+__all__ = [
+    "velocity_loop_torque",
+    "inner_loop_matrix",
+    "VelocityInnerLoop",
+    "VelocityInnerLoop_",
+]
+
+
+def velocity_loop_torque(M, Cqdot, g, qddot_d, qtilde_dot, z, Kp, Kv):
+    """Joint torque of Kelly eq. 8; Kp and Kv are the diagonals of the gain matrices."""
+    return M @ (qddot_d + Kv * qtilde_dot + Kp * z) + Cqdot + g
+
+
+def inner_loop_matrix(Kp, Kv) -> np.ndarray:
+    """[[0, I], [-Kp, -Kv]]: the closed inner loop of Kelly eq. 8-9 in (z, qtilde_dot)."""
+    n = len(Kp)
+    return np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(Kp), -np.diag(Kv)]])
+
+
+@TemplateSystem.define("VelocityInnerLoop_")
+def VelocityInnerLoop_(T):
+    """Scalar-generic inner loop; see :class:`VelocityInnerLoop`."""
+
+    class Impl(LeafSystem_[T]):
+        """Inverse-dynamics joint-velocity controller with integral state z (Kelly eq. 8-9).
+
+        .. pydrake_system::
+
+            name: VelocityInnerLoop
+            input_ports:
+            - state
+            - qdot_d
+            - qddot_d
+            output_ports:
+            - torque
+
+        ``state`` is the measured [q, qdot]; ``qdot_d`` and ``qddot_d`` the desired joint
+        velocity and acceleration. With ``period`` > 0 the integral z is discrete, updated
+        every period by forward Euler from the inputs held over the past period (the
+        first update at t = period), and the torque is computed from the current inputs;
+        with ``period`` = 0 z is continuous (the idealisation of the papers).
+        """
+
+        def _construct(self, model: RobotModel, Kp, Kv, period: float, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._source = model
+            self._model = model.ToScalarType(T)
+            self._Kp = np.asarray(Kp, dtype=float)
+            self._Kv = np.asarray(Kv, dtype=float)
+            self._period = float(period)
+            n = self._n = model.n
+            self.state_input = self.DeclareVectorInputPort("state", 2 * n)
+            self.qdot_d_input = self.DeclareVectorInputPort("qdot_d", n)
+            self.qddot_d_input = self.DeclareVectorInputPort("qddot_d", n)
+            if period > 0:
+                self._z = self.DeclareDiscreteState(n)
+                self.DeclarePeriodicDiscreteUpdateEvent(period, period, self._update_z)
+                z_ticket = self.discrete_state_ticket(self._z)
+            else:
+                self.DeclareContinuousState(n)
+                z_ticket = self.all_state_ticket()
+            tickets = {self.input_port_ticket(p.get_index()) for p in
+                       (self.state_input, self.qdot_d_input, self.qddot_d_input)}
+            self.torque_output = self.DeclareVectorOutputPort(
+                "torque", n, self._calc_torque, prerequisites_of_calc=tickets | {z_ticket})
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._source, other._Kp, other._Kv, other._period,
+                            converter=converter)
+
+        @property
+        def period(self) -> float:
+            """Update period of z (s); 0 when z is continuous."""
+            return self._period
+
+        def z(self, context):
+            """The integral state z."""
+            if self._period > 0:
+                return context.get_discrete_state(self._z).get_value()
+            return context.get_continuous_state_vector().CopyToVector()
+
+        def set_z(self, context, z) -> None:
+            """Set the integral state z."""
+            if self._period > 0:
+                context.SetDiscreteState(self._z, z)
+            else:
+                context.SetContinuousState(z)
+
+        def _velocity_error(self, context):
+            x = self.state_input.Eval(context)
+            return self.qdot_d_input.Eval(context) - x[self._n:]
+
+        def _update_z(self, context, discrete_state):
+            z = context.get_discrete_state(self._z).get_value()
+            discrete_state.set_value(self._z, z + self._period * self._velocity_error(context))
+
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            """dz/dt = qdot_d - qdot (Kelly eq. 9), for the continuous variant."""
+            if self._period > 0:
+                return
+            derivatives.get_mutable_vector().SetFromVector(self._velocity_error(context))
+
+        def _calc_torque(self, context, output: BasicVector_[T]):
+            x = self.state_input.Eval(context)
+            q, qdot = x[: self._n], x[self._n:]
+            M, Cqdot, g = self._model.dynamics(q, qdot)
+            qtilde_dot = self.qdot_d_input.Eval(context) - qdot
+            output.SetFromVector(velocity_loop_torque(
+                M, Cqdot, g, self.qddot_d_input.Eval(context), qtilde_dot, self.z(context),
+                self._Kp, self._Kv))
+
+    return Impl
+
+
+VelocityInnerLoop = VelocityInnerLoop_[None]
+"""The inner loop in double; ``VelocityInnerLoop_[T]`` for other scalar types."""

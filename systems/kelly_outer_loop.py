@@ -1,0 +1,150 @@
+"""The image-based outer loop of Kelly et al.: desired joint velocity and acceleration.
+
+    e = [u_d - u, v_d - v]                                          (Kelly eq. 7)
+    qdot_d = J(q)^-1 [du_d/dt + K e]                                (Kelly eq. 11)
+    qdot_d = J(q)^-1 [du_d/dt + K tanh(Gamma e)]                    (Kelly eq. 14)
+    qddot_d = d/dt[J^-1] w + J^-1 [d2u_d/dt2 + K de/dt]             (Kelly eq. 12)
+    qddot_d = d/dt[J^-1] w + J^-1 [d2u_d/dt2 + K Gamma sech^2(Gamma e) de/dt]  (eq. 15)
+
+with w the bracket of eq. 11 or 14, d/dt[J^-1] = -J^-1 (dJ/dt) J^-1, and the feature
+rate estimated through the Jacobian as the paper suggests: du/dt = J(q) qdot (eq. 10),
+so de/dt = du_d/dt - J(q) qdot. J(q) = S J_A(q) is the controller's camera model S
+(Kelly eq. 5, possibly wrong on purpose) times its kinematic model J_A (eq. 3).
+"""
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem_, ValueProducer
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
+from vservo.systems.planar_kinematics import planar_jacobian, planar_jacobian_dot
+
+__all__ = [
+    "kelly_outer_law",
+    "KellyOuterLoop",
+    "KellyOuterLoop_",
+]
+
+
+def inverse_2x2(A):
+    """Inverse of a 2 x 2 matrix in closed form (scalar-generic, fast for small arrays)."""
+    det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
+    return np.array([[A[1, 1], -A[0, 1]], [-A[1, 0], A[0, 0]]]) / det
+
+
+def kelly_outer_law(J, Jdot, target, feature, qdot, K, Gamma, law: str):
+    """Desired joint velocity and acceleration of Kelly eq. 11-12 (linear) or 14-15 (tanh).
+
+    Parameters
+    ----------
+    J, Jdot : (2, 2) arrays
+        Image Jacobian J(q) (eq. 10) and its time derivative along the motion.
+    target : (6,) array
+        [u_d, v_d, du_d/dt, dv_d/dt, d2u_d/dt2, d2v_d/dt2].
+    feature : (2,) array
+        The measured image feature [u, v].
+    qdot : (2,) array
+        The measured joint velocity.
+    K, Gamma : (2,) arrays
+        Diagonals of the gain matrices (Gamma unused by the linear law).
+    law : str
+        ``linear`` or ``tanh``.
+
+    Returns
+    -------
+    qdot_d, qddot_d : (2,) arrays
+
+    """
+    e = target[:2] - feature                                 # Kelly eq. 7
+    e_dot = target[2:4] - J @ qdot                           # Kelly eq. 10
+    if law == "tanh":
+        th = np.tanh(Gamma * e)
+        w = target[2:4] + K * th                             # Kelly eq. 14
+        w_dot = target[4:6] + K * Gamma * (1 - th * th) * e_dot   # Kelly eq. 15
+    else:
+        w = target[2:4] + K * e                              # Kelly eq. 11
+        w_dot = target[4:6] + K * e_dot                      # Kelly eq. 12
+    J_inv = inverse_2x2(J)
+    qdot_d = J_inv @ w
+    qddot_d = J_inv @ (w_dot - Jdot @ qdot_d)                # Kelly eq. 12 / 15
+    return qdot_d, qddot_d
+
+
+@TemplateSystem.define("KellyOuterLoop_")
+def KellyOuterLoop_(T):
+    """Scalar-generic outer loop; see :class:`KellyOuterLoop`."""
+
+    class Impl(LeafSystem_[T]):
+        """Image-based outer loop: qdot_d and qddot_d from the feature error (Kelly eq. 11-15).
+
+        .. pydrake_system::
+
+            name: KellyOuterLoop
+            input_ports:
+            - feature
+            - state
+            - target
+            output_ports:
+            - qdot_d
+            - qddot_d
+
+        ``feature`` is the measured [u, v]; ``state`` the measured [q, qdot]; ``target``
+        the desired feature with its two derivatives. With ``feedforward_acceleration``
+        False (the held-velocity discretisation) ``qddot_d`` is zero.
+        """
+
+        def _construct(self, camera: KellyParameters, link_lengths, K, Gamma, law: str,
+                       feedforward_acceleration: bool = True, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._args = (camera, tuple(link_lengths), np.asarray(K, dtype=float),
+                          np.asarray(Gamma if len(Gamma) else [0.0, 0.0], dtype=float),
+                          law, feedforward_acceleration)
+            self._S = kelly_scale_matrix(camera)
+            self.feature_input = self.DeclareVectorInputPort("feature", 2)
+            self.state_input = self.DeclareVectorInputPort("state", 4)
+            self.target_input = self.DeclareVectorInputPort("target", 6)
+            tickets = {self.input_port_ticket(p.get_index()) for p in
+                       (self.feature_input, self.state_input, self.target_input)}
+            self.qdot_d_output = self.DeclareVectorOutputPort(
+                "qdot_d", 2, self._calc_qdot_d, prerequisites_of_calc=tickets)
+            self.qddot_d_output = self.DeclareVectorOutputPort(
+                "qddot_d", 2, self._calc_qddot_d, prerequisites_of_calc=tickets)
+            self._cache = self.DeclareCacheEntry(
+                "law", ValueProducer(allocate=lambda: AbstractValue.Make(_Law()),
+                                     calc=self._calc_law), prerequisites_of_calc=tickets)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, *other._args, converter=converter)
+
+        def _calc_law(self, context, value):
+            law = value.get_mutable_value()
+            camera, (l1, l2), K, Gamma, kind, feedforward = self._args
+            x = self.state_input.Eval(context)
+            q, qdot = x[:2], x[2:]
+            J = self._S @ planar_jacobian(q, l1, l2)
+            Jdot = self._S @ planar_jacobian_dot(q, qdot, l1, l2)
+            law.qdot_d, law.qddot_d = kelly_outer_law(
+                J, Jdot, self.target_input.Eval(context), self.feature_input.Eval(context),
+                qdot, K, Gamma, kind)
+            if not feedforward:
+                law.qddot_d = 0.0 * law.qddot_d
+
+        def _calc_qdot_d(self, context, output):
+            output.SetFromVector(self._cache.Eval(context).qdot_d)
+
+        def _calc_qddot_d(self, context, output):
+            output.SetFromVector(self._cache.Eval(context).qddot_d)
+
+    return Impl
+
+
+class _Law:
+    """Cached result of the outer law: both outputs come from one evaluation."""
+
+    qdot_d = None
+    qddot_d = None
+
+
+KellyOuterLoop = KellyOuterLoop_[None]
+"""The outer loop in double; ``KellyOuterLoop_[T]`` for other scalar types."""

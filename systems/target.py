@@ -1,0 +1,193 @@
+"""The desired image feature u_d(t) and its first two time derivatives (Kelly §5).
+
+The paper's circle (u_d = 220 + 55 sin t, v_d = 220 + 55 cos t) and a static point
+have their derivatives in closed form; a user's own function of time is given as two
+expressions, which Drake's symbolic engine differentiates exactly. Expressions are
+written in a small safe language:
+numbers, ``t``, ``pi``, + - * / ** and sin, cos, tan, exp, log, sqrt, tanh, abs, min, max.
+"""
+
+import ast
+import math
+
+import numpy as np
+from pydrake import symbolic
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+__all__ = [
+    "TargetTrajectory",
+    "CircleTarget",
+    "StaticTarget",
+    "ExpressionTarget",
+    "parse_time_expression",
+    "circle_target",
+    "static_target",
+    "expression_target",
+    "TargetGenerator",
+    "TargetGenerator_",
+]
+
+_T = symbolic.Variable("t")
+_FUNCTIONS = {
+    "sin": symbolic.sin, "cos": symbolic.cos, "tan": symbolic.tan, "exp": symbolic.exp,
+    "log": symbolic.log, "sqrt": symbolic.sqrt, "tanh": symbolic.tanh, "abs": symbolic.abs,
+    "min": symbolic.min, "max": symbolic.max,
+}
+_BINARY = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
+           ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
+           ast.Pow: lambda a, b: a**b}
+
+
+def parse_time_expression(text: str) -> symbolic.Expression:
+    """Parse a function of time ``t`` into a Drake symbolic Expression.
+
+    Raises
+    ------
+    ValueError
+        Naming what in ``text`` is not allowed.
+
+    """
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError:
+        raise ValueError(f"'{text}' is not an expression of t") from None
+
+    def build(node):
+        if isinstance(node, ast.Expression):
+            return build(node.body)
+        if isinstance(node, ast.Constant) and isinstance(node.value, int | float):
+            return symbolic.Expression(float(node.value))
+        if isinstance(node, ast.Name):
+            if node.id == "t":
+                return symbolic.Expression(_T)
+            if node.id == "pi":
+                return symbolic.Expression(math.pi)
+            raise ValueError(f"'{text}': unknown name '{node.id}' (use t and pi)")
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+            return _BINARY[type(node.op)](build(node.left), build(node.right))
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
+            value = build(node.operand)
+            return -value if isinstance(node.op, ast.USub) else value
+        if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+                and node.func.id in _FUNCTIONS and not node.keywords):
+            return _FUNCTIONS[node.func.id](*[build(a) for a in node.args])
+        raise ValueError(f"'{text}': '{ast.unparse(node)}' is not allowed in a target "
+                         f"(allowed: numbers, t, pi, + - * / **, {', '.join(_FUNCTIONS)})")
+
+    expression = build(tree)
+    value = expression.Evaluate({_T: 0.0})
+    if not math.isfinite(value):
+        raise ValueError(f"'{text}' is not finite at t = 0")
+    return expression
+
+
+class TargetTrajectory:
+    """u_d(t) with its first and second derivative; call it with t."""
+
+    def __call__(self, t: float) -> np.ndarray:
+        """Return [u_d, v_d, du_d/dt, dv_d/dt, d2u_d/dt2, d2v_d/dt2] at time t (pixels, s)."""
+        raise NotImplementedError
+
+
+class ExpressionTarget(TargetTrajectory):
+    """A target given by two symbolic expressions of t, differentiated by Drake."""
+
+    def __init__(self, u: symbolic.Expression, v: symbolic.Expression):
+        """Build from the two image-axis expressions (see :func:`parse_time_expression`)."""
+        first = [e.Differentiate(_T) for e in (u, v)]
+        second = [e.Differentiate(_T) for e in first]
+        self._all = np.array([u, v, *first, *second]).reshape(-1, 1)
+
+    def __call__(self, t: float) -> np.ndarray:
+        """Evaluate the expressions and their derivatives at t."""
+        return symbolic.Evaluate(self._all, {_T: float(t)}).ravel()
+
+    def __repr__(self) -> str:
+        return f"ExpressionTarget(u={self._all[0, 0]}, v={self._all[1, 0]})"
+
+
+class CircleTarget(TargetTrajectory):
+    """The circle of Kelly §5: u_d = cu + r sin(w t), v_d = cv + r cos(w t)."""
+
+    def __init__(self, center, radius: float, omega: float = 1.0):
+        """Centre (pixels), radius (pixels) and angular rate (rad/s)."""
+        self._c = (float(center[0]), float(center[1]))
+        self._r, self._w = float(radius), float(omega)
+
+    def __call__(self, t: float) -> np.ndarray:
+        """The circle and its two derivatives at t, in closed form."""
+        (cu, cv), r, w = self._c, self._r, self._w
+        s, c = math.sin(w * t), math.cos(w * t)
+        return np.array([cu + r * s, cv + r * c, r * w * c, -r * w * s,
+                         -r * w * w * s, -r * w * w * c])
+
+    def __repr__(self) -> str:
+        return f"CircleTarget(center={self._c}, radius={self._r}, omega={self._w})"
+
+
+class StaticTarget(TargetTrajectory):
+    """A fixed point in the image."""
+
+    def __init__(self, point):
+        """The point (pixels)."""
+        self._value = np.array([float(point[0]), float(point[1]), 0.0, 0.0, 0.0, 0.0])
+
+    def __call__(self, t: float) -> np.ndarray:
+        """The point, at rest."""
+        return self._value.copy()
+
+    def __repr__(self) -> str:
+        return f"StaticTarget(point={self._value[:2].tolist()})"
+
+
+def circle_target(center, radius: float, omega: float = 1.0) -> TargetTrajectory:
+    """The circle of Kelly §5: u_d = cu + r sin(w t), v_d = cv + r cos(w t)."""
+    return CircleTarget(center, radius, omega)
+
+
+def static_target(point) -> TargetTrajectory:
+    """A fixed point in the image."""
+    return StaticTarget(point)
+
+
+def expression_target(u: str, v: str) -> TargetTrajectory:
+    """A user's functions of t for u_d and v_d (derivatives by Drake's symbolic engine)."""
+    return ExpressionTarget(parse_time_expression(u), parse_time_expression(v))
+
+
+@TemplateSystem.define("TargetGenerator_")
+def TargetGenerator_(T):
+    """Scalar-generic target generator; see :class:`TargetGenerator`."""
+
+    class Impl(LeafSystem_[T]):
+        """The desired feature and its derivatives as functions of time.
+
+        .. pydrake_system::
+
+            name: TargetGenerator
+            output_ports:
+            - target
+
+        ``target`` is [u_d, v_d, du_d/dt, dv_d/dt, d2u_d/dt2, d2v_d/dt2] (pixels, s).
+        """
+
+        def _construct(self, trajectory: TargetTrajectory, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._trajectory = trajectory
+            self.target_output = self.DeclareVectorOutputPort(
+                "target", 6, self._calc, prerequisites_of_calc={self.time_ticket()})
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other._trajectory, converter=converter)
+
+        def _calc(self, context, output):
+            t = context.get_time()
+            value = self._trajectory(t if isinstance(t, float) else t.value())
+            output.SetFromVector(value)
+
+    return Impl
+
+
+TargetGenerator = TargetGenerator_[None]
+"""The target generator in double; ``TargetGenerator_[T]`` for other scalar types."""
