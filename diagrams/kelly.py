@@ -49,7 +49,7 @@ __all__ = [
 ]
 
 KELLY_OUTPUTS = ("plant_state", "feature", "feature_true", "target", "visible",
-                 "torque_commanded", "torque", "qdot_d")
+                 "torque_commanded", "torque", "desired")
 """Output ports every Kelly diagram exports."""
 
 
@@ -163,8 +163,7 @@ def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
     builder.Connect(outer_state, outer.state_input)
     builder.Connect(outer_target, outer.target_input)
     builder.Connect(inner_state, inner.state_input)
-    builder.Connect(outer.qdot_d_output, inner.qdot_d_input)
-    builder.Connect(outer.qddot_d_output, inner.qddot_d_input)
+    builder.Connect(outer.desired_output, inner.desired_input)
 
     torque = inner.torque_output
     if scenario.robot.torque_limits:
@@ -178,7 +177,7 @@ def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
     for name, port in (("plant_state", state), ("feature", feature),
                        ("feature_true", truth.feature_output), ("target", target.target_output),
                        ("visible", visible), ("torque_commanded", inner.torque_output),
-                       ("torque", torque), ("qdot_d", outer.qdot_d_output)):
+                       ("torque", torque), ("desired", outer.desired_output)):
         builder.ExportOutput(port, name)
     diagram = builder.Build()
     diagram.set_name(scenario.name or "kelly")

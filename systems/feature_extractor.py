@@ -221,6 +221,18 @@ def _search_inside(flat, filled, x0, y0, search: DiscSearch) -> list[Disc]:
     return [dc.replace(d, u=d.u + x0, v=d.v + y0) for d in inner]
 
 
+def _search_window(image, centre, half: int, search: DiscSearch) -> list[Disc]:
+    """Discs inside the square of half-width ``half`` around ``centre``, in image coordinates."""
+    height, width = image.shape[:2]
+    u, v = round(float(centre[0])), round(float(centre[1]))
+    x0, y0 = max(u - half, 0), max(v - half, 0)
+    x1, y1 = min(u + half + 1, width), min(v + half + 1, height)
+    if x1 - x0 < 8 or y1 - y0 < 8:
+        return []
+    found = find_dark_discs(image[y0:y1, x0:x1], search).discs
+    return [dc.replace(d, u=d.u + x0, v=d.v + y0) for d in found]
+
+
 class FeatureExtractor(LeafSystem):
     """Samples the rendered image once per vision period and measures the marker.
 
@@ -258,6 +270,7 @@ class FeatureExtractor(LeafSystem):
         """
         super().__init__()
         self._search = search
+        self._window = int(2 * math.sqrt(search.max_area_px / math.pi)) + 40
         self.image_input = self.DeclareAbstractInputPort(
             "color_image", AbstractValue.Make(ImageRgba8U()))
         initial = np.array([initial_feature[0], initial_feature[1], 0.0])
@@ -270,9 +283,18 @@ class FeatureExtractor(LeafSystem):
             "visible", 1, self._calc_visible, prerequisites_of_calc=ticket)
 
     def _measure(self, context) -> np.ndarray:
-        """[u, v, visible] from the current image; the last good [u, v] if none is found."""
+        """[u, v, visible] from the current image; the last good [u, v] if none is found.
+
+        When the marker was visible, a window around its last position is searched first
+        (a disc cut by the window's edge does not count); the whole image otherwise.
+        """
         last = context.get_discrete_state(self._state).get_value()
-        discs = find_dark_discs(self.image_input.Eval(context).data, self._search).discs
+        image = self.image_input.Eval(context).data
+        discs = []
+        if last[2] > 0:
+            discs = _search_window(image, last[:2], self._window, self._search)
+        if not discs:
+            discs = find_dark_discs(image, self._search).discs
         if not discs:
             return np.array([last[0], last[1], 0.0])
         best = min(discs, key=lambda d: (d.u - last[0]) ** 2 + (d.v - last[1]) ** 2)

@@ -46,16 +46,17 @@ def VelocityInnerLoop_(T):
             name: VelocityInnerLoop
             input_ports:
             - state
-            - qdot_d
-            - qddot_d
+            - desired
             output_ports:
             - torque
 
-        ``state`` is the measured [q, qdot]; ``qdot_d`` and ``qddot_d`` the desired joint
-        velocity and acceleration. With ``period`` > 0 the integral z is discrete, updated
-        every period by forward Euler from the inputs held over the past period (the
-        first update at t = period), and the torque is computed from the current inputs;
-        with ``period`` = 0 z is continuous (the idealisation of the papers).
+        ``state`` is the measured [q, qdot]; ``desired`` the desired joint velocity and
+        acceleration [qdot_d, qddot_d]. With ``period`` > 0 the integral z is discrete:
+        every period, at the same instants as the input samples, z gains ``period`` times
+        the velocity error of the inputs held over the past period (forward Euler), and the
+        torque is computed from z and the fresh inputs; at t = 0 the "past period" is the
+        holds' primed values, as if the loop had run one period at rest before. With
+        ``period`` = 0 z is continuous (the idealisation of the papers).
         """
 
         def _construct(self, model: RobotModel, Kp, Kv, period: float, converter=None):
@@ -67,17 +68,16 @@ def VelocityInnerLoop_(T):
             self._period = float(period)
             n = self._n = model.n
             self.state_input = self.DeclareVectorInputPort("state", 2 * n)
-            self.qdot_d_input = self.DeclareVectorInputPort("qdot_d", n)
-            self.qddot_d_input = self.DeclareVectorInputPort("qddot_d", n)
+            self.desired_input = self.DeclareVectorInputPort("desired", 2 * n)
             if period > 0:
                 self._z = self.DeclareDiscreteState(n)
-                self.DeclarePeriodicDiscreteUpdateEvent(period, period, self._update_z)
+                self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update_z)
                 z_ticket = self.discrete_state_ticket(self._z)
             else:
                 self.DeclareContinuousState(n)
                 z_ticket = self.all_state_ticket()
             tickets = {self.input_port_ticket(p.get_index()) for p in
-                       (self.state_input, self.qdot_d_input, self.qddot_d_input)}
+                       (self.state_input, self.desired_input)}
             self.torque_output = self.DeclareVectorOutputPort(
                 "torque", n, self._calc_torque, prerequisites_of_calc=tickets | {z_ticket})
 
@@ -104,8 +104,8 @@ def VelocityInnerLoop_(T):
                 context.SetContinuousState(z)
 
         def _velocity_error(self, context):
-            x = self.state_input.Eval(context)
-            return self.qdot_d_input.Eval(context) - x[self._n:]
+            n = self._n
+            return self.desired_input.Eval(context)[:n] - self.state_input.Eval(context)[n:]
 
         def _update_z(self, context, discrete_state):
             z = context.get_discrete_state(self._z).get_value()
@@ -118,13 +118,13 @@ def VelocityInnerLoop_(T):
             derivatives.get_mutable_vector().SetFromVector(self._velocity_error(context))
 
         def _calc_torque(self, context, output: BasicVector_[T]):
+            n = self._n
             x = self.state_input.Eval(context)
-            q, qdot = x[: self._n], x[self._n:]
-            M, Cqdot, g = self._model.dynamics(q, qdot)
-            qtilde_dot = self.qdot_d_input.Eval(context) - qdot
+            desired = self.desired_input.Eval(context)
+            M, Cqdot, g = self._model.dynamics(x[:n], x[n:])
             output.SetFromVector(velocity_loop_torque(
-                M, Cqdot, g, self.qddot_d_input.Eval(context), qtilde_dot, self.z(context),
-                self._Kp, self._Kv))
+                M, Cqdot, g, desired[n:], desired[:n] - x[n:], self.z(context), self._Kp,
+                self._Kv))
 
     return Impl
 

@@ -13,8 +13,7 @@ so de/dt = du_d/dt - J(q) qdot. J(q) = S J_A(q) is the controller's camera model
 """
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem_, ValueProducer
+from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
@@ -86,12 +85,12 @@ def KellyOuterLoop_(T):
             - state
             - target
             output_ports:
-            - qdot_d
-            - qddot_d
+            - desired
 
         ``feature`` is the measured [u, v]; ``state`` the measured [q, qdot]; ``target``
-        the desired feature with its two derivatives. With ``feedforward_acceleration``
-        False (the held-velocity discretisation) ``qddot_d`` is zero.
+        the desired feature with its two derivatives; ``desired`` is [qdot_d, qddot_d].
+        With ``feedforward_acceleration`` False (the held-velocity discretisation)
+        qddot_d is zero.
         """
 
         def _construct(self, camera: KellyParameters, link_lengths, K, Gamma, law: str,
@@ -106,44 +105,25 @@ def KellyOuterLoop_(T):
             self.target_input = self.DeclareVectorInputPort("target", 6)
             tickets = {self.input_port_ticket(p.get_index()) for p in
                        (self.feature_input, self.state_input, self.target_input)}
-            self.qdot_d_output = self.DeclareVectorOutputPort(
-                "qdot_d", 2, self._calc_qdot_d, prerequisites_of_calc=tickets)
-            self.qddot_d_output = self.DeclareVectorOutputPort(
-                "qddot_d", 2, self._calc_qddot_d, prerequisites_of_calc=tickets)
-            self._cache = self.DeclareCacheEntry(
-                "law", ValueProducer(allocate=lambda: AbstractValue.Make(_Law()),
-                                     calc=self._calc_law), prerequisites_of_calc=tickets)
+            self.desired_output = self.DeclareVectorOutputPort(
+                "desired", 4, self._calc_desired, prerequisites_of_calc=tickets)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, *other._args, converter=converter)
 
-        def _calc_law(self, context, value):
-            law = value.get_mutable_value()
+        def _calc_desired(self, context, output):
             camera, (l1, l2), K, Gamma, kind, feedforward = self._args
             x = self.state_input.Eval(context)
             q, qdot = x[:2], x[2:]
             J = self._S @ planar_jacobian(q, l1, l2)
             Jdot = self._S @ planar_jacobian_dot(q, qdot, l1, l2)
-            law.qdot_d, law.qddot_d = kelly_outer_law(
+            qdot_d, qddot_d = kelly_outer_law(
                 J, Jdot, self.target_input.Eval(context), self.feature_input.Eval(context),
                 qdot, K, Gamma, kind)
-            if not feedforward:
-                law.qddot_d = 0.0 * law.qddot_d
-
-        def _calc_qdot_d(self, context, output):
-            output.SetFromVector(self._cache.Eval(context).qdot_d)
-
-        def _calc_qddot_d(self, context, output):
-            output.SetFromVector(self._cache.Eval(context).qddot_d)
+            output.SetFromVector(np.concatenate([qdot_d, qddot_d if feedforward
+                                                 else 0.0 * qddot_d]))
 
     return Impl
-
-
-class _Law:
-    """Cached result of the outer law: both outputs come from one evaluation."""
-
-    qdot_d = None
-    qddot_d = None
 
 
 KellyOuterLoop = KellyOuterLoop_[None]

@@ -128,7 +128,7 @@ def test_systems_convert_to_autodiff():
     outer.state_input.FixValue(context, x)
     outer.feature_input.FixValue(context, [AutoDiffXd(230.0)] * 2)
     outer.target_input.FixValue(context, [AutoDiffXd(220.0)] * 6)
-    qdot_d = outer.qdot_d_output.Eval(context)
+    qdot_d = outer.desired_output.Eval(context)[:2]
     assert np.all(np.isfinite(ExtractValue(qdot_d))) and ExtractGradient(qdot_d).shape == (2, 4)
 
 
