@@ -7,11 +7,18 @@ an interrupted command says so and exits with 130.
 import argparse
 import sys
 
-from vservo.cli import features_cmd, model_cmd, run_cmd, scenario_cmds, snapshot_cmd
+from vservo.cli import (
+    calibrate_cmd,
+    features_cmd,
+    model_cmd,
+    run_cmd,
+    scenario_cmds,
+    snapshot_cmd,
+)
 
 __all__ = ["main", "build_parser"]
 
-COMMANDS = (scenario_cmds, model_cmd, features_cmd, snapshot_cmd, run_cmd)
+COMMANDS = (scenario_cmds, model_cmd, features_cmd, snapshot_cmd, run_cmd, calibrate_cmd)
 """Command modules; each has ``register(subparsers)`` that sets ``func`` on its parser."""
 
 

@@ -1,21 +1,26 @@
 """``vservo run SCENARIO``: simulate a scenario, write its log and figures, summarise it."""
 
+import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from vservo.analysis.hybrid_figures import save_hybrid_figures
 from vservo.analysis.run_figures import save_kelly_figures
 from vservo.analysis.run_summary import kelly_summary
 from vservo.cli.output import print_json, print_table, to_plain
 from vservo.cli.scenario_cmds import add_scenario_arguments
 from vservo.diagrams.files import atomic_output
 from vservo.diagrams.kelly import RunKelly
+from vservo.diagrams.puma import RunCalibration
+from vservo.diagrams.puma_hybrid import RunHybrid, hybrid_errors
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scenario_types import KellyScenario
-from vservo.diagrams.scene import robot_parameters
+from vservo.diagrams.scenario_types import KellyScenario, PumaHybridScenario
+from vservo.diagrams.scene import analytic_camera, initial_positions, robot_parameters
+from vservo.diagrams.snapshot import take_snapshot
 
-__all__ = ["register", "add_run_arguments", "scenario_for_run"]
+__all__ = ["register", "add_run_arguments", "scenario_for_run", "initial_feature"]
 
 
 def add_run_arguments(p) -> None:
@@ -56,21 +61,90 @@ def scenario_for_run(args):
 
 def _run(args) -> int:
     scenario = scenario_for_run(args)
-    if not isinstance(scenario, KellyScenario):
-        raise ValueError(f"`vservo run` does not know scenarios of kind '{scenario.kind}' yet")
     out = Path(args.out or Path("out") / scenario.name)
+    if isinstance(scenario, KellyScenario):
+        return _run_kelly(scenario, args, out)
+    if args.duration is not None and args.duration > 0:
+        raise ValueError(f"the duration of '{scenario.name}' follows from its phases; "
+                         "--duration takes only 0 (the initial feature) for it")
+    if args.duration == 0:
+        snap = initial_feature(scenario)
+        summary = {"scenario": scenario.name, "initial_feature_px": snap, "outputs": []}
+        print_json(summary) if args.json else print(f"initial feature: {snap.round(3)} px")
+        return 0
+    if isinstance(scenario, PumaHybridScenario):
+        return _run_hybrid(scenario, args, out)
+    return _run_calibration(scenario, args, out)
+
+
+def initial_feature(scenario) -> np.ndarray:
+    """The feature at the initial configuration, as the scenario's camera measures it."""
+    q0 = initial_positions(scenario)
+    if scenario.simulation.camera == "rendered":
+        snap = take_snapshot(scenario, q0)
+        if snap.detected is None:
+            raise ValueError(f"the marker is not visible at the initial configuration of "
+                             f"'{scenario.name}'")
+        return snap.detected
+    camera = analytic_camera(scenario)
+    context = camera.CreateDefaultContext()
+    camera.state_input.FixValue(context, np.concatenate([q0, np.zeros_like(q0)]))
+    return camera.feature_output.Eval(context).copy()
+
+
+def _save_log(log, out) -> str:
+    path = out / "log.npz"
+    with atomic_output(path) as handle:
+        np.savez(handle, **log.signals)
+    return str(path)
+
+
+def _run_kelly(scenario, args, out) -> int:
     log = RunKelly(scenario, progress=not (args.json or args.quiet))
     params = robot_parameters(scenario)
     summary = {"scenario": scenario.name, **kelly_summary(log, params.torque_limits)}
-    with atomic_output(out / "log.npz") as handle:
-        np.savez(handle, **{k: v for k, v in log.signals.items()})
-    outputs = [str(out / "log.npz")]
-    outputs += save_kelly_figures(log, out, width=scenario.camera.width,
-                                  height=scenario.camera.height,
-                                  torque_limits=params.torque_limits)
-    summary["outputs"] = outputs
+    summary["outputs"] = [_save_log(log, out)] + save_kelly_figures(
+        log, out, width=scenario.camera.width, height=scenario.camera.height,
+        torque_limits=params.torque_limits)
     summary["stop_reason"] = log.stop_reason
     return _report(summary, args, log)
+
+
+def _run_hybrid(scenario, args, out) -> int:
+    run = RunHybrid(scenario, progress=not (args.json or args.quiet))
+    logs = [run.log] + ([run.calibration.log] if run.calibration else [])
+    wall = sum(log.wall_time_s for log in logs)
+    simulated = sum(log.duration_s for log in logs)
+    summary = {"scenario": scenario.name, **hybrid_errors(run, scenario),
+               "wall_time_s": wall, "realtime_factor": simulated / wall}
+    outputs = [_save_log(run.log, out)]
+    if run.calibration:
+        outputs.append(_save_json(run.calibration.result.as_dict(), out / "calibration.json"))
+    outputs += save_hybrid_figures(run, out, target_px=scenario.hybrid.target_px,
+                                   width=scenario.camera.width, height=scenario.camera.height,
+                                   ray_duration=scenario.hybrid.ray_duration_s)
+    summary["outputs"] = outputs
+    summary["stop_reason"] = run.log.stop_reason
+    return _report(summary, args, run.log)
+
+
+def _run_calibration(scenario, args, out) -> int:
+    run = RunCalibration(scenario, progress=not (args.json or args.quiet))
+    summary = {"scenario": scenario.name, "wall_time_s": run.log.wall_time_s,
+               "realtime_factor": run.log.realtime_factor}
+    outputs = [_save_log(run.log, out)]
+    if run.result is not None:
+        summary.update(calibration=run.result.as_dict(), errors=run.errors())
+        outputs.append(_save_json(run.result.as_dict(), out / "calibration.json"))
+    summary["outputs"] = outputs
+    summary["stop_reason"] = run.log.stop_reason
+    return _report(summary, args, run.log)
+
+
+def _save_json(data: dict, path) -> str:
+    with atomic_output(path, "w") as handle:
+        json.dump(to_plain(data), handle, indent=2)
+    return str(path)
 
 
 def _report(summary: dict, args, log) -> int:
@@ -78,9 +152,7 @@ def _report(summary: dict, args, log) -> int:
     if args.json:
         print_json(summary)
     elif not args.quiet:
-        rows = [[k, v if not isinstance(v, list | tuple | np.ndarray)
-                 else ", ".join(f"{x:.4g}" for x in np.ravel(v))]
-                for k, v in to_plain(summary).items() if k != "outputs"]
+        rows = [[k, _cell(v)] for k, v in to_plain(summary).items() if k != "outputs"]
         print_table(rows, headers=("", summary["scenario"]))
         print("wrote " + ", ".join(summary["outputs"]))
     if log.completed:
@@ -89,3 +161,13 @@ def _report(summary: dict, args, log) -> int:
     print(f"vservo: {'' if interrupted else 'error: '}run {log.stop_reason}; "
           f"wrote what it had to {Path(summary['outputs'][0]).parent}", file=sys.stderr)
     return 130 if interrupted else 1
+
+
+def _cell(value) -> str:
+    """A summary value as table text."""
+    if isinstance(value, dict):
+        return ", ".join(f"{k} {_cell(v)}" for k, v in value.items()
+                         if not isinstance(v, list) or len(v) <= 3)
+    if isinstance(value, list):
+        return ", ".join(f"{x:.4g}" for x in np.ravel(value))
+    return "" if value is None else str(value)

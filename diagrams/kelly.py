@@ -194,7 +194,7 @@ def RunKelly(scenario: KellyScenario, *, camera: str | None = None,
     def initialize(diagram, context):
         if qdot0 is not None:
             plant = diagram.GetSubsystemByName("plant")
-            plant.SetVelocities(plant.GetMyMutableContextFromRoot(context), qdot0)
+            plant.SetVelocities(diagram.GetMutableSubsystemContext(plant, context), qdot0)
 
     return simulate(diagram, scenario.simulation.simulator,
                     scenario.simulation.duration if duration is None else duration,

@@ -33,6 +33,8 @@ class RunLog:
     """Wall-clock time of the simulation (s)."""
     stop_reason: str | None = None
     """None when the run reached its end; else why it stopped early."""
+    result: object = None
+    """What the ``finish`` callback of :func:`simulate` returned (None without one)."""
 
     @property
     def completed(self) -> bool:
@@ -46,7 +48,7 @@ class RunLog:
 
 
 def simulate(diagram, simulator_config, duration: float, *, log_period: float,
-             initialize=None, progress: bool = False, chunk: float = 0.1,
+             initialize=None, finish=None, progress: bool = False, chunk: float = 0.1,
              description: str = "simulating") -> RunLog:
     """Simulate ``diagram`` for ``duration`` s, logging every exported output port.
 
@@ -62,6 +64,9 @@ def simulate(diagram, simulator_config, duration: float, *, log_period: float,
         Period of the logged samples (s).
     initialize : callable, optional
         ``initialize(diagram, diagram_context)`` sets initial conditions beyond the defaults.
+    finish : callable, optional
+        ``finish(diagram, diagram_context)`` reads what it needs from the final context
+        of a run that reached its end; its value becomes ``RunLog.result``.
     progress : bool
         Show a progress bar over simulated time on stderr.
     chunk : float
@@ -89,6 +94,7 @@ def simulate(diagram, simulator_config, duration: float, *, log_period: float,
     prime_holds(diagram, diagram.GetMyMutableContextFromRoot(context))
     stop_reason = None
     bar = tqdm(total=round(duration, 6), unit="s", desc=description, disable=not progress,
+               mininterval=0.5, leave=False,
                bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s simulated [{elapsed}<{remaining}]")
     start = time.perf_counter()
     try:
@@ -100,8 +106,7 @@ def simulate(diagram, simulator_config, duration: float, *, log_period: float,
             if not np.all(np.isfinite(context.get_continuous_state_vector().CopyToVector())):
                 stop_reason = f"diverged: the state is not finite at t = {t:.3f} s"
                 break
-            bar.n = t
-            bar.refresh()
+            bar.update(t - bar.n)
     except KeyboardInterrupt:
         stop_reason = f"interrupted at t = {context.get_time():.3f} s"
     except RuntimeError as e:
@@ -110,8 +115,11 @@ def simulate(diagram, simulator_config, duration: float, *, log_period: float,
         bar.close()
     wall = time.perf_counter() - start
     signals = _collect(loggers, context)
+    result = None
+    if finish is not None and stop_reason is None:
+        result = finish(diagram, diagram.GetMyContextFromRoot(context))
     return RunLog(signals=signals, duration_s=float(context.get_time()), requested_s=duration,
-                  wall_time_s=wall, stop_reason=stop_reason)
+                  wall_time_s=wall, stop_reason=stop_reason, result=result)
 
 
 def prime_holds(diagram, context) -> None:

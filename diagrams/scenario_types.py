@@ -26,6 +26,7 @@ __all__ = [
     "KinematicError",
     "CalibrationMotion",
     "PumaCalibrationScenario",
+    "CalibrationError",
     "HybridControl",
     "PumaHybridScenario",
     "SCENARIO_KINDS",
@@ -371,6 +372,25 @@ class PumaCalibrationScenario:
 
 
 @dc.dataclass
+class CalibrationError:
+    """A deliberate error on the calibration the hybrid controller uses (CH §5, reason 2).
+
+    The estimated camera is turned about its optical centre and moved, in its own axes
+    (x along I, y along J, z along the optical axis).
+    """
+
+    rotation_deg: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Rotation vector (deg)."""
+    translation_m: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Displacement of the optical centre (m)."""
+
+    def validate(self, key: str) -> None:
+        """Check the sizes."""
+        _require_length(self.rotation_deg, 3, f"{key}.rotation_deg")
+        _require_length(self.translation_m, 3, f"{key}.translation_m")
+
+
+@dc.dataclass
 class HybridControl:
     """The hybrid vision/position loop of CH §5 and its task."""
 
@@ -398,11 +418,14 @@ class HybridControl:
     """Largest damping of the damped least-squares joint-velocity solution."""
     calibration_file: str = ""
     """Saved calibration (JSON of ``vservo calibrate --json``); empty: run the calibration."""
+    calibration_error: CalibrationError = dc.field(default_factory=CalibrationError)
+    """Deliberate error added to the calibration before the controller uses it."""
 
     def validate(self, key: str = "hybrid") -> None:
         """Check the target, gains and durations."""
         _require_length(self.target_px, 2, f"{key}.target_px")
-        _require_positive([self.distance_m], f"{key}.distance_m")
+        _require(self.distance_m > 0, f"{key}.distance_m",
+                 f"{self.distance_m:g} m puts the target behind the camera (must be > 0)")
         _require_positive([self.gain, self.orientation_gain], f"{key}.gain/orientation_gain")
         _require_positive([self.tolerance_px, self.tolerance_m],
                           f"{key}.tolerance_px/tolerance_m")
@@ -410,6 +433,7 @@ class HybridControl:
                           f"{key}.open_loop_s/settle_s/ray_duration_s")
         _require(self.ray_travel_m >= 0, f"{key}.ray_travel_m", "must be >= 0")
         _require(self.damping >= 0, f"{key}.damping", "must be >= 0")
+        self.calibration_error.validate(f"{key}.calibration_error")
 
 
 @dc.dataclass

@@ -14,7 +14,8 @@ generic in the scalar type of the point (float, AutoDiffXd, symbolic Expression)
 import dataclasses as dc
 
 import numpy as np
-from pydrake.math import inv
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RotationMatrix, inv
 
 from vservo.systems.camera import CameraConfig
 
@@ -26,6 +27,8 @@ __all__ = [
     "ch_image_jacobian",
     "ch_hybrid_jacobian",
     "ch_hybrid_jacobian_inverse",
+    "camera_axes",
+    "perturb_ch_parameters",
 ]
 
 
@@ -106,3 +109,43 @@ def ch_hybrid_jacobian(I, J, d_I, p: CHParameters):
 def ch_hybrid_jacobian_inverse(I, J, d_I, p: CHParameters):
     """Inverse of :func:`ch_hybrid_jacobian` (scalar-generic)."""
     return inv(ch_hybrid_jacobian(I, J, d_I, p))
+
+
+def camera_axes(p: CHParameters) -> np.ndarray:
+    """Approximate camera axes [x_C, y_C, a] (columns) recovered from H, V and a.
+
+    x_C is H with its a component removed (CH eq. 4), y_C = a x x_C; exact for parameters
+    of a pinhole camera, close for estimated ones.
+    """
+    x = p.H - (p.H @ p.a) * p.a
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(p.a, x), p.a])
+
+
+def perturb_ch_parameters(p: CHParameters, rotation_deg, translation_m) -> CHParameters:
+    """The same camera turned about its optical centre and moved: a deliberate error.
+
+    Parameters
+    ----------
+    p : CHParameters
+        The camera.
+    rotation_deg : array-like (3,)
+        Rotation vector in the camera's axes (x along I, y along J, z along a), degrees.
+    translation_m : array-like (3,)
+        Displacement of the optical centre in the camera's axes (m).
+
+    Returns
+    -------
+    CHParameters
+        H, V, a turned by the rotation; C_H, C_V, C_a of the moved centre (CH eq. 6).
+
+    """
+    axes = camera_axes(p)
+    rotvec = np.radians(np.asarray(rotation_deg, dtype=float))
+    angle = float(np.linalg.norm(rotvec))
+    R_cam = (RotationMatrix(AngleAxis(angle, rotvec / angle)).matrix() if angle > 0
+             else np.eye(3))
+    R = axes @ R_cam @ axes.T
+    C = p.C + axes @ np.asarray(translation_m, dtype=float)
+    H, V, a = R @ p.H, R @ p.V, R @ p.a
+    return CHParameters(H=H, V=V, a=a, C_H=float(C @ H), C_V=float(C @ V), C_a=float(C @ a))

@@ -15,6 +15,8 @@ from pydrake import symbolic
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from vservo.systems.scalars import to_float
+
 __all__ = [
     "TargetTrajectory",
     "CircleTarget",
@@ -182,9 +184,7 @@ def TargetGenerator_(T):
             Impl._construct(self, other._trajectory, converter=converter)
 
         def _calc(self, context, output):
-            t = context.get_time()
-            value = self._trajectory(t if isinstance(t, float) else t.value())
-            output.SetFromVector(value)
+            output.SetFromVector(self._trajectory(to_float(context.get_time())))
 
     return Impl
 

@@ -45,3 +45,22 @@ def vservo_json(vservo):
         return json.loads(result.stdout)
 
     return run
+
+
+@pytest.fixture(scope="session")
+def calibration_run():
+    """The puma-calibration scenario's run with the rendered camera (shared: it is slow)."""
+    from vservo.diagrams.puma import RunCalibration
+    from vservo.diagrams.scenario import load_scenario
+
+    return RunCalibration(load_scenario("puma-calibration"))
+
+
+@pytest.fixture(scope="session")
+def hybrid_run():
+    """The puma-hybrid scenario's whole sequence with the rendered camera (shared)."""
+    from vservo.diagrams.puma_hybrid import RunHybrid
+    from vservo.diagrams.scenario import load_scenario
+
+    scenario = load_scenario("puma-hybrid")
+    return scenario, RunHybrid(scenario)

@@ -13,10 +13,10 @@ robot:
   torque_limits: false
 camera:
   preset: puma-oblique
-# Chosen: roots -10 and -40 1/s on every joint, as for the planar arm.
+# Chosen: roots -20 and -80 1/s on every joint, as for the planar arm.
 inner_loop:
-  Kp: [400.0, 400.0, 400.0, 400.0, 400.0, 400.0]
-  Kv: [50.0, 50.0, 50.0, 50.0, 50.0, 50.0]
+  Kp: [1600.0, 1600.0, 1600.0, 1600.0, 1600.0, 1600.0]
+  Kv: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
 timing:
   T_c: 0.0025
   T_v: 0.05

@@ -14,8 +14,8 @@ robot:
 camera:
   preset: puma-oblique
 inner_loop:
-  Kp: [400.0, 400.0, 400.0, 400.0, 400.0, 400.0]
-  Kv: [50.0, 50.0, 50.0, 50.0, 50.0, 50.0]
+  Kp: [1600.0, 1600.0, 1600.0, 1600.0, 1600.0, 1600.0]
+  Kv: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]
 timing:
   T_c: 0.0025
   T_v: 0.05
@@ -39,7 +39,17 @@ kinematic_error:
     - [0.0, -0.002, 0.0]
     - [0.0, 0.0, 0.0]
     - [0.0, 0.0, 0.0]
+# CH section 5 lists three reasons why open-loop positioning misses: kinematic error,
+# calibration error, camera-model error. The kinematic error above is absorbed by the
+# calibration almost entirely (the 11 linear parameters fit any locally affine
+# distortion of the workspace: it alone leaves ~0.1 px), so the controller's
+# calibration is also deliberately off, as if from an earlier, noisier calibration:
+# turned 0.12 / -0.1 / 0.3 deg about the camera's x / y / z axes and 2 mm / 1 mm / 1 cm
+# off in its centre. The open loop then misses by about 5 px; the closed loop removes it.
 hybrid:
+  calibration_error:
+    rotation_deg: [0.12, -0.1, 0.3]
+    translation_m: [0.002, -0.001, 0.01]
   target_px: [300.0, 200.0]
   distance_m: 1.6
   gain: 4.0

@@ -1,0 +1,68 @@
+"""Figures of a hybrid run (CH §5): errors against time by phase, the image path, the 3-D path."""
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from vservo.analysis.run_figures import save_figure
+from vservo.diagrams.puma_hybrid import HybridRun
+
+__all__ = ["save_hybrid_figures"]
+
+
+def _mark_phases(ax, run: HybridRun, ray_duration: float) -> None:
+    task = run.task
+    spans = ((0.0, task.t_close, "open loop", "0.92"),
+             (task.t_close, task.t_ray, "closed loop", "1.0"),
+             (task.t_ray, task.t_ray + ray_duration, "along the ray", "0.85"))
+    for start, end, label, shade in spans:
+        ax.axvspan(start, end, color=shade, zorder=0)
+        ax.text(0.5 * (start + end), 1.0, label, transform=ax.get_xaxis_transform(),
+                ha="center", va="bottom", fontsize=8)
+
+
+def save_hybrid_figures(run: HybridRun, out_dir, *, target_px, width: int, height: int,
+                        ray_duration: float) -> list[str]:
+    """Write ``errors.png``, ``image_path.png`` and ``path_3d.png``; return the paths."""
+    s, t = run.log.signals, run.log.signals["time"]
+    target = np.asarray(target_px)
+    paths = []
+
+    fig = Figure(figsize=(8, 5.2))
+    ax_px, ax_d = fig.subplots(2, 1, sharex=True)
+    ax_px.plot(t, s["feature"][:, 0] - target[0], label="I - I* (measured)")
+    ax_px.plot(t, s["feature"][:, 1] - target[1], label="J - J* (measured)")
+    ax_px.set_ylabel("image error (px)")
+    ax_px.legend(loc="upper right", fontsize=8)
+    ax_d.plot(t, 1e3 * (s["task"][:, 2] - s["reference"][:, 2]), label="d_I - d_I* (encoders)")
+    ax_d.set(xlabel="t (s)", ylabel="depth error (mm)")
+    ax_d.legend(loc="upper right", fontsize=8)
+    for ax in (ax_px, ax_d):
+        _mark_phases(ax, run, ray_duration)
+    fig.tight_layout()
+    paths.append(out_dir / "errors.png")
+    save_figure(fig, paths[-1])
+
+    fig = Figure(figsize=(6, 5.4))
+    ax = fig.subplots()
+    ax.plot(s["feature_true"][:, 0], s["feature_true"][:, 1], lw=1, label="tool centre")
+    ax.plot(*s["feature_true"][0], "o", color="C0")
+    ax.plot(*target, "+", color="r", ms=14, label="target (I*, J*)")
+    ax.set(xlim=(0, width), ylim=(height, 0), xlabel="I (px)", ylabel="J (px)",
+           aspect="equal", title="Tool centre in the image")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out_dir / "image_path.png")
+    save_figure(fig, paths[-1])
+
+    fig = Figure(figsize=(6, 5.4))
+    ax = fig.add_subplot(projection="3d")
+    p = s["tool_position"]
+    ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1)
+    ax.scatter(*p[0], color="C0", label="start")
+    ax.scatter(*run.task.point, color="r", marker="+", s=80, label="open-loop target (eq. 15)")
+    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="Tool centre in the world")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out_dir / "path_3d.png")
+    save_figure(fig, paths[-1])
+    return [str(p) for p in paths]

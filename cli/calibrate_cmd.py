@@ -1,0 +1,133 @@
+"""``vservo calibrate``: CH's camera calibration from a scenario's motion or a user's points."""
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from vservo.cli.output import print_json, print_table
+from vservo.diagrams.puma import RunCalibration
+from vservo.diagrams.scenario import load_scenario
+from vservo.diagrams.scenario_types import PumaCalibrationScenario, PumaHybridScenario
+from vservo.systems.calibration import calibrate
+
+__all__ = ["register", "read_points_csv", "COLUMNS"]
+
+COLUMNS = ("x", "y", "z", "I", "J")
+"""Header of a calibration CSV: world point (m) and its image coordinates (pixels)."""
+
+
+def register(sub) -> None:
+    """Add the ``calibrate`` command."""
+    p = sub.add_parser("calibrate", help="calibrate a camera (CH eq. 9-12): from a scenario's "
+                       "calibration motion, or from your own points (--points FILE.csv)")
+    p.add_argument("scenario", metavar="SCENARIO", nargs="?", default=None,
+                   help="a scenario with a calibration motion (puma-calibration, puma-hybrid)")
+    p.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="KEY=VALUE", help="override a scenario value (repeatable)")
+    p.add_argument("--points", metavar="FILE.csv", default=None,
+                   help="calibrate from a CSV with the header x,y,z,I,J (m, pixels)")
+    p.add_argument("--noise-px", type=float, default=None, metavar="S",
+                   help="Gaussian noise added to the measured image coordinates (px)")
+    p.add_argument("--seed", type=int, default=None, metavar="N",
+                   help="seed of the point layout and of the noise")
+    p.add_argument("--camera", choices=("rendered", "analytic"), default=None,
+                   help="rendered camera and feature extractor, or analytic projection")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_calibrate)
+
+
+def read_points_csv(path) -> tuple[np.ndarray, np.ndarray]:
+    """Read calibration points from a CSV with the header x,y,z,I,J.
+
+    Raises
+    ------
+    ValueError
+        Naming the file and, for a bad cell, the line and the column.
+
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file")
+    with open(path, newline="") as handle:
+        reader = csv.reader(handle)
+        header = next(reader, None)
+        if header is None:
+            raise ValueError(f"{path}: empty file (expected the header {','.join(COLUMNS)})")
+        header = [h.strip() for h in header]
+        missing = [c for c in COLUMNS if c not in header]
+        if missing:
+            raise ValueError(f"{path}: missing column(s) {', '.join(missing)} "
+                             f"(the header must be {','.join(COLUMNS)})")
+        index = [header.index(c) for c in COLUMNS]
+        rows = []
+        for line, row in enumerate(reader, start=2):
+            if not any(cell.strip() for cell in row):
+                continue
+            if len(row) < len(header):
+                raise ValueError(f"{path}: line {line}: {len(row)} cells, expected "
+                                 f"{len(header)}")
+            values = []
+            for column, i in zip(COLUMNS, index, strict=True):
+                try:
+                    values.append(float(row[i]))
+                except ValueError:
+                    raise ValueError(f"{path}: line {line}: '{row[i].strip()}' in column "
+                                     f"{column} is not a number") from None
+            rows.append(values)
+    data = np.array(rows, dtype=float).reshape(-1, 5)
+    return data[:, :3], data[:, 3:]
+
+
+def _calibrate(args) -> int:
+    if args.points and args.scenario:
+        raise ValueError("give either a SCENARIO or --points FILE.csv, not both")
+    if args.points:
+        P, IJ = read_points_csv(args.points)
+        try:
+            result = calibrate(P, IJ)
+        except ValueError as e:
+            raise ValueError(f"{args.points}: {e}") from None
+        return _report(result.as_dict(), None, None, args)
+    if not args.scenario:
+        raise ValueError("give a SCENARIO (e.g. puma-calibration) or --points FILE.csv")
+    overrides = list(args.overrides)
+    if args.noise_px is not None:
+        overrides.append(f"calibration.noise_px={args.noise_px}")
+    if args.seed is not None:
+        overrides.append(f"calibration.seed={args.seed}")
+    if args.camera:
+        overrides.append(f"simulation.camera={args.camera}")
+    scenario = load_scenario(args.scenario, overrides)
+    if not isinstance(scenario, PumaCalibrationScenario | PumaHybridScenario):
+        raise ValueError(f"scenario '{scenario.name}' has no calibration motion "
+                         "(use puma-calibration or puma-hybrid)")
+    run = RunCalibration(scenario, progress=not args.json)
+    if run.result is None:
+        raise RuntimeError(f"the calibration run {run.log.stop_reason}")
+    return _report(run.result.as_dict(), run.truth.as_dict() | {"C": run.truth.C.tolist()},
+                   run.errors(), args)
+
+
+def _report(estimate: dict, truth: dict | None, errors: dict | None, args) -> int:
+    out = dict(estimate)
+    if truth is not None:
+        out["truth"], out["errors"] = truth, errors
+    if args.json:
+        print_json(out)
+        return 0
+    rows = [[k, np.round(estimate[k], 6).tolist() if isinstance(estimate[k], list)
+             else estimate[k], "" if truth is None or k not in truth
+             else np.round(truth[k], 6).tolist() if isinstance(truth[k], list) else truth[k]]
+            for k in ("H", "V", "a", "C_H", "C_V", "C_a", "C")]
+    print_table(rows, headers=("", "estimate", "truth" if truth else ""))
+    print(f"normalised by {estimate['normalised_by']}; {estimate['points']} points; "
+          f"reprojection RMS {estimate['reprojection_rms_px']:.3f} px; condition number "
+          f"{estimate['condition_number']:.3g}")
+    print(f"I and J systems disagree on a by {estimate['a_disagreement_deg']:.3f} deg and on "
+          f"C_a by {estimate['C_a_disagreement']:.4g} m (CH section 3, issue 3)")
+    if errors:
+        print(f"errors: camera centre {1e3 * errors['camera_centre_m']:.2f} mm, a "
+              f"{errors['a_angle_deg']:.3f} deg; the true camera reprojects the recorded "
+              f"points with {errors['true_camera_reprojection_rms_px']:.3f} px RMS")
+    return 0

@@ -1,0 +1,281 @@
+"""Hybrid vision/position control of the PUMA 560 (CH §4-5) as a Drake diagram, and its run.
+
+The sequence of CH: (1) calibrate the camera (CH §3, :mod:`vservo.diagrams.puma`) or load
+a saved calibration; (2) position the tool centre open loop on the projection ray of the
+target pixel (I*, J*) at distance d_I* (CH eq. 15, inverse kinematics in the controller's
+model, orientation held); (3) close the hybrid loop -- I, J from vision, d_I from the
+encoders, CH eq. 18 -- until the error is within tolerance; (4) move d_I* out along the
+ray and back while (I*, J*) is held. A PhaseSwitch hands the inner loop from the joint
+plan to the hybrid law when the open-loop move has settled.
+
+Multirate, the hybrid law is CH's resolved-rate loop at the vision period: it runs when
+an image arrives, on the state sampled then, and its joint velocity is held (qddot_d = 0).
+Continuous, it runs all the time with its differentiated acceleration (the
+idealisation that ``vservo analyze`` linearises).
+"""
+
+import dataclasses as dc
+import json
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+
+from vservo.diagrams.puma import (
+    AddJointPlan,
+    AddPumaLoop,
+    CalibrationRun,
+    RunCalibration,
+    controller_model,
+    export_loop_outputs,
+)
+from vservo.diagrams.runner import RunLog, simulate
+from vservo.diagrams.scenario_types import PumaHybridScenario
+from vservo.diagrams.scene import initial_positions, robot_parameters
+from vservo.systems.ch_projection import (
+    CHParameters,
+    ch_parameters_from_camera,
+    perturb_ch_parameters,
+)
+from vservo.systems.hybrid_control import HybridOuterLoop
+from vservo.systems.motion_plan import DwellPlan, plan_dwell_motion
+from vservo.systems.open_loop import ch_open_loop_point
+from vservo.systems.phase_switch import PhaseSwitch
+from vservo.systems.ray_reference import RayReference
+from vservo.systems.tool_ik import UnreachableError, tool_ik
+from vservo.systems.vision_sampling import AddSampleAndHold
+
+__all__ = [
+    "HybridTask",
+    "plan_hybrid_task",
+    "load_calibration",
+    "MakeHybridDiagram",
+    "HybridRun",
+    "RunHybrid",
+    "hybrid_errors",
+    "OPEN_LOOP_REST_S",
+    "FINAL_HOLD_S",
+]
+
+OPEN_LOOP_REST_S = 0.5
+"""Rest after the open-loop move, during which its image error is measured (s)."""
+
+FINAL_HOLD_S = 0.5
+"""Hold after the ray motion (s)."""
+
+
+def load_calibration(path) -> CHParameters:
+    """Read H, V, a, C_H, C_V, C_a from a JSON file written by ``vservo calibrate --json``."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+        return CHParameters(H=np.array(data["H"], float), V=np.array(data["V"], float),
+                            a=np.array(data["a"], float), C_H=float(data["C_H"]),
+                            C_V=float(data["C_V"]), C_a=float(data["C_a"]))
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such calibration file") from None
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{path}: not a calibration (JSON with H, V, a, C_H, C_V, C_a): "
+                         f"{e}") from None
+
+
+@dc.dataclass
+class HybridTask:
+    """The planned task: where the tool goes open loop and when each phase starts."""
+
+    camera: CHParameters
+    """The calibration the controller uses."""
+    point: np.ndarray
+    """World point of CH eq. 15 for (I*, J*, d_I*), in the controller's belief (m)."""
+    q_target: np.ndarray
+    """Joint configuration of the open-loop move (rad)."""
+    rotation: np.ndarray
+    """Tool orientation held throughout (world, 3 x 3)."""
+    plan: DwellPlan
+    """The open-loop move and its rest."""
+    t_close: float
+    """When the hybrid loop takes over (s)."""
+    t_ray: float
+    """When the ray motion starts (s)."""
+    t_end: float
+    """End of the run (s)."""
+
+
+def plan_hybrid_task(scenario: PumaHybridScenario, camera: CHParameters,
+                     model=None) -> HybridTask:
+    """Check the target and plan the open-loop move; fail before any simulation.
+
+    Raises
+    ------
+    ValueError
+        If the target pixel is outside the image, the distance puts it behind the camera,
+        or the tool cannot reach the target or the ray (outside the workspace).
+
+    """
+    hybrid, cam = scenario.hybrid, scenario.camera
+    I, J = hybrid.target_px
+    if not (0 <= I <= cam.width - 1 and 0 <= J <= cam.height - 1):
+        raise ValueError(f"hybrid.target_px ({I:g}, {J:g}) is outside the "
+                         f"{cam.width} x {cam.height} image")
+    if not hybrid.distance_m > 0:
+        raise ValueError(f"hybrid.distance_m = {hybrid.distance_m:g} m puts the target "
+                         "behind the camera")
+    model = model or controller_model(scenario)
+    frame = robot_parameters(scenario).tool_frame
+    q0 = initial_positions(scenario)
+    rotation = model.pose(q0, frame).rotation()
+    point = ch_open_loop_point(I, J, hybrid.distance_m, camera)            # CH eq. 15
+    try:
+        q_target = tool_ik(model, frame, point, rotation, q0)
+        q = q_target
+        for d in np.linspace(hybrid.distance_m, hybrid.distance_m + hybrid.ray_travel_m, 4):
+            q = tool_ik(model, frame, ch_open_loop_point(I, J, d, camera), rotation, q)
+    except UnreachableError as e:
+        raise ValueError(f"the target (I*, J*) = ({I:g}, {J:g}) px at d_I* from "
+                         f"{hybrid.distance_m:g} to {hybrid.distance_m + hybrid.ray_travel_m:g}"
+                         f" m is outside the workspace: {e}") from None
+    plan = plan_dwell_motion(q0, [q_target], hybrid.open_loop_s, OPEN_LOOP_REST_S)
+    t_close = plan.duration
+    t_ray = t_close + hybrid.settle_s
+    return HybridTask(camera=camera, point=point, q_target=q_target,
+                      rotation=rotation.matrix(), plan=plan, t_close=t_close, t_ray=t_ray,
+                      t_end=t_ray + hybrid.ray_duration_s + FINAL_HOLD_S)
+
+
+def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
+                      camera: str | None = None, sampling: str | None = None,
+                      phases: bool = True):
+    """Build the hybrid vision/position diagram.
+
+    Parameters
+    ----------
+    scenario : PumaHybridScenario
+        The scenario.
+    task : HybridTask
+        From :func:`plan_hybrid_task`.
+    camera, sampling : str, optional
+        As for the Kelly diagram; the scenario's by default.
+    phases : bool
+        The whole sequence (True), or the hybrid loop alone from t = 0 holding the target
+        (no ray motion): the equilibrium that ``vservo analyze`` linearises.
+
+    Returns
+    -------
+    Diagram
+        Exports ``PUMA_OUTPUTS`` and ``task`` (measured [I, J, d_I]), ``reference``.
+
+    """
+    camera = camera or scenario.simulation.camera
+    sampling = sampling or scenario.simulation.sampling
+    timing, hybrid = scenario.timing, scenario.hybrid
+    multirate = sampling == "multirate"
+    builder = DiagramBuilder()
+    model = controller_model(scenario)
+    loop = AddPumaLoop(builder, scenario, model, camera=camera, sampling=sampling)
+    state = loop.scene.plant.get_state_output_port()
+    reference = builder.AddSystem(RayReference(
+        hybrid.target_px, hybrid.distance_m, hybrid.ray_travel_m if phases else 0.0,
+        task.t_ray, hybrid.ray_duration_s))
+    reference.set_name("reference")
+    law = builder.AddSystem(HybridOuterLoop(
+        model, robot_parameters(scenario).tool_frame, task.camera, hybrid.gain,
+        hybrid.orientation_gain, task.rotation, hybrid.damping,
+        feedforward_acceleration=not multirate))
+    law.set_name("hybrid_loop")
+    builder.Connect(loop.feature, law.feature_input)
+    if multirate:
+        offset = timing.latency_steps * timing.T_c
+        builder.Connect(AddSampleAndHold(builder, state, timing.T_v, offset=offset,
+                                         name="image_time_state"), law.state_input)
+        builder.Connect(AddSampleAndHold(builder, reference.reference_output, timing.T_v,
+                                         offset=offset, name="image_time_reference"),
+                        law.reference_input)
+    else:
+        builder.Connect(state, law.state_input)
+        builder.Connect(reference.reference_output, law.reference_input)
+    if phases:
+        switch = builder.AddSystem(PhaseSwitch(2 * model.n, task.t_close))
+        switch.set_name("phase_switch")
+        builder.Connect(AddJointPlan(builder, task.plan, timing.T_c), switch.before_input)
+        builder.Connect(law.desired_output, switch.after_input)
+        builder.Connect(switch.output, loop.inner_loop.desired_input)
+    else:
+        builder.Connect(law.desired_output, loop.inner_loop.desired_input)
+    export_loop_outputs(builder, loop)
+    builder.ExportOutput(law.task_output, "task")
+    builder.ExportOutput(reference.reference_output, "reference")
+    diagram = builder.Build()
+    diagram.set_name(scenario.name or "puma-hybrid")
+    return diagram
+
+
+@dc.dataclass
+class HybridRun:
+    """The outcome of :func:`RunHybrid`."""
+
+    task: HybridTask
+    """The planned task."""
+    calibration: CalibrationRun | None
+    """The calibration run of step 1 (None when a saved calibration was loaded)."""
+    log: RunLog
+    """The log of steps 2-4."""
+
+
+def RunHybrid(scenario: PumaHybridScenario, *, camera: str | None = None,
+              sampling: str | None = None, progress: bool = False,
+              calibration: CalibrationRun | None = None) -> HybridRun:
+    """Run the whole CH sequence: calibrate (or load), position open loop, close, move.
+
+    A ``calibration`` run of this scenario may be passed in to skip step 1.
+    """
+    if scenario.hybrid.calibration_file and calibration is None:
+        params = load_calibration(scenario.hybrid.calibration_file)
+    else:
+        calibration = calibration or RunCalibration(
+            scenario, camera=camera, progress=progress,
+            description=f"{scenario.name} (step 1: calibration)")
+        if calibration.result is None:
+            raise RuntimeError(f"the calibration run {calibration.log.stop_reason}")
+        params = calibration.result.params
+    error = scenario.hybrid.calibration_error
+    params = perturb_ch_parameters(params, error.rotation_deg, error.translation_m)
+    task = plan_hybrid_task(scenario, params)
+    diagram = MakeHybridDiagram(scenario, task, camera=camera, sampling=sampling)
+    log = simulate(diagram, scenario.simulation.simulator, task.t_end,
+                   log_period=scenario.simulation.log_period, progress=progress,
+                   description=f"{scenario.name} (steps 2-4)")
+    return HybridRun(task=task, calibration=calibration, log=log)
+
+
+def hybrid_errors(run: HybridRun, scenario: PumaHybridScenario) -> dict:
+    """Image and depth errors over the phases (the numbers of ``vservo run --json``).
+
+    Image errors are those the camera measures (the held feature); depth errors those
+    the encoders measure (the controlled d_I). ``final_true_*`` are the same at the end
+    of the settling phase against the truth: the analytic image of the true tool and its
+    true distance, which kinematic and calibration errors keep apart from the measured.
+    """
+    s, task = run.log.signals, run.task
+    t = s["time"]
+    target = np.asarray(scenario.hybrid.target_px)
+    image_error = np.linalg.norm(s["feature"] - target, axis=1)
+    depth_error = s["reference"][:, 2] - s["task"][:, 2]
+
+    def at(time):
+        return min(int(np.searchsorted(t, time)), len(t) - 1)
+
+    ray = (t >= task.t_ray) & (t <= task.t_ray + scenario.hybrid.ray_duration_s)
+    truth = ch_parameters_from_camera(scenario.camera)
+    true_depth = s["tool_position"] @ truth.a - truth.C_a
+    return {
+        "open_loop_error_px": float(image_error[at(task.t_close) - 1]),
+        "final_error_px": float(image_error[at(task.t_ray) - 1]),
+        "final_depth_error_m": float(abs(depth_error[at(task.t_ray) - 1])),
+        "ray_motion_max_error_px": float(image_error[ray].max()) if ray.any() else None,
+        "ray_motion_travel_m": float(np.ptp(s["task"][ray, 2])) if ray.any() else 0.0,
+        "final_true_image_error_px": float(np.linalg.norm(
+            s["feature_true"][at(task.t_ray) - 1] - target)),
+        "final_true_depth_error_m": float(abs(scenario.hybrid.distance_m
+                                              - true_depth[at(task.t_ray) - 1])),
+        "true_depth_travel_m": float(np.ptp(true_depth[ray])) if ray.any() else 0.0,
+    }

@@ -1,0 +1,163 @@
+"""Hybrid vision/position control of CH §5: I, J by vision, d by the joint encoders.
+
+The controlled variables are s = [I, J, d_I]: the tool centre's image coordinates,
+measured by the camera, and its distance from the optical centre along the axis,
+d_I = a . P - C_a (CH eq. 14), computed from forward kinematics of the measured joints,
+never from the image. The resolved-rate law drives s to a reference s*(t):
+
+    e = s* - s
+    v = J_CH^-1 (ds*/dt + gain e)                      (CH eq. 16-18, resolved rate)
+
+with J_CH the hybrid Jacobian of CH eq. 18 built from the (estimated) calibration at the
+measured (I, J, d_I). The tool's orientation is held by w = k_R vee(R* R^T), and the
+spatial velocity [w; v] becomes joint velocities by damped least squares on the tool's
+Jacobian (damping only near singularities). For the continuous idealisation the law's
+time derivative gives qddot_d, with the feature rate estimated through the Jacobians
+(ds/dt = J_CH J_v qdot, as Kelly eq. 10 does); then, with exact models, the closed loop
+is block-triangular and its eigenvalues are those of the inner loop, of -k_R and of
+-gain J_true J_est^-1.
+"""
+
+import numpy as np
+from pydrake.math import inv
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from vservo.systems.ch_projection import CHParameters, ch_hybrid_jacobian
+from vservo.systems.robot_model import RobotModel
+from vservo.systems.scalars import to_float
+
+__all__ = [
+    "hybrid_task_velocity",
+    "orientation_error",
+    "damped_least_squares",
+    "hybrid_jacobian_rate",
+    "HybridOuterLoop",
+    "HybridOuterLoop_",
+]
+
+
+def hybrid_task_velocity(J_CH, s_ref_dot, e, gain):
+    """Tool-centre velocity v = J_CH^-1 (ds*/dt + gain e) (CH eq. 18, resolved rate)."""
+    return inv(J_CH) @ (s_ref_dot + gain * e)
+
+
+def orientation_error(R_ref, R):
+    """Vee of the skew part of R_ref R^T: the rotation (axis times sin angle) still to go."""
+    E = R_ref @ R.T
+    return 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+
+
+def damped_least_squares(J, V, damping: float, threshold: float = 0.05):
+    """Joint velocities qdot = J^T (J J^T + mu^2 I)^-1 V, damped only near singularities.
+
+    mu^2 = damping^2 (1 - (sigma_min / threshold)^2) when the smallest singular value
+    sigma_min of J is below ``threshold``, else 0 (the exact inverse).
+    """
+    values = np.array([[to_float(x) for x in row] for row in J])
+    sigma_min = np.linalg.svd(values, compute_uv=False)[-1]
+    mu2 = damping**2 * (1.0 - (sigma_min / threshold) ** 2) if sigma_min < threshold else 0.0
+    return J.T @ (inv(J @ J.T + mu2 * np.eye(J.shape[0])) @ V)
+
+
+def hybrid_jacobian_rate(I, J, d_I, s_dot, p: CHParameters):
+    """Time derivative of the hybrid Jacobian of CH eq. 18 along ds/dt = s_dot."""
+    I_dot, J_dot, d_dot = s_dot
+    row_I = -(p.a * I_dot) / d_I - (p.H - p.a * I) * d_dot / d_I**2
+    row_J = -(p.a * J_dot) / d_I - (p.V - p.a * J) * d_dot / d_I**2
+    return np.vstack([row_I, row_J, 0.0 * p.a])
+
+
+@TemplateSystem.define("HybridOuterLoop_")
+def HybridOuterLoop_(T):
+    """Scalar-generic hybrid outer loop; see :class:`HybridOuterLoop`."""
+
+    class Impl(LeafSystem_[T]):
+        """Resolved-rate hybrid vision/position law (CH §5) to joint velocity and acceleration.
+
+        .. pydrake_system::
+
+            name: HybridOuterLoop
+            input_ports:
+            - feature
+            - state
+            - reference
+            output_ports:
+            - desired
+            - task
+
+        ``feature`` is the measured [I, J]; ``state`` the measured [q, qdot]; ``reference``
+        [s*, ds*/dt, d2s*/dt2] with s* = [I*, J*, d_I*]. ``desired`` is [qdot_d, qddot_d]
+        (qddot_d zero unless ``feedforward_acceleration``); ``task`` the measured
+        s = [I, J, d_I], d_I from the encoders.
+        """
+
+        def _construct(self, model: RobotModel, frame: str, camera: CHParameters,
+                       gain: float, orientation_gain: float, R_ref, damping: float,
+                       feedforward_acceleration: bool, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self._args = (model, frame, camera, float(gain), float(orientation_gain),
+                          np.asarray(R_ref, dtype=float), float(damping),
+                          bool(feedforward_acceleration))
+            self._model = model.ToScalarType(T)
+            n = self._n = model.n
+            self.feature_input = self.DeclareVectorInputPort("feature", 2)
+            self.state_input = self.DeclareVectorInputPort("state", 2 * n)
+            self.reference_input = self.DeclareVectorInputPort("reference", 9)
+            tickets = {self.input_port_ticket(p.get_index()) for p in
+                       (self.feature_input, self.state_input, self.reference_input)}
+            self.desired_output = self.DeclareVectorOutputPort(
+                "desired", 2 * n, self._calc_desired, prerequisites_of_calc=tickets)
+            self.task_output = self.DeclareVectorOutputPort(
+                "task", 3, self._calc_task, prerequisites_of_calc=tickets)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, *other._args, converter=converter)
+
+        def _task(self, context):
+            """Measured s = [I, J, d_I]: vision for I, J; encoders for d_I (CH eq. 14)."""
+            camera = self._args[2]
+            q = self.state_input.Eval(context)[: self._n]
+            P = self._model.position(q, self._args[1])
+            feature = self.feature_input.Eval(context)
+            return np.array([feature[0], feature[1], P @ camera.a - camera.C_a])
+
+        def _calc_task(self, context, output):
+            output.SetFromVector(self._task(context))
+
+        def _calc_desired(self, context, output):
+            model, frame, camera, gain, k_R, R_ref, damping, feedforward = self._args
+            n = self._n
+            x = self.state_input.Eval(context)
+            q, qdot = x[:n], x[n:]
+            reference = self.reference_input.Eval(context)
+            s = self._task(context)
+            e = reference[:3] - s
+            J_CH = ch_hybrid_jacobian(s[0], s[1], s[2], camera)              # CH eq. 18
+            v = hybrid_task_velocity(J_CH, reference[3:6], e, gain)
+            R = self._model.pose(q, frame).rotation().matrix()
+            w = k_R * orientation_error(R_ref, R)
+            J_G = self._model.spatial_jacobian(q, frame)
+            qdot_d = damped_least_squares(J_G, np.concatenate([w, v]), damping)
+            if not feedforward:
+                output.SetFromVector(np.concatenate([qdot_d, 0.0 * qdot_d]))
+                return
+            V_now = J_G @ qdot                                  # [w; p_dot] of the tool
+            s_dot = J_CH @ V_now[3:]                            # ds/dt through CH eq. 18
+            e_dot = reference[3:6] - s_dot
+            J_CH_dot = hybrid_jacobian_rate(s[0], s[1], s[2], s_dot, camera)
+            J_CH_inv = inv(J_CH)
+            w_task = reference[3:6] + gain * e
+            v_dot = J_CH_inv @ (reference[6:9] + gain * e_dot) - J_CH_inv @ (
+                J_CH_dot @ (J_CH_inv @ w_task))
+            w_dot = -k_R * V_now[:3]
+            bias = self._model.spatial_bias(q, qdot, frame)
+            qddot_d = damped_least_squares(J_G, np.concatenate([w_dot, v_dot]) - bias,
+                                           damping)
+            output.SetFromVector(np.concatenate([qdot_d, qddot_d]))
+
+    return Impl
+
+
+HybridOuterLoop = HybridOuterLoop_[None]
+"""The hybrid outer loop in double; ``HybridOuterLoop_[T]`` for other scalar types."""

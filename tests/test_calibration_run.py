@@ -1,0 +1,151 @@
+"""CH §3-4 in the diagram: the calibration motion, the recorder, open-loop positioning, CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+from vservo.diagrams.puma import (
+    MakePumaCalibrationDiagram,
+    RunCalibration,
+    calibration_targets,
+)
+from vservo.diagrams.puma_hybrid import plan_hybrid_task
+from vservo.diagrams.scenario import load_scenario
+from vservo.diagrams.scene import true_robot_model
+from vservo.systems.ch_projection import ch_depth, ch_parameters_from_camera, ch_project
+from vservo.systems.open_loop import ch_open_loop_point
+from vservo.systems.tool_ik import tool_ik
+
+
+@pytest.mark.rendering
+def test_rendered_calibration_recovers_the_camera(calibration_run):
+    run = calibration_run
+    assert run.log.completed and run.result is not None
+    errors = run.errors()
+    print(f"calibration: centre {1e3 * errors['camera_centre_m']:.2f} mm, a "
+          f"{errors['a_angle_deg']:.3f} deg, RMS {run.result.reprojection_rms_px:.3f} px, "
+          f"I/J disagree {run.result.a_disagreement_deg:.3f} deg")
+    assert errors["camera_centre_m"] <= 0.01
+    assert errors["a_angle_deg"] <= 0.5
+    assert run.result.reprojection_rms_px <= 0.5
+    assert run.result.points == 20
+    assert np.all(run.log.signals["visible"][:, 0] == 1.0), "the marker stays in view"
+    P, IJ = run.points
+    assert np.linalg.svd(P - P.mean(0), compute_uv=False)[2] > 0.02, "not coplanar"
+
+
+def test_targets_spread_through_the_view():
+    s = load_scenario("puma-calibration")
+    targets = calibration_targets(s)
+    truth = ch_parameters_from_camera(s.camera)
+    image = np.array([ch_project(p, truth) for p in targets])
+    margin = s.calibration.image_margin_px
+    assert np.all(image >= margin - 1e-6)
+    assert np.all(image[:, 0] <= s.camera.width - 1 - margin + 1e-6)
+    assert np.ptp(image[:, 0]) > 0.7 * (s.camera.width - 2 * margin)
+    depth = np.array([ch_depth(p, truth) - truth.C_a for p in targets])
+    assert np.ptp(depth) > 0.8 * s.calibration.depth_range_m
+
+
+def test_pixel_noise_is_seeded_and_degrades_the_fit():
+    base = ["simulation.camera=analytic", "calibration.noise_px=0.5"]
+    a = RunCalibration(load_scenario("puma-calibration", base))
+    b = RunCalibration(load_scenario("puma-calibration", base))
+    c = RunCalibration(load_scenario("puma-calibration", [*base, "calibration.seed=4"]))
+    np.testing.assert_array_equal(a.points[1], b.points[1])
+    assert not np.allclose(a.points[1], c.points[1])
+    assert 0.1 < a.result.reprojection_rms_px < 0.6
+    exact = RunCalibration(load_scenario("puma-calibration", ["simulation.camera=analytic"]))
+    assert exact.result.reprojection_rms_px < 0.01
+
+
+def test_recorder_converts_to_autodiff():
+    diagram, _ = MakePumaCalibrationDiagram(load_scenario("puma-calibration"),
+                                            camera="analytic")
+    recorder = diagram.GetSubsystemByName("calibration_recorder")
+    assert recorder.ToAutoDiffXd().num_input_ports() == 3
+
+
+def test_open_loop_point_is_on_the_ray_at_the_distance():
+    s = load_scenario("puma-hybrid")
+    truth = ch_parameters_from_camera(s.camera)
+    for I, J, d in ((300.0, 200.0, 1.6), (10.5, 470.0, 1.3), (256.0, 240.0, 2.0)):
+        P = ch_open_loop_point(I, J, d, truth)
+        np.testing.assert_allclose(ch_project(P, truth), [I, J], atol=1e-9)
+        assert ch_depth(P, truth) - truth.C_a == pytest.approx(d, abs=1e-12)
+    with pytest.raises(ValueError, match="must be positive"):
+        ch_open_loop_point(300, 200, -0.5, truth)
+
+
+def test_open_loop_positioning_lands_with_exact_models():
+    """Exact calibration and kinematics: within 0.05 px and 0.1 mm (CH eq. 15 + IK)."""
+    s = load_scenario("puma-hybrid", ["kinematic_error.joint_offsets_deg=[]",
+                                      "kinematic_error.joint_origin_offsets_m=[]"])
+    truth = ch_parameters_from_camera(s.camera)
+    task = plan_hybrid_task(s, truth)
+    P = true_robot_model(s).position(task.q_target, "tool")
+    assert np.linalg.norm(ch_project(P, truth) - s.hybrid.target_px) < 0.05
+    assert abs(ch_depth(P, truth) - truth.C_a - s.hybrid.distance_m) < 1e-4
+    model = true_robot_model(s)
+    q = tool_ik(model, "tool", P, model.pose(task.q_target, "tool").rotation(), task.q_target)
+    np.testing.assert_allclose(q, task.q_target, atol=1e-9)
+
+
+def write_csv(path, rows, header="x,y,z,I,J"):
+    path.write_text(header + "\n" + "\n".join(",".join(map(str, r)) for r in rows) + "\n")
+    return path
+
+
+def camera_points(n=12, seed=1):
+    s = load_scenario("puma-calibration")
+    truth = ch_parameters_from_camera(s.camera)
+    rng = np.random.default_rng(seed)
+    P = truth.C + rng.uniform(1.4, 1.9, (n, 1)) * truth.a + rng.normal(0, 0.15, (n, 3))
+    return truth, P, np.array([ch_project(p, truth) for p in P])
+
+
+def test_calibrate_from_a_users_csv(tmp_path, vservo_json):
+    truth, P, IJ = camera_points()
+    path = write_csv(tmp_path / "points.csv", np.hstack([P, IJ]))
+    data = vservo_json("calibrate", "--points", path)
+    for key in ("H", "V", "a", "C_H", "C_V", "C_a", "C", "reprojection_rms_px",
+                "condition_number", "normalised_by"):
+        assert key in data
+    np.testing.assert_allclose(data["C"], truth.C, atol=1e-8)
+    np.testing.assert_allclose(data["a"], truth.a, atol=1e-10)
+    assert np.linalg.norm(data["a"]) == pytest.approx(1.0)
+    assert "truth" not in data
+
+
+def test_calibrate_scenario_reports_truth_and_errors(vservo_json, tmp_path):
+    data = vservo_json("calibrate", "puma-calibration", "--camera", "analytic",
+                       "--noise-px", "0.3", "--seed", "2")
+    assert set(data["errors"]) == {"camera_centre_m", "a_angle_deg",
+                                   "true_camera_reprojection_rms_px"}
+    assert data["errors"]["camera_centre_m"] < 0.05
+    np.testing.assert_allclose(data["truth"]["C"], [1.9, 0.6, 1.25])
+    saved = tmp_path / "calibration.json"
+    saved.write_text(json.dumps(data))
+    from vservo.diagrams.puma_hybrid import load_calibration
+
+    np.testing.assert_allclose(load_calibration(saved).a, data["a"])
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda d: write_csv(d / "c.csv", [[0, 0, 0, 1]], header="x,y,z,I"),
+     "missing column(s) J"),
+    (lambda d: write_csv(d / "c.csv", [[0, 0, 0, 1, 2], [0, "abc", 0, 1, 2]]),
+     "line 3: 'abc' in column y is not a number"),
+    (lambda d: write_csv(d / "c.csv", np.hstack(camera_points(5)[1:])),
+     "at least 7 points"),
+    (lambda d: write_csv(d / "c.csv", np.column_stack([
+        np.arange(10.0), np.arange(10.0) ** 2 % 7, np.ones(10), np.arange(10.0),
+        np.arange(10.0) * 3 % 11])), "coplanar"),
+    (lambda d: d / "missing.csv", "no such file"),
+])
+def test_calibrate_bad_csv_is_one_line(tmp_path, vservo, make, message):
+    result = vservo("calibrate", "--points", make(tmp_path))
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr

@@ -1,0 +1,132 @@
+"""CH §5: hybrid vision/position control of the PUMA, its phases and its error dynamics."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from vservo.diagrams.puma import controller_model
+from vservo.diagrams.puma_hybrid import (
+    MakeHybridDiagram,
+    hybrid_errors,
+    plan_hybrid_task,
+)
+from vservo.diagrams.runner import simulate
+from vservo.diagrams.scenario import load_scenario
+from vservo.systems.ch_projection import (
+    ch_hybrid_jacobian,
+    ch_parameters_from_camera,
+    perturb_ch_parameters,
+)
+from vservo.systems.hybrid_control import HybridOuterLoop, damped_least_squares
+
+EXACT_KINEMATICS = ["kinematic_error.joint_offsets_deg=[]",
+                    "kinematic_error.joint_origin_offsets_m=[]"]
+
+
+@pytest.mark.rendering
+def test_sequence_meets_the_bounds(hybrid_run):
+    scenario, run = hybrid_run
+    assert run.log.completed
+    e = hybrid_errors(run, scenario)
+    print({k: round(v, 5) for k, v in e.items()})
+    assert e["open_loop_error_px"] >= 2.0
+    assert e["final_error_px"] <= 0.5
+    assert e["final_depth_error_m"] <= 1e-3
+    assert e["ray_motion_travel_m"] >= 0.2
+    assert e["ray_motion_max_error_px"] <= 1.0
+    assert np.all(run.log.signals["visible"] == 1.0)
+
+
+def linear_decay_case(calibration_error):
+    """Continuous hybrid loop from a small offset; its task error and the prediction."""
+    s = load_scenario("puma-hybrid", [*EXACT_KINEMATICS, "simulation.camera=analytic",
+                                      "robot.viscous_friction=false"])
+    truth = ch_parameters_from_camera(s.camera)
+    estimate = perturb_ch_parameters(truth, *calibration_error)
+    task = plan_hybrid_task(s, estimate)
+    diagram = MakeHybridDiagram(s, task, sampling="continuous", phases=False)
+    q_start = task.q_target + np.array([0.004, -0.003, 0.003, 0.0, 0.002, 0.0])
+
+    def initialize(diagram, context):
+        plant = diagram.GetSubsystemByName("plant")
+        plant.SetPositions(diagram.GetMutableSubsystemContext(plant, context), q_start)
+
+    log = simulate(diagram, s.simulation.simulator, 1.5, log_period=0.005,
+                   initialize=initialize)
+    sig = log.signals
+    e = sig["reference"][:, :3] - sig["task"]
+    # The measured s is [I, J] of the true image and d_I of the estimated camera; at the
+    # equilibrium P the true image is (I*, J*) and the estimate's depth is d_I*.
+    (I, J), d = s.hybrid.target_px, s.hybrid.distance_m
+    P = np.linalg.solve(np.vstack([truth.H - I * truth.a, truth.V - J * truth.a, estimate.a]),
+                        [truth.C_H - I * truth.C_a, truth.C_V - J * truth.C_a,
+                         d + estimate.C_a])
+    d_true = P @ truth.a - truth.C_a
+    J_meas = np.vstack([ch_hybrid_jacobian(I, J, d_true, truth)[:2], estimate.a])
+    J_est = ch_hybrid_jacobian(I, J, d, estimate)
+    A = -s.hybrid.gain * J_meas @ np.linalg.inv(J_est)
+    return sig["time"], e, A
+
+
+@pytest.mark.parametrize("calibration_error", [((0, 0, 0), (0, 0, 0)),
+                                               ((0.3, -0.2, 1.0), (0.005, -0.005, 0.02))])
+def test_error_dynamics_are_minus_gain_J_true_J_est_inverse(calibration_error):
+    t, e, A = linear_decay_case(calibration_error)
+    exact = calibration_error[0] == (0, 0, 0)
+    if exact:
+        np.testing.assert_allclose(A, -4.0 * np.eye(3), atol=1e-9)
+    start = np.searchsorted(t, 0.6)  # the inner loop's slowest mode, -20 1/s, has died out
+    for k in range(start + 20, len(t), 20):
+        predicted = scipy.linalg.expm(A * (t[k] - t[start])) @ e[start]
+        scale = np.linalg.norm(e[start])
+        assert np.linalg.norm(e[k] - predicted) <= 2e-3 * scale, (t[k], e[k], predicted)
+    assert np.linalg.norm(e[-1]) < 0.05 * np.linalg.norm(e[start]), "it decays"
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["hybrid.target_px=[600, 100]"], "outside the 512 x 480 image"),
+    (["hybrid.distance_m=3.0"], "outside the workspace"),
+])
+def test_unreachable_targets_fail_before_simulating(overrides, message):
+    s = load_scenario("puma-hybrid", overrides)
+    with pytest.raises(ValueError, match=message):
+        plan_hybrid_task(s, ch_parameters_from_camera(s.camera), controller_model(s))
+
+
+def test_target_behind_the_camera_is_refused():
+    with pytest.raises(ValueError, match="puts the target behind the camera"):
+        load_scenario("puma-hybrid", ["hybrid.distance_m=-1.0"])
+
+
+def test_unreachable_target_at_the_cli(vservo, tmp_path):
+    result = vservo("run", "puma-hybrid", "--set", "hybrid.target_px=[-5, 10]",
+                    "--set", "simulation.camera=analytic", "--out", tmp_path, "--quiet")
+    assert result.returncode == 1 and "outside the 512 x 480 image" in result.stderr
+
+
+def test_damped_least_squares_is_exact_away_from_singularities():
+    rng = np.random.default_rng(0)
+    J = rng.normal(size=(6, 6))
+    V = rng.normal(size=6)
+    np.testing.assert_allclose(J @ damped_least_squares(J, V, 0.02), V, atol=1e-10)
+    singular = J.copy()
+    singular[5] = singular[4]
+    qdot = damped_least_squares(singular, V, 0.02)
+    assert np.all(np.isfinite(qdot)) and np.linalg.norm(qdot) < 1e4
+
+
+def test_hybrid_loop_converts_to_autodiff():
+    s = load_scenario("puma-hybrid")
+    truth = ch_parameters_from_camera(s.camera)
+    law = HybridOuterLoop(controller_model(s), "tool", truth, 4.0, 4.0, np.eye(3), 0.02, True)
+    assert law.ToAutoDiffXd().num_output_ports() == 2
+
+
+def test_run_json_keys(vservo_json, tmp_path):
+    data = vservo_json("run", "puma-hybrid", "--camera", "analytic", "--out", tmp_path)
+    assert {"scenario", "open_loop_error_px", "final_error_px", "final_depth_error_m",
+            "ray_motion_max_error_px", "ray_motion_travel_m", "wall_time_s",
+            "realtime_factor", "outputs"} <= set(data)
+    assert data["open_loop_error_px"] >= 2.0 and data["final_error_px"] <= 0.5
+    for name in ("log.npz", "calibration.json", "errors.png", "image_path.png", "path_3d.png"):
+        assert (tmp_path / name).is_file()
