@@ -11,6 +11,7 @@ SHELL  := /bin/bash
 
 demo: $(VENV)/.installed
 	$(BIN)/vservo run kelly-circle
+	$(BIN)/vservo analyze kelly-static --report out/kelly-static
 
 test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest

@@ -8,6 +8,7 @@ import argparse
 import sys
 
 from vservo.cli import (
+    analyze_cmd,
     calibrate_cmd,
     features_cmd,
     model_cmd,
@@ -18,7 +19,8 @@ from vservo.cli import (
 
 __all__ = ["main", "build_parser"]
 
-COMMANDS = (scenario_cmds, model_cmd, features_cmd, snapshot_cmd, run_cmd, calibrate_cmd)
+COMMANDS = (scenario_cmds, model_cmd, features_cmd, snapshot_cmd, run_cmd, calibrate_cmd,
+            analyze_cmd)
 """Command modules; each has ``register(subparsers)`` that sets ``func`` on its parser."""
 
 

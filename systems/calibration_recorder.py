@@ -64,7 +64,7 @@ def CalibrationRecorder_(T):
 
         def _record(self, context, discrete_state):
             k = self._waypoint(context.get_time())
-            sums = context.get_discrete_state(self._sums).get_value().copy()
+            sums = context.get_discrete_state(self._sums).CopyToVector().copy()
             if k >= 0 and self.visible_input.Eval(context)[0] > 0.5:
                 q = self.state_input.Eval(context)[: self._n]
                 P = self._model.position(q, self._frame)
@@ -74,7 +74,7 @@ def CalibrationRecorder_(T):
 
         def points(self, context):
             """Mean P_m (N, 3), mean [I_m, J_m] (N, 2) and sample counts (N,) per waypoint."""
-            sums = np.asarray(context.get_discrete_state(self._sums).get_value(), dtype=float)
+            sums = np.asarray(context.get_discrete_state(self._sums).CopyToVector(), dtype=float)
             sums = sums.reshape(len(self._windows), 6)
             counts = sums[:, 5]
             if np.any(counts == 0):

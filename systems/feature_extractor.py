@@ -288,7 +288,7 @@ class FeatureExtractor(LeafSystem):
         When the marker was visible, a window around its last position is searched first
         (a disc cut by the window's edge does not count); the whole image otherwise.
         """
-        last = context.get_discrete_state(self._state).get_value()
+        last = context.get_discrete_state(self._state).CopyToVector()
         image = self.image_input.Eval(context).data
         discs = []
         if last[2] > 0:
@@ -308,7 +308,7 @@ class FeatureExtractor(LeafSystem):
         context.SetDiscreteState(self._state, self._measure(context))
 
     def _calc_feature(self, context, output):
-        output.SetFromVector(context.get_discrete_state(self._state).get_value()[:2])
+        output.SetFromVector(context.get_discrete_state(self._state).CopyToVector()[:2])
 
     def _calc_visible(self, context, output):
-        output.SetFromVector(context.get_discrete_state(self._state).get_value()[2:])
+        output.SetFromVector(context.get_discrete_state(self._state).CopyToVector()[2:])

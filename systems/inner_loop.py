@@ -93,7 +93,7 @@ def VelocityInnerLoop_(T):
         def z(self, context):
             """The integral state z."""
             if self._period > 0:
-                return context.get_discrete_state(self._z).get_value()
+                return context.get_discrete_state(self._z).CopyToVector()
             return context.get_continuous_state_vector().CopyToVector()
 
         def set_z(self, context, z) -> None:
@@ -108,7 +108,7 @@ def VelocityInnerLoop_(T):
             return self.desired_input.Eval(context)[:n] - self.state_input.Eval(context)[n:]
 
         def _update_z(self, context, discrete_state):
-            z = context.get_discrete_state(self._z).get_value()
+            z = context.get_discrete_state(self._z).CopyToVector()
             discrete_state.set_value(self._z, z + self._period * self._velocity_error(context))
 
         def DoCalcTimeDerivatives(self, context, derivatives):

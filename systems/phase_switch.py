@@ -57,7 +57,7 @@ def PhaseSwitch_(T):
             discrete_state.set_value(self._after, [1.0])
 
         def _calc(self, context, output):
-            after = context.get_discrete_state(self._after).get_value()[0] > 0.5
+            after = context.get_discrete_state(self._after).CopyToVector()[0] > 0.5
             port = self.after_input if after else self.before_input
             output.SetFromVector(port.Eval(context))
 

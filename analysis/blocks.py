@@ -1,0 +1,77 @@
+"""Per-block linearisations: Jacobians of one system's output or update, by AutoDiffXd.
+
+Drake's ``Linearize`` takes one input port; the controllers here have several, so a
+block is converted to AutoDiffXd (the same scalar conversion ``Linearize`` uses), its
+inputs and state are given derivative seeds, and the output's gradient is split back
+per input.
+"""
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
+
+__all__ = ["block_jacobians", "update_jacobians"]
+
+
+def _seeded_context(system, context, ports, seed_state: bool):
+    """An AutoDiff copy of ``system`` and ``context`` with seeds on inputs (and state)."""
+    ad = system.ToAutoDiffXd()
+    ad_context = ad.CreateDefaultContext()
+    ad_context.SetTimeStateAndParametersFrom(context)
+    values = [system.get_input_port(p.get_index()).Eval(context) for p in ports]
+    sizes = [len(v) for v in values]
+    state = (context.get_discrete_state_vector().CopyToVector()
+             if seed_state and context.num_discrete_state_groups() else np.zeros(0))
+    seeds = InitializeAutoDiff(np.concatenate([*values, state])).flatten()
+    offset = 0
+    for port, size in zip(ports, sizes, strict=True):
+        ad.get_input_port(port.get_index()).FixValue(ad_context, seeds[offset:offset + size])
+        offset += size
+    for i in range(system.num_input_ports()):
+        if i not in [p.get_index() for p in ports]:
+            value = system.get_input_port(i).Eval(context)
+            ad.get_input_port(i).FixValue(ad_context, [AutoDiffXd(float(v)) for v in value])
+    if state.size:
+        ad_context.SetDiscreteState(seeds[offset:])
+    return ad, ad_context, sizes + ([state.size] if state.size else [])
+
+
+def _split(gradient, sizes):
+    out, offset = [], 0
+    for size in sizes:
+        out.append(gradient[:, offset:offset + size])
+        offset += size
+    return out
+
+
+def block_jacobians(system, context, ports, output_port, *, state: bool = False):
+    """D output / d input for each of ``ports`` (and d output / d discrete state).
+
+    Parameters
+    ----------
+    system : LeafSystem
+        A scalar-convertible system.
+    context : Context
+        Its context at the operating point, with every input connected or fixed.
+    ports : sequence of InputPort
+        The inputs to differentiate with respect to.
+    output_port : OutputPort
+        The output differentiated.
+    state : bool
+        Also differentiate with respect to the discrete state (appended last).
+
+    Returns
+    -------
+    list of ndarray
+        One Jacobian per port (and the state one last).
+
+    """
+    ad, ad_context, sizes = _seeded_context(system, context, ports, state)
+    value = ad.get_output_port(output_port.get_index()).Eval(ad_context)
+    return _split(ExtractGradient(value), sizes)
+
+
+def update_jacobians(system, context, ports):
+    """D x_next / d input for each of ``ports`` and d x_next / d x of the periodic update."""
+    ad, ad_context, sizes = _seeded_context(system, context, ports, True)
+    update = ad.EvalUniquePeriodicDiscreteUpdate(ad_context).get_vector().CopyToVector()
+    return _split(ExtractGradient(update), sizes)

@@ -1,0 +1,121 @@
+"""Equilibria of the closed loops: where the analysis linearises.
+
+At an equilibrium the feature sits on the (static) target, the arm is at rest, and the
+integral z of the inner loop holds whatever torque the controller's model gets wrong:
+M_hat Kp z* = g(q*) - g_hat(q*) (Kelly eq. 8 at rest). The holds of a multirate diagram
+then hold the values they sample, which is what ``prime_holds`` gives them.
+"""
+
+import dataclasses as dc
+import math
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from vservo.diagrams.kelly import controller_model as kelly_controller_model
+from vservo.diagrams.puma import controller_model as puma_controller_model
+from vservo.diagrams.puma_hybrid import HybridTask
+from vservo.diagrams.runner import prime_holds
+from vservo.diagrams.scenario_types import KellyScenario, PumaHybridScenario
+from vservo.diagrams.scene import (
+    kelly_camera_parameters,
+    robot_parameters,
+    true_robot_model,
+)
+from vservo.systems.ch_projection import ch_parameters_from_camera, ch_project
+from vservo.systems.hybrid_control import orientation_error
+from vservo.systems.kelly_camera import kelly_scale_matrix
+from vservo.systems.robot_model import RobotModel
+
+__all__ = [
+    "Equilibrium",
+    "kelly_equilibrium",
+    "hybrid_equilibrium",
+    "set_equilibrium",
+]
+
+
+@dc.dataclass(frozen=True)
+class Equilibrium:
+    """A rest point of a closed loop."""
+
+    q: np.ndarray
+    """Joint positions (rad)."""
+    z: np.ndarray
+    """Inner-loop integral state."""
+
+
+def _integral_at_rest(model: RobotModel, plant_model: RobotModel, q, Kp) -> np.ndarray:
+    """z* with M_hat(q) Kp z* = g(q) - g_hat(q): the integral that holds the arm still."""
+    M_hat = model.mass_matrix(q)
+    return np.linalg.solve(M_hat * np.asarray(Kp)[np.newaxis, :],
+                           plant_model.gravity(q) - model.gravity(q))
+
+
+def kelly_equilibrium(scenario: KellyScenario) -> Equilibrium:
+    """The rest point of a Kelly loop with a static target (elbow as at q(0)).
+
+    Raises
+    ------
+    ValueError
+        If the target is not static or not reachable.
+
+    """
+    if scenario.target.kind != "static":
+        raise ValueError("an equilibrium needs a static target (target.kind: static)")
+    p = kelly_camera_parameters(scenario)
+    params = robot_parameters(scenario)
+    l1, l2 = (k.length for k in params.links)
+    S = kelly_scale_matrix(p)
+    x = np.linalg.solve(S, np.asarray(scenario.target.center_px) - [p.u0, p.v0]) + p.o_C[:2]
+    c2 = (x @ x - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    if abs(c2) > 1:
+        raise ValueError(f"the target {scenario.target.center_px} px is out of the arm's reach")
+    q2 = math.copysign(math.acos(c2), scenario.robot.q0_deg[1] or 1.0)
+    q1 = math.atan2(x[0], -x[1]) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
+    q = np.array([q1, q2])
+    z = _integral_at_rest(kelly_controller_model(scenario), true_robot_model(scenario), q,
+                          scenario.inner_loop.Kp)
+    return Equilibrium(q=q, z=z)
+
+
+def hybrid_equilibrium(scenario: PumaHybridScenario, task: HybridTask) -> Equilibrium:
+    """The rest point of the hybrid loop holding (I*, J*, d_I*) and the tool orientation.
+
+    The true image of the tool centre is (I*, J*), its distance from the encoders (in the
+    controller's model and camera estimate) is d_I*, and the model's tool orientation is
+    the one held: six equations in q, solved by least squares from the open-loop target.
+    """
+    model = puma_controller_model(scenario)
+    truth_model = true_robot_model(scenario)
+    truth = ch_parameters_from_camera(scenario.camera)
+    camera = task.camera
+    frame = robot_parameters(scenario).tool_frame
+    target = np.asarray(scenario.hybrid.target_px)
+
+    def residual(q):
+        P_true = truth_model.position(q, frame)
+        P_model = model.position(q, frame)
+        R = model.pose(q, frame).rotation().matrix()
+        return np.concatenate([ch_project(P_true, truth) - target,
+                               [1e3 * (P_model @ camera.a - camera.C_a
+                                       - scenario.hybrid.distance_m)],
+                               1e3 * orientation_error(task.rotation, R)])
+
+    solution = least_squares(residual, task.q_target, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    if np.max(np.abs(solution.fun)) > 1e-6:
+        raise ValueError("no rest point of the hybrid loop near the open-loop target")
+    q = solution.x
+    z = _integral_at_rest(model, truth_model, q, scenario.inner_loop.Kp)
+    return Equilibrium(q=q, z=z)
+
+
+def set_equilibrium(diagram, context, eq: Equilibrium) -> None:
+    """Put a scenario diagram's context at the equilibrium: arm at rest, z*, holds primed."""
+    plant = diagram.GetSubsystemByName("plant")
+    plant_context = diagram.GetMutableSubsystemContext(plant, context)
+    plant.SetPositions(plant_context, eq.q)
+    plant.SetVelocities(plant_context, np.zeros_like(eq.q))
+    inner = diagram.GetSubsystemByName("inner_loop")
+    inner.set_z(diagram.GetMutableSubsystemContext(inner, context), eq.z)
+    prime_holds(diagram, context)

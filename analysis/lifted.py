@@ -1,0 +1,154 @@
+"""The lifted map of a multirate loop over one vision period, Phi = dx(t0 + T_v) / dx(t0).
+
+Drake's ``Linearize`` refuses a continuous plant beside several discrete groups; over one
+hyperperiod T_v, though, the multirate loop is a map x(t0^-) -> x(t0 + T_v^-) of the
+full diagram state (the plant's continuous state and every hold and integrator), and
+its Jacobian at an equilibrium decides stability: spectral radius below 1. It is
+computed here by simulating the same diagram in AutoDiffXd over one period, and, as a
+check, by central differences of the double simulation.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, Simulator_, SimulatorConfig
+
+__all__ = [
+    "LiftedMap",
+    "analysis_integrator",
+    "get_state",
+    "set_state",
+    "state_labels",
+    "lifted_map_autodiff",
+    "lifted_map_differences",
+    "spectral_radius",
+    "to_continuous",
+]
+
+
+def analysis_integrator(T_c: float) -> SimulatorConfig:
+    """Fixed-step RK3 at T_c / 4: its error over one period is far below the checks' 1e-6."""
+    return SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=T_c / 4,
+                           use_error_control=False)
+
+
+@dc.dataclass
+class LiftedMap:
+    """Phi and the labels of the state it acts on."""
+
+    Phi: np.ndarray
+    """The Jacobian of the state after one period with respect to the state before."""
+    labels: list[str]
+    """What each state component is (``system[i]``)."""
+    period: float
+    """The period T_v (s)."""
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of Phi."""
+        return np.linalg.eigvals(self.Phi)
+
+    @property
+    def spectral_radius(self) -> float:
+        """Largest |eigenvalue|: the loop is stable when it is below 1."""
+        return spectral_radius(self.Phi)
+
+
+def spectral_radius(M: np.ndarray) -> float:
+    """Largest modulus of the eigenvalues of M."""
+    return float(np.max(np.abs(np.linalg.eigvals(M)))) if M.size else 0.0
+
+
+def to_continuous(mu: np.ndarray, period: float) -> np.ndarray:
+    """Map eigenvalues of a period-T map to continuous time, log(mu) / T (zeros dropped)."""
+    mu = np.asarray(mu)
+    mu = mu[np.abs(mu) > 1e-12]
+    return np.log(mu.astype(complex)) / period
+
+
+def get_state(context) -> np.ndarray:
+    """The whole state of a diagram context: continuous, then each discrete group."""
+    parts = [context.get_continuous_state_vector().CopyToVector()]
+    parts += [context.get_discrete_state(i).CopyToVector()
+              for i in range(context.num_discrete_state_groups())]
+    return np.concatenate(parts)
+
+
+def set_state(context, x) -> None:
+    """Set the whole state of a diagram context (the order of :func:`get_state`)."""
+    nc = context.num_continuous_states()
+    context.SetContinuousState(x[:nc])
+    offset = nc
+    for i in range(context.num_discrete_state_groups()):
+        size = context.get_discrete_state(i).size()
+        context.SetDiscreteState(i, x[offset:offset + size])
+        offset += size
+
+
+def state_labels(diagram) -> list[str]:
+    """A name for every component of :func:`get_state` of ``diagram``'s contexts."""
+    context = diagram.CreateDefaultContext()
+    n = len(get_state(context))
+    labels = [""] * n
+    for system in diagram.GetSystems():
+        sub = diagram.GetMutableSubsystemContext(system, context)
+        base = get_state(context)
+        marked = []
+        if sub.num_continuous_states():
+            sub.SetContinuousState(sub.get_continuous_state_vector().CopyToVector() + 1e6)
+            marked = np.flatnonzero(get_state(context) != base)
+            sub.SetContinuousState(sub.get_continuous_state_vector().CopyToVector() - 1e6)
+        for g in range(sub.num_discrete_state_groups()):
+            value = sub.get_discrete_state(g).CopyToVector().copy()
+            sub.SetDiscreteState(g, value + 1e6)
+            marked = np.concatenate([marked, np.flatnonzero(get_state(context) != base)])
+            sub.SetDiscreteState(g, value)
+        for k, index in enumerate(np.asarray(marked, dtype=int)):
+            labels[index] = f"{system.get_name()}[{k}]"
+    return labels
+
+
+def lifted_map_autodiff(diagram, context, period: float, config: SimulatorConfig) -> LiftedMap:
+    """Phi by simulating the diagram in AutoDiffXd over one period from ``context``.
+
+    ``context`` (double, at t0 = 0) is the operating point; the diagram must convert to
+    AutoDiffXd (analytic camera).
+    """
+    ad = diagram.ToAutoDiffXd()
+    ad_context = ad.CreateDefaultContext()
+    ad_context.SetTimeStateAndParametersFrom(context)
+    x0 = get_state(context)
+    set_state(ad_context, InitializeAutoDiff(x0).flatten())
+    simulator = Simulator_[AutoDiffXd](ad, ad_context)
+    ApplySimulatorConfig(config, simulator)
+    simulator.Initialize()
+    simulator.AdvanceTo(period)
+    Phi = ExtractGradient(get_state(simulator.get_context()))
+    return LiftedMap(Phi=Phi, labels=state_labels(diagram), period=period)
+
+
+def lifted_map_differences(diagram, context, period: float, config: SimulatorConfig, *,
+                           step: float = 1e-6) -> LiftedMap:
+    """Phi by central differences of the double simulation (a check of the AutoDiff one).
+
+    Each state component is moved by +-step times max(1, |x_i|).
+    """
+    x0 = get_state(context)
+    columns = []
+    for i in range(len(x0)):
+        h = step * max(1.0, abs(x0[i]))
+        ends = []
+        for sign in (1.0, -1.0):
+            trial = context.Clone()
+            x = x0.copy()
+            x[i] += sign * h
+            set_state(trial, x)
+            simulator = Simulator(diagram, trial)
+            ApplySimulatorConfig(config, simulator)
+            simulator.Initialize()
+            simulator.AdvanceTo(period)
+            ends.append(get_state(simulator.get_context()))
+        columns.append((ends[0] - ends[1]) / (2 * h))
+    return LiftedMap(Phi=np.column_stack(columns), labels=state_labels(diagram),
+                     period=period)

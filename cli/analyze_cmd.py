@@ -1,0 +1,39 @@
+"""``vservo analyze SCENARIO``: the papers' stability claims, checked on the diagrams."""
+
+from pathlib import Path
+
+from vservo.analysis.analyze import analysis_json, analyze
+from vservo.analysis.report import write_report
+from vservo.cli.output import print_json, print_table
+from vservo.cli.scenario_cmds import add_scenario_arguments
+from vservo.diagrams.scenario import load_scenario
+
+__all__ = ["register"]
+
+
+def register(sub) -> None:
+    """Add the ``analyze`` command."""
+    p = sub.add_parser("analyze", help="linearise the continuous loop and lift the multirate "
+                       "one; check the papers' stability claims")
+    add_scenario_arguments(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--report", metavar="DIR", default=None,
+                   help="write a Markdown report with its figures (maps, eigenvalues) to DIR")
+    p.set_defaults(func=_analyze)
+
+
+def _analyze(args) -> int:
+    scenario = load_scenario(args.scenario, args.overrides)
+    result = analyze(scenario)
+    data = analysis_json(result)
+    written = write_report(result, Path(args.report)) if args.report else []
+    if args.json:
+        print_json({**data, "outputs": written})
+        return 0
+    print(f"{data['scenario']}: T_c = {1e3 * data['periods']['T_c']:g} ms, T_v = "
+          f"{1e3 * data['periods']['T_v']:g} ms, {data['sampled']['discretisation']}")
+    print_table([[c["claim"], "yes" if c["holds"] else "NO", c["evidence"]]
+                 for c in data["claims"]], headers=("claim", "holds", "evidence"))
+    if written:
+        print("wrote " + ", ".join(written))
+    return 0

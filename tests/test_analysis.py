@@ -1,0 +1,180 @@
+"""Stability analysis: closed forms, lifted maps three ways, maps validated by simulation."""
+
+import json
+
+import numpy as np
+import pytest
+
+from vservo.analysis.analyze import analysis_json, analyze
+from vservo.analysis.equilibrium import kelly_equilibrium
+from vservo.analysis.lifted import spectral_radius
+from vservo.analysis.lti import loop_margins, vision_loop_lti
+from vservo.analysis.maps import composed_loop, stability_margin
+from vservo.analysis.stability import (
+    continuous_analysis,
+    exact_models,
+    largest_stable_gain,
+    sampled_analysis,
+    setup,
+)
+from vservo.diagrams.kelly import RunKelly
+from vservo.diagrams.scenario import apply_overrides, load_scenario
+
+TOL = 1e-6
+
+
+@pytest.mark.parametrize("overrides", [[], ["controller.law=linear", "controller.K=[5, 3]"],
+                                       ["controller.Gamma=[0.02, 0.05]"]])
+def test_kelly_continuous_equals_eq_13(overrides):
+    result = continuous_analysis(setup(load_scenario("kelly-static", overrides)))
+    print(np.sort(result.eigenvalues.real))
+    assert result.max_rel_error < TOL
+    assert np.max(result.eigenvalues.real) < 0
+
+
+def test_hybrid_continuous_equals_the_closed_form_with_exact_models():
+    scenario = exact_models(load_scenario("puma-hybrid"))
+    result = continuous_analysis(setup(scenario))
+    assert len(result.eigenvalues) == 18
+    assert result.max_rel_error < TOL
+    np.testing.assert_allclose(np.sort(result.predicted.real)[-6:], [-4.0] * 6, rtol=1e-9)
+
+
+@pytest.mark.parametrize("overrides", [
+    [],
+    ["controller.outer_loop=held-velocity"],
+    ["controller.outer_loop=held-velocity", "timing.latency_steps=3"],
+    ["timing.latency_steps=5", "controller.camera_error.theta_deg=25"],
+])
+def test_kelly_lifted_map_three_ways(overrides):
+    result = sampled_analysis(setup(load_scenario("kelly-static", overrides)))
+    print(result.spectral_radius, result.fd_agreement, result.composed_agreement)
+    assert result.fd_agreement < TOL
+    assert result.composed_agreement < TOL
+    assert result.spectral_radius < 1
+
+
+def test_hybrid_lifted_map_three_ways():
+    result = sampled_analysis(setup(load_scenario("puma-hybrid")))
+    assert result.fd_agreement < TOL and result.composed_agreement < TOL
+    assert result.spectral_radius < 1
+
+
+def test_gain_scaling_of_the_outer_block_equals_relinearising():
+    base = load_scenario("kelly-static")
+    loop = composed_loop(setup(base))
+    twice = composed_loop(setup(apply_overrides(base, ["controller.K=[240, 240]"])))
+    np.testing.assert_allclose(loop.Phi(20, gain_scale=2.0), twice.Phi(20), atol=1e-10)
+
+
+def simulate_from_offset(scenario, seconds=2.5):
+    """Run the multirate analytic loop from its equilibrium moved by a few pixels."""
+    eq = kelly_equilibrium(scenario)
+    start = apply_overrides(scenario, [f"robot.q0_deg=[{np.degrees(eq.q[0]) + 0.3}, "
+                                       f"{np.degrees(eq.q[1]) - 0.3}]",
+                                       "simulation.camera=analytic"])
+    log = RunKelly(start, duration=seconds)
+    e = np.linalg.norm(log.signals["target"][:, :2] - log.signals["feature_true"], axis=1)
+    saturated = np.any(np.abs(log.signals["torque_commanded"]) >= [150, 15], axis=1).any()
+    return e[0], e[-1], log, saturated
+
+
+@pytest.mark.parametrize("discretisation", ["held-velocity", "held-feature"])
+def test_gain_boundary_is_confirmed_by_simulation(discretisation):
+    base = load_scenario("kelly-static", [f"controller.outer_loop={discretisation}"])
+    limit = largest_stable_gain(composed_loop(setup(base)), 20)
+    for factor, stable in ((0.85, True), (1.15, False)):
+        k = 120.0 * factor * limit
+        e0, e_end, log, saturated = simulate_from_offset(
+            apply_overrides(base, [f"controller.K=[{k}, {k}]"]))
+        print(discretisation, factor, e0, e_end, log.stop_reason, saturated)
+        if stable:
+            assert log.completed and e_end < 0.2 * e0
+        else:
+            assert not log.completed or e_end > 5 * e0 or saturated
+
+
+def test_period_boundary_is_confirmed_by_simulation():
+    """A gain just above the limit at T_v = 100 ms diverges there and converges at 50 ms."""
+    slow = load_scenario("kelly-static", ["controller.outer_loop=held-velocity",
+                                          "timing.T_v=0.1"])
+    limit = largest_stable_gain(composed_loop(setup(slow)), 40)
+    k = 120.0 * 1.15 * limit
+    slow = apply_overrides(slow, [f"controller.K=[{k}, {k}]"])
+    assert spectral_radius(composed_loop(setup(slow)).Phi(40)) > 1
+    _, e_end, log, saturated = simulate_from_offset(slow, 4.0)
+    assert not log.completed or saturated or e_end > 5.0
+    fast = apply_overrides(slow, ["timing.T_v=0.05"])
+    assert spectral_radius(composed_loop(setup(fast)).Phi(20)) < 1
+    e0, e_end, log, _ = simulate_from_offset(fast, 4.0)
+    assert log.completed and e_end < 0.2 * e0
+
+
+def test_discretisations_differ():
+    limits = {}
+    for name in ("held-feature", "held-velocity"):
+        s = setup(load_scenario("kelly-static", [f"controller.outer_loop={name}"]))
+        limits[name] = 4.8 * largest_stable_gain(composed_loop(s), 20)
+    print(limits)
+    assert limits["held-velocity"] < limits["held-feature"] / 1.4
+    assert 40.0 < limits["held-velocity"] < 70.0
+
+
+def test_rotation_margin_continuous_and_sampled():
+    s = setup(load_scenario("kelly-static"))
+    continuous = stability_margin(s, "rotation", sampled=False, start=0, stop=150,
+                                  tolerance=0.1)
+    sampled = stability_margin(s, "rotation", sampled=True, start=0, stop=150, tolerance=0.1)
+    print(continuous, sampled)
+    assert 85.0 < continuous <= 90.0
+    assert sampled < continuous
+    base = load_scenario("kelly-static", ["simulation.sampling=continuous"])
+    for theta, stable in ((continuous - 8.0, True), (continuous + 8.0, False)):
+        scenario = apply_overrides(base, [f"controller.camera_error.theta_deg={theta}"])
+        e0, e_end, log, saturated = simulate_from_offset(scenario, 4.0)
+        print(theta, e0, e_end)
+        if stable:
+            assert e_end < 0.5 * e0
+        else:
+            assert not log.completed or e_end > 2 * e0 or saturated
+
+
+def test_vision_loop_margin_matches_the_gain_limit():
+    s = setup(load_scenario("kelly-static", ["controller.outer_loop=held-velocity"]))
+    loop = composed_loop(s)
+    margins = loop_margins(vision_loop_lti(loop, 20))
+    limit = largest_stable_gain(loop, 20)
+    for m in margins:
+        assert m.gain_margin == pytest.approx(limit, rel=0.02)
+        assert 30 < m.phase_margin_deg < 180
+
+
+def test_analyze_json_and_report(tmp_path, vservo):
+    result = vservo("analyze", "kelly-static", "--json", "--report", tmp_path)
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert {"scenario", "gains", "camera", "periods", "continuous", "sampled",
+            "claims"} <= set(data)
+    assert {"eigenvalues", "predicted", "max_rel_error"} <= set(data["continuous"])
+    assert {"discretisation", "spectral_radius", "eigenvalues", "method_agreement",
+            "largest_stable_gain"} <= set(data["sampled"])
+    assert all(len(pair) == 2 for pair in data["continuous"]["eigenvalues"])
+    assert all(c["holds"] for c in data["claims"]), data["claims"]
+    for name in ("report.md", "eigenvalues.png", "discretisations.png", "gain_period_map.png",
+                 "gain_latency_map.png", "camera_error.png", "step_response.png"):
+        assert (tmp_path / name).is_file()
+    text = (tmp_path / "report.md").read_text()
+    assert "![discretisations](discretisations.png)" in text
+
+
+def test_analyze_puma_hybrid_reports_the_model_errors():
+    data = analysis_json(analyze(load_scenario("puma-hybrid"), differences=False))
+    claims = {c["claim"]: c for c in data["claims"]}
+    exact = next(c for k, c in claims.items() if k.startswith("with exact models"))
+    assert exact["holds"]
+    assert data["continuous"]["max_rel_error"] > 1e-3, "its own errors show"
+
+
+def test_analyze_refuses_a_calibration_scenario(vservo):
+    result = vservo("analyze", "puma-calibration")
+    assert result.returncode == 1 and "no closed loop to analyse" in result.stderr
