@@ -15,12 +15,13 @@ from vservo.cli import (
     run_cmd,
     scenario_cmds,
     snapshot_cmd,
+    sweep_cmd,
 )
 
 __all__ = ["main", "build_parser"]
 
 COMMANDS = (scenario_cmds, model_cmd, features_cmd, snapshot_cmd, run_cmd, calibrate_cmd,
-            analyze_cmd)
+            analyze_cmd, sweep_cmd)
 """Command modules; each has ``register(subparsers)`` that sets ``func`` on its parser."""
 
 

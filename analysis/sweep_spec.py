@@ -1,0 +1,200 @@
+"""What a sweep runs: grid parameters, Monte-Carlo draws, and one seed per sample.
+
+``--param dotted.key=START:STOP:N`` spaces N values linearly (``log:START:STOP:N``
+geometrically); ``--random dotted.key=DIST(args)`` draws ``normal(mean, std)``,
+``uniform(low, high)`` or ``loguniform(low, high)`` for each of ``--samples`` samples.
+Every sample gets its own seed from ``--seed``, and its drawn values depend on that seed
+alone, so any row can be re-run on its own with the values it records. A number given
+for a key that holds a list sets every item of the list.
+"""
+
+import dataclasses as dc
+import hashlib
+import itertools
+import json
+import re
+
+import numpy as np
+
+from vservo.diagrams.scenario import ScenarioError, apply_overrides, scenario_to_data
+from vservo.diagrams.scenario_types import Scenario
+
+__all__ = ["GridParameter", "RandomParameter", "Sample", "SweepSpec", "parse_param",
+           "parse_random", "SweepSpecError", "overrides_for", "check_keys"]
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_PARAM = re.compile(rf"^(?P<key>[A-Za-z_][\w.\[\]]*)=(?P<log>log:)?(?P<start>{_NUMBER}):"
+                    rf"(?P<stop>{_NUMBER}):(?P<n>\d+)$")
+_RANDOM = re.compile(rf"^(?P<key>[A-Za-z_][\w.\[\]]*)=(?P<dist>\w+)\(\s*(?P<a>{_NUMBER})\s*,"
+                     rf"\s*(?P<b>{_NUMBER})\s*\)$")
+DISTRIBUTIONS = ("normal", "uniform", "loguniform")
+"""The distributions ``--random`` knows."""
+
+
+class SweepSpecError(ValueError):
+    """A malformed --param or --random, or a key the scenario does not have."""
+
+
+@dc.dataclass(frozen=True)
+class GridParameter:
+    """A swept parameter: ``n`` values from ``start`` to ``stop``."""
+
+    key: str
+    """Dotted scenario key."""
+    start: float
+    """First value."""
+    stop: float
+    """Last value."""
+    n: int
+    """Number of values."""
+    log: bool = False
+    """Geometric spacing."""
+
+    @property
+    def values(self) -> np.ndarray:
+        """The values of the grid."""
+        if self.log:
+            return np.geomspace(self.start, self.stop, self.n)
+        return np.linspace(self.start, self.stop, self.n)
+
+
+@dc.dataclass(frozen=True)
+class RandomParameter:
+    """A drawn parameter: ``distribution(a, b)``."""
+
+    key: str
+    """Dotted scenario key."""
+    distribution: str
+    """``normal``, ``uniform`` or ``loguniform``."""
+    a: float
+    """Mean or lower bound."""
+    b: float
+    """Standard deviation or upper bound."""
+
+    def draw(self, rng: np.random.Generator) -> float:
+        """One value."""
+        if self.distribution == "normal":
+            return float(rng.normal(self.a, self.b))
+        if self.distribution == "uniform":
+            return float(rng.uniform(self.a, self.b))
+        return float(np.exp(rng.uniform(np.log(self.a), np.log(self.b))))
+
+
+def parse_param(text: str) -> GridParameter:
+    """Parse ``dotted.key=START:STOP:N`` or ``dotted.key=log:START:STOP:N``."""
+    match = _PARAM.match(text.strip())
+    if not match:
+        raise SweepSpecError(f"--param '{text}': expected dotted.key=START:STOP:N or "
+                             "dotted.key=log:START:STOP:N")
+    p = GridParameter(key=match["key"], start=float(match["start"]), stop=float(match["stop"]),
+                      n=int(match["n"]), log=bool(match["log"]))
+    if p.n < 1:
+        raise SweepSpecError(f"--param '{text}': N must be at least 1")
+    if p.log and not (p.start > 0 and p.stop > 0):
+        raise SweepSpecError(f"--param '{text}': log spacing needs positive START and STOP")
+    return p
+
+
+def parse_random(text: str) -> RandomParameter:
+    """Parse ``dotted.key=normal(mean, std)``, ``uniform(low, high)``, ``loguniform(...)``."""
+    match = _RANDOM.match(text.strip())
+    if not match or match["dist"] not in DISTRIBUTIONS:
+        raise SweepSpecError(f"--random '{text}': expected dotted.key=DIST(a, b) with DIST "
+                             f"one of {', '.join(DISTRIBUTIONS)}")
+    p = RandomParameter(key=match["key"], distribution=match["dist"], a=float(match["a"]),
+                        b=float(match["b"]))
+    if p.distribution == "normal" and p.b < 0:
+        raise SweepSpecError(f"--random '{text}': the standard deviation must be >= 0")
+    if p.distribution != "normal" and not p.a < p.b:
+        raise SweepSpecError(f"--random '{text}': the bounds must be low < high")
+    if p.distribution == "loguniform" and p.a <= 0:
+        raise SweepSpecError(f"--random '{text}': loguniform needs positive bounds")
+    return p
+
+
+@dc.dataclass(frozen=True)
+class Sample:
+    """One run of a sweep."""
+
+    index: int
+    """Position in the sweep (the row's ``sample_id``)."""
+    seed: int
+    """The sample's own seed."""
+    values: dict
+    """Scenario key -> value for this sample."""
+
+
+@dc.dataclass
+class SweepSpec:
+    """The whole sweep: grid x samples, seeded."""
+
+    grid: list[GridParameter]
+    """Swept parameters (their product is the grid)."""
+    randoms: list[RandomParameter]
+    """Drawn parameters."""
+    samples: int
+    """Draws per grid point (1 when nothing is drawn)."""
+    seed: int
+    """Seed of the whole sweep."""
+
+    def samples_list(self) -> list[Sample]:
+        """Every sample, in a fixed order."""
+        points = list(itertools.product(*(p.values for p in self.grid))) or [()]
+        out = []
+        for point, _ in itertools.product(points, range(self.samples)):
+            index = len(out)
+            seed = int(np.random.SeedSequence([self.seed, index]).generate_state(1)[0])
+            rng = np.random.default_rng(seed)
+            values = {p.key: float(v) for p, v in zip(self.grid, point, strict=True)}
+            values.update({r.key: r.draw(rng) for r in self.randoms})
+            out.append(Sample(index=index, seed=seed, values=values))
+        return out
+
+    def fingerprint(self, scenario: Scenario, options: dict) -> str:
+        """A digest of everything that makes this sweep's rows what they are."""
+        text = json.dumps({"scenario": scenario_to_data(scenario), "options": options,
+                           "grid": [dc.asdict(p) for p in self.grid],
+                           "randoms": [dc.asdict(r) for r in self.randoms],
+                           "samples": self.samples, "seed": self.seed}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def overrides_for(scenario: Scenario, values: dict) -> list[str]:
+    """``--set`` strings for a sample's values (a number on a list key sets every item)."""
+    data = scenario_to_data(scenario)
+    out = []
+    for key, value in values.items():
+        current = _lookup(data, key)
+        if isinstance(current, list):
+            out.append(f"{key}=[{', '.join(repr(value) for _ in current)}]")
+        else:
+            out.append(f"{key}={value!r}")
+    return out
+
+
+def _lookup(data, key: str):
+    node = data
+    for part in re.findall(r"[^.\[\]]+|\[\d+\]", key):
+        if part.startswith("["):
+            index = int(part[1:-1])
+            node = node[index] if isinstance(node, list) and index < len(node) else None
+        else:
+            node = node.get(part) if isinstance(node, dict) else None
+        if node is None:
+            return None
+    return node
+
+
+def check_keys(scenario: Scenario, spec: SweepSpec) -> None:
+    """Fail early on unknown keys and bad values: every grid value, and the first draw.
+
+    Each value of each grid parameter is applied with the others at the first sample's;
+    a drawn value that the scenario refuses only fails its own row.
+    """
+    first = spec.samples_list()[0].values
+    trials = [first] + [{**first, p.key: float(v)} for p in spec.grid for v in p.values]
+    for values in trials:
+        try:
+            apply_overrides(scenario, overrides_for(scenario, values))
+        except ScenarioError as e:
+            raise SweepSpecError(str(e)) from None

@@ -1,0 +1,97 @@
+"""One sample of a sweep, run where Dask puts it: plain data in, one row out.
+
+Workers receive the scenario as plain data and build their own diagrams; nothing Drake
+crosses the wire. A run that fails (an unreachable drawn target, say) is a row with its
+error, not a failed sweep.
+"""
+
+import time
+
+import numpy as np
+
+from vservo.analysis.run_summary import kelly_summary
+from vservo.analysis.stability import (
+    largest_stable_gain,
+    nominal_gain,
+    sampled_analysis,
+    setup,
+)
+from vservo.analysis.sweep_spec import overrides_for
+from vservo.diagrams.kelly import RunKelly
+from vservo.diagrams.puma import RunCalibration
+from vservo.diagrams.puma_hybrid import RunHybrid, hybrid_errors
+from vservo.diagrams.scenario import apply_overrides, scenario_from_data
+from vservo.diagrams.scenario_types import KellyScenario, PumaHybridScenario
+from vservo.diagrams.scene import robot_parameters
+
+__all__ = ["run_sample", "PRIMARY_METRIC", "run_overrides"]
+
+PRIMARY_METRIC = {"kelly": "rms_feature_error_px", "puma-hybrid": "final_error_px",
+                  "puma-calibration": "camera_centre_m"}
+"""The metric by which a sweep's worst row is chosen, per scenario kind."""
+
+
+def run_overrides(options: dict) -> list[str]:
+    """The ``--set`` strings of a sweep's run options (camera, sampling, duration)."""
+    out = []
+    for name in ("camera", "sampling"):
+        if options.get(name):
+            out.append(f"simulation.{name}={options[name]}")
+    if options.get("duration") is not None:
+        out.append(f"simulation.duration={options['duration']}")
+    return out
+
+
+def _flatten(summary: dict) -> dict:
+    row = {}
+    for key, value in summary.items():
+        if isinstance(value, list | tuple | np.ndarray):
+            for i, item in enumerate(np.ravel(value)):
+                row[f"{key}_{i}"] = float(item)
+        elif isinstance(value, bool | int | float | np.floating | np.integer):
+            row[key] = float(value)
+        elif value is None or isinstance(value, str):
+            row[key] = value
+    return row
+
+
+def _metrics(scenario) -> dict:
+    if isinstance(scenario, KellyScenario):
+        log = RunKelly(scenario)
+        summary = kelly_summary(log, robot_parameters(scenario).torque_limits)
+        return {**_flatten(summary), "stop_reason": log.stop_reason}
+    if isinstance(scenario, PumaHybridScenario):
+        run = RunHybrid(scenario)
+        wall = run.log.wall_time_s + (run.calibration.log.wall_time_s if run.calibration else 0)
+        return {**_flatten(hybrid_errors(run, scenario)), "wall_time_s": wall,
+                "stop_reason": run.log.stop_reason}
+    run = RunCalibration(scenario)
+    row = {"wall_time_s": run.log.wall_time_s, "stop_reason": run.log.stop_reason}
+    if run.result is not None:
+        row.update(_flatten(run.errors()))
+        row["reprojection_rms_px"] = run.result.reprojection_rms_px
+    return row
+
+
+def run_sample(scenario_data: dict, sample: dict, options: dict) -> dict:
+    """Run one sample; return its row (the sample's values, seed, metrics, analysis)."""
+    start = time.perf_counter()
+    row = {"sample_id": sample["index"], "seed": sample["seed"], **sample["values"]}
+    try:
+        scenario = scenario_from_data(scenario_data)
+        scenario = apply_overrides(scenario, overrides_for(scenario, sample["values"])
+                                   + run_overrides(options))
+        row.update(_metrics(scenario))
+        if options.get("analysis"):
+            s = setup(scenario)
+            sampled = sampled_analysis(s, differences=False)
+            timing = s.scenario.timing
+            row["spectral_radius"] = sampled.spectral_radius
+            row["largest_stable_gain"] = float(np.max(nominal_gain(s.scenario))) * (
+                largest_stable_gain(sampled.composed, timing.steps_per_image,
+                                    latency=timing.latency_steps))
+        row["error"] = None
+    except (ValueError, RuntimeError) as e:
+        row["error"] = " ".join(str(e).split())
+    row["sample_wall_time_s"] = time.perf_counter() - start
+    return row

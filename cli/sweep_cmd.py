@@ -1,0 +1,107 @@
+"""``vservo sweep`` and ``vservo sweep-plot``: parameter sweeps on Dask, and their maps."""
+
+import sys
+from pathlib import Path
+
+from vservo.analysis.sweep import rerun_command, run_sweep, worst_row
+from vservo.analysis.sweep_plot import plot_sweep
+from vservo.analysis.sweep_spec import SweepSpec, parse_param, parse_random
+from vservo.cli.output import print_json
+from vservo.diagrams.scenario import load_scenario
+
+__all__ = ["register"]
+
+
+def register(sub) -> None:
+    """Add the ``sweep`` and ``sweep-plot`` commands."""
+    p = sub.add_parser("sweep", help="run a scenario over a grid of parameters and Monte-"
+                       "Carlo draws on Dask; rows to a Parquet file")
+    p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario or a YAML file")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario value for every sample (repeatable)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=START:STOP:N",
+                   help="sweep a value linearly (or log:START:STOP:N); repeatable: a grid")
+    p.add_argument("--random", action="append", default=[], metavar="KEY=DIST(a,b)",
+                   help="draw a value per sample: normal(mean, std), uniform(lo, hi), "
+                        "loguniform(lo, hi)")
+    p.add_argument("--samples", type=int, default=1, metavar="N",
+                   help="draws per grid point (default 1)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the sweep")
+    p.add_argument("--analysis", action="store_true",
+                   help="also the lifted spectral radius and largest stable gain of each row")
+    p.add_argument("--camera", choices=("rendered", "analytic"), default="analytic",
+                   help="camera of the runs (default analytic)")
+    p.add_argument("--sampling", choices=("multirate", "continuous"), default=None)
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="simulated time of each run (default: the scenario's)")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="worker processes of the local cluster (default: one per core)")
+    group.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                       help="use an existing Dask cluster instead")
+    p.add_argument("--out", required=True, metavar="FILE.parquet", help="Parquet file")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_sweep)
+
+    p = sub.add_parser("sweep-plot", help="heat map of a sweep's metric over two parameters")
+    p.add_argument("file", metavar="FILE.parquet")
+    p.add_argument("--x", required=True, metavar="KEY")
+    p.add_argument("--y", required=True, metavar="KEY")
+    p.add_argument("--metric", required=True, metavar="NAME")
+    p.add_argument("--out", required=True, metavar="FIG.png")
+    p.set_defaults(func=_plot)
+
+
+def _sweep(args) -> int:
+    grid = [parse_param(text) for text in args.param]
+    randoms = [parse_random(text) for text in args.random]
+    if args.samples < 1:
+        raise ValueError("--samples must be at least 1")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError("--workers must be at least 1")
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError("--duration must be positive")
+    keys = [p.key for p in grid] + [r.key for r in randoms]
+    if len(set(keys)) != len(keys):
+        raise ValueError("a key is swept or drawn twice")
+    if not keys:
+        raise ValueError("nothing to sweep: give at least one --param or --random")
+    if not Path(args.out).suffix == ".parquet":
+        raise ValueError(f"--out {args.out}: the sweep writes a .parquet file")
+    scenario = load_scenario(args.scenario, args.overrides)
+    spec = SweepSpec(grid=grid, randoms=randoms, samples=args.samples if randoms else 1,
+                     seed=args.seed)
+    options = {"camera": args.camera, "sampling": args.sampling, "duration": args.duration,
+               "analysis": args.analysis}
+    result = run_sweep(scenario, spec, args.out, options=options, scenario_ref=args.scenario,
+                       workers=args.workers, scheduler=args.scheduler,
+                       progress=not args.json)
+    info = {"grid": [p.key for p in grid], "random": [r.key for r in randoms],
+            "options": options, "scenario": args.scenario}
+    worst = worst_row(result.rows, scenario.kind)
+    command = rerun_command(worst, scenario, info) if worst else None
+    failed = sum(1 for r in result.rows if r.get("error") or r.get("stop_reason"))
+    summary = {"out": str(result.path), "samples": result.total, "rows": len(result.rows),
+               "skipped": result.skipped, "new": len(result.rows) - result.skipped,
+               "failed_or_diverged": failed, "interrupted": result.interrupted,
+               "worst_sample_id": worst["sample_id"] if worst else None,
+               "rerun_worst": command}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"{result.path}: {len(result.rows)} of {result.total} samples "
+              f"({result.skipped} from an earlier run), {failed} failed or diverged")
+        if command:
+            print(f"worst row (sample {worst['sample_id']}): {command}")
+    if result.interrupted:
+        print(f"vservo: interrupted; {len(result.rows)} rows are in {result.path}",
+              file=sys.stderr)
+        return 130
+    return 0
+
+
+def _plot(args) -> int:
+    result = plot_sweep(args.file, args.x, args.y, args.metric, args.out)
+    print(f"wrote {result['out']}" + (" with the lifted stability boundary"
+                                      if result["boundary"] else ""))
+    return 0

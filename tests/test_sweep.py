@@ -1,0 +1,163 @@
+"""Sweeps on Dask: determinism, resume, worker loss, the lifted analysis against runs."""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from dask.distributed import Client, LocalCluster
+
+from vservo.analysis.sweep import read_rows, run_sweep
+from vservo.analysis.sweep_spec import SweepSpec, parse_param, parse_random
+from vservo.diagrams.scenario import load_scenario
+
+TIMING = {"wall_time_s", "realtime_factor", "sample_wall_time_s"}
+SMALL = ["--param", "controller.K=log:80:240:4",
+         "--random", "controller.camera_error.theta_deg=normal(0, 10)", "--samples", "3",
+         "--duration", "1.0", "--workers", "2", "--seed", "11"]
+
+
+def rows_without_timing(path):
+    rows = pq.read_table(path).to_pylist()
+    return sorted(({k: v for k, v in r.items() if k not in TIMING} for r in rows),
+                  key=lambda r: r["sample_id"])
+
+
+def test_small_sweep_is_deterministic(vservo_json, tmp_path):
+    a = vservo_json("sweep", "kelly-static", *SMALL, "--out", tmp_path / "a.parquet")
+    b = vservo_json("sweep", "kelly-static", *SMALL, "--out", tmp_path / "b.parquet")
+    assert a["rows"] == b["rows"] == 12 and a["failed_or_diverged"] == 0
+    first, second = rows_without_timing(tmp_path / "a.parquet"), rows_without_timing(
+        tmp_path / "b.parquet")
+    assert first == second
+    assert len({r["seed"] for r in first}) == 12, "every sample has its own seed"
+    thetas = [r["controller.camera_error.theta_deg"] for r in first]
+    assert len(set(thetas)) == 12 and np.std(thetas) > 3
+    assert a["rerun_worst"].startswith("vservo run kelly-static --set")
+
+
+def test_resume_after_the_client_is_killed(vservo, tmp_path):
+    out = tmp_path / "resume.parquet"
+    args = ["sweep", "kelly-static", "--param", "controller.K=log:80:240:30", "--duration",
+            "3", "--workers", "2", "--out", str(out), "--json"]
+    exe = Path(sys.executable).parent / "vservo"
+    process = subprocess.Popen([str(exe), *args], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        if out.exists() and 2 <= len(read_rows(out)[0]) < 30:
+            break
+        if process.poll() is not None:
+            pytest.fail("the sweep finished before it could be interrupted")
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    partial = read_rows(out)[0]
+    assert 2 <= len(partial) < 30
+    result = vservo(*args)
+    assert result.returncode == 0, result.stderr
+    rows = read_rows(out)[0]
+    assert sorted(r["sample_id"] for r in rows) == list(range(30))
+    again = vservo(*args)
+    assert '"new": 0' in again.stdout
+
+
+def test_worker_loss_keeps_every_sample_once(tmp_path):
+    scenario = load_scenario("kelly-static")
+    spec = SweepSpec(grid=[parse_param("controller.K=log:80:240:16")], randoms=[], samples=1,
+                     seed=0)
+    out = tmp_path / "loss.parquet"
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                           dashboard_address=None)
+    client = Client(cluster)
+    try:
+        pids = list(client.run(os.getpid).values())
+
+        def kill_one():
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and not (out.exists()
+                                                       and read_rows(out)[0]):
+                time.sleep(0.1)
+            os.kill(pids[0], signal.SIGKILL)
+
+        killer = threading.Thread(target=kill_one, daemon=True)
+        killer.start()
+        result = run_sweep(scenario, spec, out, options={"camera": "analytic",
+                                                         "duration": 1.5, "analysis": False},
+                           scenario_ref="kelly-static", scheduler=cluster.scheduler_address,
+                           progress=False, write_every_s=0.0)
+        killer.join(timeout=1)
+        assert pids[0] not in client.run(os.getpid).values(), "a worker was killed"
+    finally:
+        client.close()
+        cluster.close()
+    ids = [r["sample_id"] for r in read_rows(out)[0]]
+    assert sorted(ids) == list(range(16))
+    assert not result.interrupted and all(r["error"] is None for r in result.rows)
+
+
+def test_lifted_analysis_predicts_which_runs_diverge(vservo_json, tmp_path):
+    out = tmp_path / "gain.parquet"
+    vservo_json("sweep", "kelly-static", "--param", "controller.K=log:400:8000:6",
+                "--set", "robot.q0_deg=[10.5, 54.8]", "--analysis", "--duration", "4",
+                "--workers", "2", "--out", out)
+    rows = read_rows(out)[0]
+    for row in rows:
+        limit = row["largest_stable_gain"] / 0.04
+        if abs(np.log(row["controller.K"] / limit)) < np.log(1.3):
+            continue  # too close to the boundary to call
+        diverged = (row["stop_reason"] is not None or row["final_feature_error_px"] > 5.0
+                    or row["torque_saturated_fraction"] > 0.1)
+        print(row["controller.K"], row["spectral_radius"], row["final_feature_error_px"])
+        assert diverged == (row["spectral_radius"] > 1.0)
+    assert {r["spectral_radius"] > 1 for r in rows} == {True, False}
+
+
+def test_sweep_plot_draws_the_boundary(vservo, tmp_path):
+    out = tmp_path / "grid.parquet"
+    result = vservo("sweep", "kelly-static", "--param", "controller.K=log:400:8000:4",
+                    "--param", "timing.T_v=0.025:0.075:3", "--set",
+                    "robot.q0_deg=[10.5, 54.8]", "--analysis", "--duration", "2",
+                    "--workers", "2", "--out", out, "--json")
+    assert result.returncode == 0, result.stderr
+    figure = tmp_path / "map.png"
+    plot = vservo("sweep-plot", out, "--x", "controller.K", "--y", "timing.T_v", "--metric",
+                  "final_feature_error_px", "--out", figure)
+    assert plot.returncode == 0, plot.stderr
+    assert figure.is_file() and "lifted stability boundary" in plot.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--param", "controller.K=1:2"], "expected dotted.key=START:STOP:N"),
+    (["--param", "controller.K=log:-1:2:3"], "log spacing needs positive START and STOP"),
+    (["--random", "controller.K=gauss(0, 1)"], "expected dotted.key=DIST(a, b)"),
+    (["--random", "controller.K=uniform(3, 1)"], "the bounds must be low < high"),
+    (["--param", "controller.gain=1:2:3"], "unknown key 'controller.gain'"),
+    (["--param", "timing.T_v=0.025:0.026:3"], "must be a whole multiple of T_c"),
+    ([], "nothing to sweep"),
+])
+def test_bad_sweep_input_fails_before_any_worker(vservo, tmp_path, args, message):
+    start = time.monotonic()
+    result = vservo("sweep", "kelly-static", *args, "--out", tmp_path / "x.parquet")
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr
+    assert time.monotonic() - start < 8, "no cluster was started"
+    assert not (tmp_path / "x.parquet").exists()
+
+
+def test_spec_expansion_and_seeds():
+    spec = SweepSpec(grid=[parse_param("a.b=0:1:3"), parse_param("c=log:1:100:3")],
+                     randoms=[parse_random("d=uniform(-5, 5)")], samples=2, seed=4)
+    samples = spec.samples_list()
+    assert len(samples) == 18
+    np.testing.assert_allclose(sorted({s.values["c"] for s in samples}), [1, 10, 100])
+    again = SweepSpec(grid=spec.grid, randoms=spec.randoms, samples=2, seed=4).samples_list()
+    assert [s.values for s in samples] == [s.values for s in again]
+    assert all(-5 <= s.values["d"] <= 5 for s in samples)
