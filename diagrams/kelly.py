@@ -14,18 +14,11 @@ no delay, continuous integral -- the idealisation the paper's eq. 13 is about.
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, Saturation
 
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario_types import KellyScenario, TargetConfig
-from vservo.diagrams.scene import (
-    AddScene,
-    analytic_camera,
-    kelly_camera_parameters,
-    marker_search,
-)
-from vservo.systems.feature_extractor import FeatureExtractor
-from vservo.systems.inner_loop import VelocityInnerLoop
+from vservo.diagrams.scene import kelly_camera_parameters
+from vservo.diagrams.servo_loop import LOOP_OUTPUTS, AddServoLoop, export_loop_outputs
 from vservo.systems.kelly_camera import KellyParameters
 from vservo.systems.kelly_outer_loop import KellyOuterLoop
 from vservo.systems.robot_model import RobotModel
@@ -37,7 +30,7 @@ from vservo.systems.target import (
     expression_target,
     static_target,
 )
-from vservo.systems.vision_sampling import AddSampleAndHold, AddVisionLatency
+from vservo.systems.vision_sampling import AddSampleAndHold
 
 __all__ = [
     "MakeKellyDiagram",
@@ -48,8 +41,7 @@ __all__ = [
     "KELLY_OUTPUTS",
 ]
 
-KELLY_OUTPUTS = ("plant_state", "feature", "feature_true", "target", "visible",
-                 "torque_commanded", "torque", "desired")
+KELLY_OUTPUTS = (*LOOP_OUTPUTS, "target", "desired")
 """Output ports every Kelly diagram exports."""
 
 
@@ -97,88 +89,37 @@ def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
     """
     camera = camera or scenario.simulation.camera
     sampling = sampling or scenario.simulation.sampling
-    if camera not in ("rendered", "analytic"):
-        raise ValueError(f"camera must be 'rendered' or 'analytic', got '{camera}'")
-    if sampling not in ("multirate", "continuous"):
-        raise ValueError(f"sampling must be 'multirate' or 'continuous', got '{sampling}'")
-    if camera == "rendered" and sampling == "continuous":
-        raise ValueError("a rendered camera takes images at the vision period: use "
-                         "--sampling multirate, or --camera analytic for the continuous loop")
-    timing, gains, control = scenario.timing, scenario.inner_loop, scenario.controller
-    multirate = sampling == "multirate"
-    held_velocity = multirate and control.outer_loop == "held-velocity"
-
+    timing, control = scenario.timing, scenario.controller
+    held_velocity = sampling == "multirate" and control.outer_loop == "held-velocity"
     builder = DiagramBuilder()
-    scene = AddScene(builder, scenario, rendered=camera == "rendered")
-    plant, params = scene.plant, scene.params
-    plant.SetDefaultPositions(np.radians(scenario.robot.q0_deg))
-    state = plant.get_state_output_port()
-
-    truth = builder.AddSystem(analytic_camera(scenario))
-    builder.Connect(state, truth.state_input)
+    model = controller_model(scenario)
+    loop = AddServoLoop(builder, scenario, model, camera=camera, sampling=sampling)
+    state = loop.scene.plant.get_state_output_port()
     target = builder.AddSystem(TargetGenerator(make_target(scenario.target)))
     target.set_name("target")
-    model = controller_model(scenario)
     outer = builder.AddSystem(KellyOuterLoop(
         controller_camera(scenario), [k.length for k in model.params.links], control.K,
         control.Gamma, control.law, feedforward_acceleration=not held_velocity))
     outer.set_name("outer_loop")
-    inner = builder.AddSystem(VelocityInnerLoop(model, gains.Kp, gains.Kv,
-                                                timing.T_c if multirate else 0.0))
-    inner.set_name("inner_loop")
-
-    if multirate:
-        encoders = AddSampleAndHold(builder, state, timing.T_c, name="encoders")
-        if camera == "rendered":
-            extractor = builder.AddSystem(FeatureExtractor(
-                timing.T_v, marker_search(scenario), truth_at_start(truth, plant)))
-            extractor.set_name("feature_extractor")
-            builder.Connect(scene.sensor.color_image_output_port(), extractor.image_input)
-            sampled, visible = extractor.feature_output, extractor.visible_output
-        else:
-            sampled = AddSampleAndHold(builder, truth.feature_output, timing.T_v,
-                                       name="vision_hold")
-            visible = None
-        feature = AddVisionLatency(builder, sampled, T_v=timing.T_v, T_c=timing.T_c,
-                                   latency_steps=timing.latency_steps)
-        if held_velocity:
-            offset = timing.latency_steps * timing.T_c
-            outer_state = AddSampleAndHold(builder, state, timing.T_v, offset=offset,
-                                           name="image_time_state")
-            outer_target = AddSampleAndHold(builder, target.target_output, timing.T_v,
-                                            offset=offset, name="image_time_target")
-        else:
-            outer_state = encoders
-            outer_target = AddSampleAndHold(builder, target.target_output, timing.T_c,
-                                            name="target_hold")
-        inner_state = encoders
+    if sampling == "continuous":
+        outer_state, outer_target = state, target.target_output
+    elif held_velocity:
+        offset = timing.latency_steps * timing.T_c
+        outer_state = AddSampleAndHold(builder, state, timing.T_v, offset=offset,
+                                       name="image_time_state")
+        outer_target = AddSampleAndHold(builder, target.target_output, timing.T_v,
+                                        offset=offset, name="image_time_target")
     else:
-        feature, visible = truth.feature_output, None
-        outer_state = inner_state = state
-        outer_target = target.target_output
-    if visible is None:
-        visible = builder.AddSystem(ConstantVectorSource([1.0])).get_output_port()
-
-    builder.Connect(feature, outer.feature_input)
+        outer_state = loop.encoders
+        outer_target = AddSampleAndHold(builder, target.target_output, timing.T_c,
+                                        name="target_hold")
+    builder.Connect(loop.feature, outer.feature_input)
     builder.Connect(outer_state, outer.state_input)
     builder.Connect(outer_target, outer.target_input)
-    builder.Connect(inner_state, inner.state_input)
-    builder.Connect(outer.desired_output, inner.desired_input)
-
-    torque = inner.torque_output
-    if scenario.robot.torque_limits:
-        limits = params.torque_limits
-        saturation = builder.AddSystem(Saturation(-limits, limits))
-        saturation.set_name("torque_limits")
-        builder.Connect(torque, saturation.get_input_port())
-        torque = saturation.get_output_port()
-    builder.Connect(torque, plant.get_actuation_input_port())
-
-    for name, port in (("plant_state", state), ("feature", feature),
-                       ("feature_true", truth.feature_output), ("target", target.target_output),
-                       ("visible", visible), ("torque_commanded", inner.torque_output),
-                       ("torque", torque), ("desired", outer.desired_output)):
-        builder.ExportOutput(port, name)
+    builder.Connect(outer.desired_output, loop.inner_loop.desired_input)
+    export_loop_outputs(builder, loop)
+    builder.ExportOutput(target.target_output, "target")
+    builder.ExportOutput(outer.desired_output, "desired")
     diagram = builder.Build()
     diagram.set_name(scenario.name or "kelly")
     return diagram
@@ -200,11 +141,3 @@ def RunKelly(scenario: KellyScenario, *, camera: str | None = None,
                     scenario.simulation.duration if duration is None else duration,
                     log_period=scenario.simulation.log_period, initialize=initialize,
                     progress=progress, description=scenario.name)
-
-
-def truth_at_start(truth, plant) -> np.ndarray:
-    """The marker's projection at the plant's default configuration (the first held value)."""
-    context = truth.CreateDefaultContext()
-    q = plant.GetDefaultPositions()
-    truth.state_input.FixValue(context, np.concatenate([q, np.zeros_like(q)]))
-    return truth.feature_output.Eval(context).copy()

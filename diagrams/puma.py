@@ -1,7 +1,7 @@
-"""The PUMA 560 cell of Castaño & Hutchinson: the shared loop and the calibration (CH §3).
+"""The PUMA 560 cell of Castaño & Hutchinson and its calibration (CH §3).
 
-    joint plan or hybrid law --[qdot_d, qddot_d]--> inner loop (Kelly eq. 8-9, PUMA model)
-    --tau--> PUMA 560 --> camera (rendered + extractor, or analytic) --> vision hold
+    joint plan or hybrid law --[qdot_d, qddot_d]--> servo loop (inner loop on the PUMA
+    model, rendered or analytic camera; :mod:`vservo.diagrams.servo_loop`)
 
 The controller's model of the robot (its dynamics, for the inner loop, and its
 kinematics, for every position it computes) carries the scenario's kinematic error; the
@@ -18,7 +18,6 @@ from pydrake.common import RandomDistribution, RandomGenerator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
     Adder,
-    ConstantVectorSource,
     Gain,
     RandomSource,
     TrajectorySource,
@@ -26,43 +25,27 @@ from pydrake.systems.primitives import (
 
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario_types import PumaCalibrationScenario, PumaHybridScenario
-from vservo.diagrams.scene import (
-    AddScene,
-    Scene,
-    analytic_camera,
-    initial_positions,
-    marker_search,
-    robot_parameters,
-)
+from vservo.diagrams.scene import initial_positions, robot_parameters
+from vservo.diagrams.servo_loop import AddServoLoop, export_loop_outputs
 from vservo.systems.calibration import CalibrationResult, calibrate, reprojection_rms
 from vservo.systems.calibration_recorder import CalibrationRecorder
 from vservo.systems.ch_projection import CHParameters, ch_parameters_from_camera
-from vservo.systems.feature_extractor import FeatureExtractor
-from vservo.systems.inner_loop import VelocityInnerLoop
 from vservo.systems.motion_plan import DwellPlan, plan_dwell_motion
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.tool_ik import tool_ik
-from vservo.systems.vision_sampling import AddSampleAndHold, AddVisionLatency
+from vservo.systems.vision_sampling import AddSampleAndHold
 
 __all__ = [
-    "PumaLoop",
-    "AddPumaLoop",
     "AddJointPlan",
-    "export_loop_outputs",
     "controller_model",
     "calibration_targets",
     "calibration_plan",
     "MakePumaCalibrationDiagram",
     "CalibrationRun",
     "RunCalibration",
-    "PUMA_OUTPUTS",
 ]
 
 PumaScenario = PumaCalibrationScenario | PumaHybridScenario
-
-PUMA_OUTPUTS = ("plant_state", "feature", "feature_true", "visible", "torque",
-                "tool_position")
-"""Output ports every PUMA diagram exports (the hybrid one adds its task and reference)."""
 
 
 def controller_model(scenario: PumaScenario) -> RobotModel:
@@ -72,81 +55,6 @@ def controller_model(scenario: PumaScenario) -> RobotModel:
                             joint_offsets=np.radians(error.joint_offsets_deg),
                             origin_offsets=error.joint_origin_offsets_m,
                             viscous=scenario.robot.viscous_friction)
-
-
-@dc.dataclass
-class PumaLoop:
-    """The shared part of a PUMA diagram, as :func:`AddPumaLoop` built it."""
-
-    scene: Scene
-    """Robot, SceneGraph and (if rendered) camera."""
-    inner_loop: object
-    """The VelocityInnerLoop; connect the ``desired`` input."""
-    encoders: object
-    """Output port of the sampled [q, qdot] (the plant's state for a continuous loop)."""
-    feature: object
-    """Output port of the measured [I, J], held (and delayed) as the controller sees it."""
-    visible: object
-    """Output port of the marker's visibility (constant 1 for the analytic camera)."""
-    truth: object
-    """The analytic camera of the true robot (for logging)."""
-
-
-def AddPumaLoop(builder, scenario: PumaScenario, model: RobotModel, *, camera: str,
-                sampling: str) -> PumaLoop:
-    """Add robot, camera, vision sampling and inner loop of a PUMA scenario to ``builder``."""
-    if camera == "rendered" and sampling == "continuous":
-        raise ValueError("a rendered camera takes images at the vision period: use "
-                         "--sampling multirate, or --camera analytic for the continuous loop")
-    timing, gains = scenario.timing, scenario.inner_loop
-    scene = AddScene(builder, scenario, rendered=camera == "rendered")
-    plant = scene.plant
-    plant.SetDefaultPositions(initial_positions(scenario))
-    state = plant.get_state_output_port()
-    truth = builder.AddSystem(analytic_camera(scenario))
-    builder.Connect(state, truth.state_input)
-    multirate = sampling == "multirate"
-    inner = builder.AddSystem(VelocityInnerLoop(model, gains.Kp, gains.Kv,
-                                                timing.T_c if multirate else 0.0))
-    inner.set_name("inner_loop")
-    if multirate:
-        encoders = AddSampleAndHold(builder, state, timing.T_c, name="encoders")
-        if camera == "rendered":
-            extractor = builder.AddSystem(FeatureExtractor(
-                timing.T_v, marker_search(scenario), _projection_at_start(truth, plant)))
-            extractor.set_name("feature_extractor")
-            builder.Connect(scene.sensor.color_image_output_port(), extractor.image_input)
-            sampled, visible = extractor.feature_output, extractor.visible_output
-        else:
-            sampled = AddSampleAndHold(builder, truth.feature_output, timing.T_v,
-                                       name="vision_hold")
-            visible = None
-        feature = AddVisionLatency(builder, sampled, T_v=timing.T_v, T_c=timing.T_c,
-                                   latency_steps=timing.latency_steps)
-    else:
-        encoders, feature, visible = state, truth.feature_output, None
-    if visible is None:
-        visible = builder.AddSystem(ConstantVectorSource([1.0])).get_output_port()
-    builder.Connect(encoders, inner.state_input)
-    builder.Connect(inner.torque_output, plant.get_actuation_input_port())
-    return PumaLoop(scene=scene, inner_loop=inner, encoders=encoders, feature=feature,
-                    visible=visible, truth=truth)
-
-
-def _projection_at_start(truth, plant) -> np.ndarray:
-    context = truth.CreateDefaultContext()
-    q = plant.GetDefaultPositions()
-    truth.state_input.FixValue(context, np.concatenate([q, np.zeros_like(q)]))
-    return truth.feature_output.Eval(context).copy()
-
-
-def export_loop_outputs(builder, loop: PumaLoop) -> None:
-    """Export ``PUMA_OUTPUTS`` of a PUMA loop."""
-    for name, port in (("plant_state", loop.scene.plant.get_state_output_port()),
-                       ("feature", loop.feature), ("feature_true", loop.truth.feature_output),
-                       ("visible", loop.visible), ("torque", loop.inner_loop.torque_output),
-                       ("tool_position", loop.truth.position_output)):
-        builder.ExportOutput(port, name)
 
 
 def AddJointPlan(builder, plan: DwellPlan, T_c: float):
@@ -209,7 +117,7 @@ def MakePumaCalibrationDiagram(scenario: PumaScenario, *, camera: str | None = N
     timing, motion = scenario.timing, scenario.calibration
     builder = DiagramBuilder()
     model = controller_model(scenario)
-    loop = AddPumaLoop(builder, scenario, model, camera=camera, sampling="multirate")
+    loop = AddServoLoop(builder, scenario, model, camera=camera, sampling="multirate")
     plan, _ = calibration_plan(scenario, model)
     builder.Connect(AddJointPlan(builder, plan, timing.T_c), loop.inner_loop.desired_input)
     windows = [(start + 0.5 * (end - start), end) for start, end in plan.dwells]

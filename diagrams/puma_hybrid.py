@@ -23,15 +23,14 @@ from pydrake.systems.framework import DiagramBuilder
 
 from vservo.diagrams.puma import (
     AddJointPlan,
-    AddPumaLoop,
     CalibrationRun,
     RunCalibration,
     controller_model,
-    export_loop_outputs,
 )
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario_types import PumaHybridScenario
 from vservo.diagrams.scene import initial_positions, robot_parameters
+from vservo.diagrams.servo_loop import AddServoLoop, export_loop_outputs
 from vservo.systems.ch_projection import (
     CHParameters,
     ch_parameters_from_camera,
@@ -162,7 +161,8 @@ def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
     Returns
     -------
     Diagram
-        Exports ``PUMA_OUTPUTS`` and ``task`` (measured [I, J, d_I]), ``reference``.
+        Exports ``LOOP_OUTPUTS`` and ``task`` (measured [I, J, d_I]), ``reference``,
+        ``desired``.
 
     """
     camera = camera or scenario.simulation.camera
@@ -171,7 +171,7 @@ def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
     multirate = sampling == "multirate"
     builder = DiagramBuilder()
     model = controller_model(scenario)
-    loop = AddPumaLoop(builder, scenario, model, camera=camera, sampling=sampling)
+    loop = AddServoLoop(builder, scenario, model, camera=camera, sampling=sampling)
     state = loop.scene.plant.get_state_output_port()
     reference = builder.AddSystem(RayReference(
         hybrid.target_px, hybrid.distance_m, hybrid.ray_travel_m if phases else 0.0,
@@ -202,6 +202,7 @@ def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
     else:
         builder.Connect(law.desired_output, loop.inner_loop.desired_input)
     export_loop_outputs(builder, loop)
+    builder.ExportOutput(law.desired_output, "desired")
     builder.ExportOutput(law.task_output, "task")
     builder.ExportOutput(reference.reference_output, "reference")
     diagram = builder.Build()

@@ -437,29 +437,14 @@ class HybridControl:
 
 
 @dc.dataclass
-class PumaHybridScenario:
-    """Calibrate, position open loop, close the hybrid loop, move along the ray (CH)."""
+class PumaHybridScenario(PumaCalibrationScenario):
+    """Calibrate, position open loop, close the hybrid loop, move along the ray (CH).
+
+    The calibration scenario's sections (its motion is step 1) and the hybrid loop.
+    """
 
     kind: str = "puma-hybrid"
     """Scenario kind; selects this schema."""
-    name: str = ""
-    """Scenario name."""
-    description: str = ""
-    """One line saying what the scenario shows."""
-    robot: RobotConfig = dc.field(default_factory=lambda: RobotConfig(model="puma560"))
-    """The simulated robot."""
-    camera: CameraConfig = dc.field(default_factory=CameraConfig)
-    """The fixed camera."""
-    inner_loop: InnerLoopGains = dc.field(default_factory=InnerLoopGains)
-    """Joint-velocity loop gains."""
-    timing: TimingConfig = dc.field(default_factory=TimingConfig)
-    """Control and vision periods."""
-    simulation: SimulationConfig = dc.field(default_factory=SimulationConfig)
-    """Simulation and logging settings."""
-    calibration: CalibrationMotion = dc.field(default_factory=CalibrationMotion)
-    """The calibration run of step 1."""
-    kinematic_error: KinematicError = dc.field(default_factory=KinematicError)
-    """The controller's kinematic model error."""
     hybrid: HybridControl = dc.field(default_factory=HybridControl)
     """The hybrid loop and its task."""
 

@@ -11,21 +11,26 @@ import math
 
 import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.primitives import ConstantVectorSource
 
 from vservo.diagrams.scenario_types import KellyScenario, Scenario
 from vservo.systems.analytic_camera import AnalyticCamera
 from vservo.systems.camera import CameraConfig
 from vservo.systems.ch_projection import ch_parameters_from_camera
-from vservo.systems.feature_extractor import DiscSearch
+from vservo.systems.feature_extractor import DiscSearch, FeatureExtractor
 from vservo.systems.friction import add_coulomb_friction
 from vservo.systems.kelly_camera import KellyParameters, kelly_parameters_from_camera
 from vservo.systems.rendered_camera import add_rendered_camera, add_renderer
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.robots import RobotParameters, add_robot, load_parameters
+from vservo.systems.vision_sampling import AddSampleAndHold, AddVisionLatency
 
 __all__ = [
     "Scene",
     "AddScene",
+    "AddVisionChain",
+    "AddAlwaysVisible",
+    "projection_at_start",
     "analytic_camera",
     "initial_positions",
     "robot_parameters",
@@ -131,6 +136,42 @@ def kelly_camera_parameters(scenario: KellyScenario, camera: CameraConfig | None
     """Exact Kelly eq. 5 parameters of the scenario's camera, for the marker's plane."""
     params = robot_parameters(scenario)
     return kelly_parameters_from_camera(camera or scenario.camera, params.marker_offset, lam)
+
+
+def projection_at_start(truth, plant) -> np.ndarray:
+    """The marker's analytic image at the plant's default configuration, at rest."""
+    context = truth.CreateDefaultContext()
+    q = plant.GetDefaultPositions()
+    truth.state_input.FixValue(context, np.concatenate([q, np.zeros_like(q)]))
+    return truth.feature_output.Eval(context).copy()
+
+
+def AddVisionChain(builder, scenario: Scenario, scene: Scene, truth):
+    """Camera to controller at the vision period: (feature port, visible port).
+
+    Rendered: the feature extractor samples the image every T_v; analytic: a
+    ZeroOrderHold samples the projection. Either is then delayed by the scenario's
+    latency. The analytic camera is always visible (a constant 1).
+    """
+    timing = scenario.timing
+    if scene.sensor is not None:
+        extractor = builder.AddSystem(FeatureExtractor(
+            timing.T_v, marker_search(scenario), projection_at_start(truth, scene.plant)))
+        extractor.set_name("feature_extractor")
+        builder.Connect(scene.sensor.color_image_output_port(), extractor.image_input)
+        sampled, visible = extractor.feature_output, extractor.visible_output
+    else:
+        sampled = AddSampleAndHold(builder, truth.feature_output, timing.T_v,
+                                   name="vision_hold")
+        visible = AddAlwaysVisible(builder)
+    feature = AddVisionLatency(builder, sampled, T_v=timing.T_v, T_c=timing.T_c,
+                               latency_steps=timing.latency_steps)
+    return feature, visible
+
+
+def AddAlwaysVisible(builder):
+    """A constant 1 for the visibility of an analytic camera; returns its port."""
+    return builder.AddSystem(ConstantVectorSource([1.0])).get_output_port()
 
 
 def initial_positions(scenario: Scenario) -> np.ndarray:

@@ -112,6 +112,21 @@ class _Common:
     configurations: dict[str, list[float]] = dc.field(default_factory=dict)
     """Named joint configurations (rad)."""
 
+    def _rows(self) -> list:
+        """One entry per joint (links or DH joints), each with lower_deg and upper_deg."""
+        raise NotImplementedError
+
+    @property
+    def num_joints(self) -> int:
+        """Number of joints."""
+        return len(self._rows())
+
+    @property
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper joint limits (rad)."""
+        rows = self._rows()
+        return (np.radians([r.lower_deg for r in rows]), np.radians([r.upper_deg for r in rows]))
+
 
 @dc.dataclass
 class PlanarArmParameters(_Common):
@@ -126,21 +141,13 @@ class PlanarArmParameters(_Common):
     tool_frame = "marker"
     marker_shape = "disc"
 
+    def _rows(self) -> list:
+        return self.links
+
     @property
     def gravity_vector(self) -> np.ndarray:
         """Gravity in the world frame: the arm's plane is vertical, y is up."""
         return np.array([0.0, -self.gravity, 0.0])
-
-    @property
-    def num_joints(self) -> int:
-        """Number of joints."""
-        return len(self.links)
-
-    @property
-    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper joint limits (rad)."""
-        return (np.radians([k.lower_deg for k in self.links]),
-                np.radians([k.upper_deg for k in self.links]))
 
     @property
     def torque_limits(self) -> np.ndarray:
@@ -180,21 +187,13 @@ class PumaParameters(_Common):
     tool_frame = "tool"
     marker_shape = "ball"
 
+    def _rows(self) -> list:
+        return self.joints
+
     @property
     def gravity_vector(self) -> np.ndarray:
         """Gravity in the world frame (the DH base frame, z up)."""
         return np.array([0.0, 0.0, -self.gravity])
-
-    @property
-    def num_joints(self) -> int:
-        """Number of joints."""
-        return len(self.joints)
-
-    @property
-    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper joint limits (rad)."""
-        return (np.radians([j.lower_deg for j in self.joints]),
-                np.radians([j.upper_deg for j in self.joints]))
 
     @property
     def torque_limits(self) -> np.ndarray:
