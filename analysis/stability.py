@@ -203,6 +203,10 @@ class ContinuousResult:
 def continuous_analysis(s: AnalysisSetup) -> ContinuousResult:
     """Linearise the continuous diagram and compare it with the closed forms."""
     diagram, context = s.diagram_at_equilibrium("continuous")
+    if context.num_discrete_state_groups():
+        # Drake's Linearize ends the process (SystemExit) on several discrete groups.
+        raise ValueError("Linearize takes the continuous idealisation only; the multirate "
+                         "loop is analysed by its lifted map")
     linear = Linearize(diagram, context, input_port_index=InputPortSelection.kNoInput,
                        output_port_index=OutputPortSelection.kNoOutput)
     eig = np.linalg.eigvals(linear.A())

@@ -70,7 +70,10 @@ def _run(args) -> int:
     if args.duration == 0:
         snap = initial_feature(scenario)
         summary = {"scenario": scenario.name, "initial_feature_px": snap, "outputs": []}
-        print_json(summary) if args.json else print(f"initial feature: {snap.round(3)} px")
+        if args.json:
+            print_json(summary)
+        else:
+            print(f"initial feature: {snap.round(3)} px")
         return 0
     if isinstance(scenario, PumaHybridScenario):
         return _run_hybrid(scenario, args, out)

@@ -14,7 +14,7 @@ from vservo.diagrams.scenario_types import Scenario
 from vservo.diagrams.scene import AddScene, analytic_camera, marker_search
 from vservo.systems.feature_extractor import find_dark_discs
 
-__all__ = ["Snapshot", "MakeSnapshotDiagram", "take_snapshot", "annotate"]
+__all__ = ["Snapshot", "MakeSnapshotDiagram", "Snapshotter", "take_snapshot", "annotate"]
 
 
 @dc.dataclass

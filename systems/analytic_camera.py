@@ -6,7 +6,8 @@ a pinhole camera; for the planar arm facing the camera this equals Kelly eq. 5.
 """
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem_
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from vservo.systems.ch_projection import CHParameters, ch_depth, ch_project
@@ -48,6 +49,11 @@ def AnalyticCamera_(T):
             self._n = n
             self.state_input = self.DeclareVectorInputPort("state", 2 * n)
             ticket = {self.input_port_ticket(self.state_input.get_index())}
+            self._point_cache = self.DeclareCacheEntry(
+                "marker position", ValueProducer(
+                    allocate=lambda: AbstractValue.Make(np.zeros(3)),
+                    calc=self._calc_point), prerequisites_of_calc=ticket)
+            ticket = {self._point_cache.ticket()}
             self.feature_output = self.DeclareVectorOutputPort(
                 "feature", 2, self._calc_feature, prerequisites_of_calc=ticket)
             self.depth_output = self.DeclareVectorOutputPort(
@@ -59,9 +65,12 @@ def AnalyticCamera_(T):
             Impl._construct(self, other._source, other._frame, other._camera,
                             converter=converter)
 
-        def _point(self, context):
+        def _calc_point(self, context, value):
             q = self.state_input.Eval(context)[: self._n]
-            return self._model.position(q, self._frame)
+            value.set_value(self._model.position(q, self._frame))
+
+        def _point(self, context):
+            return self._point_cache.Eval(context)
 
         def _calc_feature(self, context, output):
             output.SetFromVector(ch_project(self._point(context), self._camera))

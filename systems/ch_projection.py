@@ -15,7 +15,7 @@ import dataclasses as dc
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
-from pydrake.math import RotationMatrix, inv
+from pydrake.math import RotationMatrix
 
 from vservo.systems.camera import CameraConfig
 
@@ -26,7 +26,6 @@ __all__ = [
     "ch_depth",
     "ch_image_jacobian",
     "ch_hybrid_jacobian",
-    "ch_hybrid_jacobian_inverse",
     "camera_axes",
     "perturb_ch_parameters",
 ]
@@ -104,11 +103,6 @@ def ch_hybrid_jacobian(I, J, d_I, p: CHParameters):
     The depth row is d(a . P)/dP = a (CH §5). Returns a 3 x 3 array.
     """
     return np.vstack([ch_image_jacobian(I, J, d_I, p), p.a[np.newaxis, :]])
-
-
-def ch_hybrid_jacobian_inverse(I, J, d_I, p: CHParameters):
-    """Inverse of :func:`ch_hybrid_jacobian` (scalar-generic)."""
-    return inv(ch_hybrid_jacobian(I, J, d_I, p))
 
 
 def camera_axes(p: CHParameters) -> np.ndarray:

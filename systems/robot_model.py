@@ -88,11 +88,6 @@ class RobotModel:
         self.set_state(q)
         return self.plant.CalcMassMatrix(self.context)
 
-    def coriolis(self, q, v):
-        """Centripetal and Coriolis torques C(q, v) v (Kelly eq. 1)."""
-        self.set_state(q, v)
-        return self.plant.CalcBiasTerm(self.context)
-
     def gravity(self, q):
         """Gravity torque g(q) of Kelly eq. 1 (the torque that holds the arm still)."""
         self.set_state(q)

@@ -110,6 +110,50 @@ def test_period_boundary_is_confirmed_by_simulation():
     assert log.completed and e_end < 0.2 * e0
 
 
+def test_latency_boundary_is_confirmed_by_simulation():
+    base = load_scenario("kelly-static", ["controller.outer_loop=held-velocity"])
+    loop = composed_loop(setup(base))
+    scale = 0.6 * largest_stable_gain(loop, 20)
+    radii = [spectral_radius(loop.Phi(20, gain_scale=scale, latency=L)) for L in range(20)]
+    boundary = next(L for L, rho in enumerate(radii) if rho >= 1)
+    assert 2 <= boundary <= 17, radii
+    k = 120.0 * scale
+    for latency, stable in ((boundary - 2, True), (boundary + 2, False)):
+        scenario = apply_overrides(base, [f"controller.K=[{k}, {k}]",
+                                          f"timing.latency_steps={latency}"])
+        e0, e_end, log, saturated = simulate_from_offset(scenario, 4.0)
+        print(latency, radii[latency], e0, e_end)
+        if stable:
+            assert log.completed and e_end < 0.2 * e0
+        else:
+            assert not log.completed or saturated or e_end > 5 * e0
+
+
+def test_sampled_rotation_and_scale_boundaries_are_confirmed_by_simulation():
+    base = load_scenario("kelly-static")
+    s = setup(base)
+    theta = stability_margin(s, "rotation", sampled=True, start=0, stop=150, tolerance=0.1)
+    for value, stable in ((theta - 5.0, True), (theta + 5.0, False)):
+        scenario = apply_overrides(base, [f"controller.camera_error.theta_deg={value}"])
+        e0, e_end, log, saturated = simulate_from_offset(scenario, 5.0)
+        print("theta", value, e0, e_end)
+        if stable:
+            assert e_end < 0.5 * e0
+        else:
+            assert not log.completed or saturated or e_end > 2 * e0
+    # A small alpha estimate multiplies the loop gain: lost below the sampled boundary.
+    alpha = stability_margin(s, "scale", sampled=True, start=1.0, stop=0.01, tolerance=0.002)
+    assert 0.02 < alpha < 0.2
+    for value, stable in ((1.5 * alpha, True), (alpha / 1.5, False)):
+        scenario = apply_overrides(base, [f"controller.camera_error.alpha_scale={value}"])
+        e0, e_end, log, saturated = simulate_from_offset(scenario, 3.0)
+        print("alpha", value, e0, e_end)
+        if stable:
+            assert e_end < 0.2 * e0
+        else:
+            assert not log.completed or saturated or e_end > 5 * e0
+
+
 def test_discretisations_differ():
     limits = {}
     for name in ("held-feature", "held-velocity"):
