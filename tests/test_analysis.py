@@ -79,19 +79,24 @@ def simulate_from_offset(scenario, seconds=2.5):
     return e[0], e[-1], log, saturated
 
 
+def assert_behaviour(scenario, stable: bool, seconds=2.5, *, decay=0.2, growth=5.0):
+    """Simulated from a small offset: stable decays below ``decay`` of it; unstable
+    diverges, saturates the torques or grows beyond ``growth`` times it."""
+    e0, e_end, log, saturated = simulate_from_offset(scenario, seconds)
+    print("stable" if stable else "unstable", e0, e_end, log.stop_reason, saturated)
+    if stable:
+        assert log.completed and e_end < decay * e0
+    else:
+        assert not log.completed or saturated or e_end > growth * e0
+
+
 @pytest.mark.parametrize("discretisation", ["held-velocity", "held-feature"])
 def test_gain_boundary_is_confirmed_by_simulation(discretisation):
     base = load_scenario("kelly-static", [f"controller.outer_loop={discretisation}"])
     limit = largest_stable_gain(composed_loop(setup(base)), 20)
     for factor, stable in ((0.85, True), (1.15, False)):
         k = 120.0 * factor * limit
-        e0, e_end, log, saturated = simulate_from_offset(
-            apply_overrides(base, [f"controller.K=[{k}, {k}]"]))
-        print(discretisation, factor, e0, e_end, log.stop_reason, saturated)
-        if stable:
-            assert log.completed and e_end < 0.2 * e0
-        else:
-            assert not log.completed or e_end > 5 * e0 or saturated
+        assert_behaviour(apply_overrides(base, [f"controller.K=[{k}, {k}]"]), stable)
 
 
 def test_period_boundary_is_confirmed_by_simulation():
@@ -102,12 +107,10 @@ def test_period_boundary_is_confirmed_by_simulation():
     k = 120.0 * 1.15 * limit
     slow = apply_overrides(slow, [f"controller.K=[{k}, {k}]"])
     assert spectral_radius(composed_loop(setup(slow)).Phi(40)) > 1
-    _, e_end, log, saturated = simulate_from_offset(slow, 4.0)
-    assert not log.completed or saturated or e_end > 5.0
+    assert_behaviour(slow, False, 4.0)
     fast = apply_overrides(slow, ["timing.T_v=0.05"])
     assert spectral_radius(composed_loop(setup(fast)).Phi(20)) < 1
-    e0, e_end, log, _ = simulate_from_offset(fast, 4.0)
-    assert log.completed and e_end < 0.2 * e0
+    assert_behaviour(fast, True, 4.0)
 
 
 def test_latency_boundary_is_confirmed_by_simulation():
@@ -119,14 +122,9 @@ def test_latency_boundary_is_confirmed_by_simulation():
     assert 2 <= boundary <= 17, radii
     k = 120.0 * scale
     for latency, stable in ((boundary - 2, True), (boundary + 2, False)):
-        scenario = apply_overrides(base, [f"controller.K=[{k}, {k}]",
-                                          f"timing.latency_steps={latency}"])
-        e0, e_end, log, saturated = simulate_from_offset(scenario, 4.0)
-        print(latency, radii[latency], e0, e_end)
-        if stable:
-            assert log.completed and e_end < 0.2 * e0
-        else:
-            assert not log.completed or saturated or e_end > 5 * e0
+        assert_behaviour(apply_overrides(base, [f"controller.K=[{k}, {k}]",
+                                                f"timing.latency_steps={latency}"]),
+                         stable, 4.0)
 
 
 def test_sampled_rotation_and_scale_boundaries_are_confirmed_by_simulation():
@@ -134,24 +132,14 @@ def test_sampled_rotation_and_scale_boundaries_are_confirmed_by_simulation():
     s = setup(base)
     theta = stability_margin(s, "rotation", sampled=True, start=0, stop=150, tolerance=0.1)
     for value, stable in ((theta - 5.0, True), (theta + 5.0, False)):
-        scenario = apply_overrides(base, [f"controller.camera_error.theta_deg={value}"])
-        e0, e_end, log, saturated = simulate_from_offset(scenario, 5.0)
-        print("theta", value, e0, e_end)
-        if stable:
-            assert e_end < 0.5 * e0
-        else:
-            assert not log.completed or saturated or e_end > 2 * e0
+        assert_behaviour(apply_overrides(base, [f"controller.camera_error.theta_deg={value}"]),
+                         stable, 5.0, decay=0.5, growth=2.0)
     # A small alpha estimate multiplies the loop gain: lost below the sampled boundary.
     alpha = stability_margin(s, "scale", sampled=True, start=1.0, stop=0.01, tolerance=0.002)
     assert 0.02 < alpha < 0.2
     for value, stable in ((1.5 * alpha, True), (alpha / 1.5, False)):
-        scenario = apply_overrides(base, [f"controller.camera_error.alpha_scale={value}"])
-        e0, e_end, log, saturated = simulate_from_offset(scenario, 3.0)
-        print("alpha", value, e0, e_end)
-        if stable:
-            assert e_end < 0.2 * e0
-        else:
-            assert not log.completed or saturated or e_end > 5 * e0
+        assert_behaviour(apply_overrides(base, [f"controller.camera_error.alpha_scale={value}"]),
+                         stable, 3.0)
 
 
 def test_discretisations_differ():
@@ -174,13 +162,8 @@ def test_rotation_margin_continuous_and_sampled():
     assert sampled < continuous
     base = load_scenario("kelly-static", ["simulation.sampling=continuous"])
     for theta, stable in ((continuous - 8.0, True), (continuous + 8.0, False)):
-        scenario = apply_overrides(base, [f"controller.camera_error.theta_deg={theta}"])
-        e0, e_end, log, saturated = simulate_from_offset(scenario, 4.0)
-        print(theta, e0, e_end)
-        if stable:
-            assert e_end < 0.5 * e0
-        else:
-            assert not log.completed or e_end > 2 * e0 or saturated
+        assert_behaviour(apply_overrides(base, [f"controller.camera_error.theta_deg={theta}"]),
+                         stable, 4.0, decay=0.5, growth=2.0)
 
 
 def test_vision_loop_margin_matches_the_gain_limit():
