@@ -12,12 +12,11 @@ the state sampled then; its qdot_d is held and qddot_d is zero). Continuous: no 
 no delay, continuous integral -- the idealisation the paper's eq. 13 is about.
 """
 
-import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario_types import KellyScenario, TargetConfig
-from vservo.diagrams.scene import kelly_camera_parameters
+from vservo.diagrams.scene import kelly_camera_parameters, set_initial_velocities
 from vservo.diagrams.servo_loop import LOOP_OUTPUTS, AddServoLoop, export_loop_outputs
 from vservo.systems.kelly_camera import KellyParameters
 from vservo.systems.kelly_outer_loop import KellyOuterLoop
@@ -130,14 +129,8 @@ def RunKelly(scenario: KellyScenario, *, camera: str | None = None,
              progress: bool = False) -> RunLog:
     """Build and simulate a ``kelly`` scenario; return its log (see :func:`simulate`)."""
     diagram = MakeKellyDiagram(scenario, camera=camera, sampling=sampling)
-    qdot0 = np.radians(scenario.robot.qdot0_deg) if scenario.robot.qdot0_deg else None
-
-    def initialize(diagram, context):
-        if qdot0 is not None:
-            plant = diagram.GetSubsystemByName("plant")
-            plant.SetVelocities(diagram.GetMutableSubsystemContext(plant, context), qdot0)
-
     return simulate(diagram, scenario.simulation.simulator,
                     scenario.simulation.duration if duration is None else duration,
-                    log_period=scenario.simulation.log_period, initialize=initialize,
+                    log_period=scenario.simulation.log_period,
+                    initialize=lambda d, c: set_initial_velocities(scenario, d, c),
                     progress=progress, description=scenario.name)

@@ -25,7 +25,11 @@ from pydrake.systems.primitives import (
 
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario_types import PumaCalibrationScenario, PumaHybridScenario
-from vservo.diagrams.scene import initial_positions, robot_parameters
+from vservo.diagrams.scene import (
+    initial_positions,
+    robot_parameters,
+    set_initial_velocities,
+)
 from vservo.diagrams.servo_loop import AddServoLoop, export_loop_outputs
 from vservo.systems.calibration import CalibrationResult, calibrate, reprojection_rms
 from vservo.systems.calibration_recorder import CalibrationRecorder
@@ -180,6 +184,7 @@ def RunCalibration(scenario: PumaScenario, *, camera: str | None = None,
 
     def initialize(diagram, context):
         diagram.SetRandomContext(context, RandomGenerator(seed))
+        set_initial_velocities(scenario, diagram, context)
 
     def finish(diagram, context):
         recorder = diagram.GetSubsystemByName("calibration_recorder")

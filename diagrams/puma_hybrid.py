@@ -29,7 +29,11 @@ from vservo.diagrams.puma import (
 )
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario_types import PumaHybridScenario
-from vservo.diagrams.scene import initial_positions, robot_parameters
+from vservo.diagrams.scene import (
+    initial_positions,
+    robot_parameters,
+    set_initial_velocities,
+)
 from vservo.diagrams.servo_loop import AddServoLoop, export_loop_outputs
 from vservo.systems.ch_projection import (
     CHParameters,
@@ -243,8 +247,9 @@ def RunHybrid(scenario: PumaHybridScenario, *, camera: str | None = None,
     task = plan_hybrid_task(scenario, params)
     diagram = MakeHybridDiagram(scenario, task, camera=camera, sampling=sampling)
     log = simulate(diagram, scenario.simulation.simulator, task.t_end,
-                   log_period=scenario.simulation.log_period, progress=progress,
-                   description=f"{scenario.name} (steps 2-4)")
+                   log_period=scenario.simulation.log_period,
+                   initialize=lambda d, c: set_initial_velocities(scenario, d, c),
+                   progress=progress, description=f"{scenario.name} (steps 2-4)")
     return HybridRun(task=task, calibration=calibration, log=log)
 
 

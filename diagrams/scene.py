@@ -33,6 +33,7 @@ __all__ = [
     "projection_at_start",
     "analytic_camera",
     "initial_positions",
+    "set_initial_velocities",
     "robot_parameters",
     "true_robot_model",
     "marker_search",
@@ -172,6 +173,14 @@ def AddVisionChain(builder, scenario: Scenario, scene: Scene, truth):
 def AddAlwaysVisible(builder):
     """A constant 1 for the visibility of an analytic camera; returns its port."""
     return builder.AddSystem(ConstantVectorSource([1.0])).get_output_port()
+
+
+def set_initial_velocities(scenario: Scenario, diagram, context) -> None:
+    """Give the diagram's plant the scenario's initial joint velocities (if any)."""
+    if scenario.robot.qdot0_deg:
+        plant = diagram.GetSubsystemByName("plant")
+        plant.SetVelocities(diagram.GetMutableSubsystemContext(plant, context),
+                            np.radians(scenario.robot.qdot0_deg))
 
 
 def initial_positions(scenario: Scenario) -> np.ndarray:
