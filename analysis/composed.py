@@ -26,7 +26,10 @@ from pydrake.systems.primitives import Linearize, LinearSystem
 
 from vservo.analysis.blocks import block_jacobians, update_jacobians
 
-__all__ = ["LoopBlocks", "ComposedLoop", "loop_blocks"]
+__all__ = ["LoopBlocks", "ComposedLoop", "loop_blocks", "REGULAR"]
+
+REGULAR = -1
+"""Step index of a control period without an image event (:meth:`ComposedLoop.step_matrix`)."""
 
 
 @dc.dataclass
@@ -128,6 +131,8 @@ class ComposedLoop:
                     vision_input: bool = False) -> np.ndarray:
         """The map of the state over the k-th control period of an image (k = 0 samples it).
 
+        ``k = REGULAR`` is any period that neither samples an image nor receives one.
+
         With ``vision_input`` the state ends with an input slot, constant, which the
         vision hold samples at k = 0 instead of the camera (for the loop broken at the
         vision input, see :meth:`broken_at_vision`).
@@ -174,7 +179,7 @@ class ComposedLoop:
         if not 0 <= latency < steps:
             raise ValueError(f"latency {latency} must be in [0, {steps})")
         kwargs = dict(gain_scale=gain_scale, latency=latency, vision_input=vision_input)
-        regular = self.step_matrix(max(1, steps - 1) if latency == 0 else steps, **kwargs)
+        regular = self.step_matrix(REGULAR, **kwargs)
         Phi = self.step_matrix(0, **kwargs)
         if latency > 0:
             Phi = self.step_matrix(latency, **kwargs) @ np.linalg.matrix_power(
@@ -183,7 +188,7 @@ class ComposedLoop:
 
     def phi_over_periods(self, max_steps: int, *, gain_scale: float = 1.0):
         """Phi for every number of steps 1 .. max_steps (latency 0), built incrementally."""
-        regular = self.step_matrix(1, gain_scale=gain_scale)
+        regular = self.step_matrix(REGULAR, gain_scale=gain_scale)
         Phi = self.step_matrix(0, gain_scale=gain_scale)
         out = [Phi]
         for _ in range(max_steps - 1):

@@ -12,12 +12,11 @@ import math
 import numpy as np
 from scipy.optimize import least_squares
 
-from vservo.diagrams.kelly import controller_model as kelly_controller_model
-from vservo.diagrams.puma import controller_model as puma_controller_model
 from vservo.diagrams.puma_hybrid import HybridTask
 from vservo.diagrams.runner import prime_holds
 from vservo.diagrams.scenario_types import KellyScenario, PumaHybridScenario
 from vservo.diagrams.scene import (
+    controller_model,
     kelly_camera_parameters,
     robot_parameters,
     true_robot_model,
@@ -74,7 +73,7 @@ def kelly_equilibrium(scenario: KellyScenario) -> Equilibrium:
     q2 = math.copysign(math.acos(c2), scenario.robot.q0_deg[1] or 1.0)
     q1 = math.atan2(x[0], -x[1]) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
     q = np.array([q1, q2])
-    z = _integral_at_rest(kelly_controller_model(scenario), true_robot_model(scenario), q,
+    z = _integral_at_rest(controller_model(scenario), true_robot_model(scenario), q,
                           scenario.inner_loop.Kp)
     return Equilibrium(q=q, z=z)
 
@@ -86,7 +85,7 @@ def hybrid_equilibrium(scenario: PumaHybridScenario, task: HybridTask) -> Equili
     controller's model and camera estimate) is d_I*, and the model's tool orientation is
     the one held: six equations in q, solved by least squares from the open-loop target.
     """
-    model = puma_controller_model(scenario)
+    model = controller_model(scenario)
     truth_model = true_robot_model(scenario)
     truth = ch_parameters_from_camera(scenario.camera)
     camera = task.camera

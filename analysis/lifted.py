@@ -87,25 +87,23 @@ def set_state(context, x) -> None:
 
 
 def state_labels(diagram) -> list[str]:
-    """A name for every component of :func:`get_state` of ``diagram``'s contexts."""
-    context = diagram.CreateDefaultContext()
-    n = len(get_state(context))
-    labels = [""] * n
+    """A name, ``system[k]``, for every component of :func:`get_state` of ``diagram``.
+
+    A diagram's context holds its subsystems' continuous states in subsystem order, then
+    their discrete groups in the same order.
+    """
+    continuous, discrete = [], []
     for system in diagram.GetSystems():
-        sub = diagram.GetMutableSubsystemContext(system, context)
-        base = get_state(context)
-        marked = []
-        if sub.num_continuous_states():
-            sub.SetContinuousState(sub.get_continuous_state_vector().CopyToVector() + 1e6)
-            marked = np.flatnonzero(get_state(context) != base)
-            sub.SetContinuousState(sub.get_continuous_state_vector().CopyToVector() - 1e6)
-        for g in range(sub.num_discrete_state_groups()):
-            value = sub.get_discrete_state(g).CopyToVector().copy()
-            sub.SetDiscreteState(g, value + 1e6)
-            marked = np.concatenate([marked, np.flatnonzero(get_state(context) != base)])
-            sub.SetDiscreteState(g, value)
-        for k, index in enumerate(np.asarray(marked, dtype=int)):
-            labels[index] = f"{system.get_name()}[{k}]"
+        context = system.CreateDefaultContext()
+        name = system.get_name()
+        continuous += [f"{name}[{k}]" for k in range(context.num_continuous_states())]
+        sizes = [context.get_discrete_state(g).size()
+                 for g in range(context.num_discrete_state_groups())]
+        discrete += [f"{name}[{k}]" for k in range(sum(sizes))]
+    labels = continuous + discrete
+    expected = len(get_state(diagram.CreateDefaultContext()))
+    if len(labels) != expected:
+        raise RuntimeError(f"{len(labels)} state labels for {expected} states")
     return labels
 
 

@@ -16,18 +16,20 @@ from pydrake.systems.framework import DiagramBuilder
 
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario_types import KellyScenario, TargetConfig
-from vservo.diagrams.scene import kelly_camera_parameters, set_initial_velocities
+from vservo.diagrams.scene import (
+    controller_model,
+    kelly_camera_parameters,
+    set_initial_velocities,
+)
 from vservo.diagrams.servo_loop import LOOP_OUTPUTS, AddServoLoop, export_loop_outputs
 from vservo.systems.kelly_camera import KellyParameters
 from vservo.systems.kelly_outer_loop import KellyOuterLoop
-from vservo.systems.robot_model import RobotModel
-from vservo.systems.robots import load_parameters
 from vservo.systems.target import (
+    CircleTarget,
+    StaticTarget,
     TargetGenerator,
     TargetTrajectory,
-    circle_target,
     expression_target,
-    static_target,
 )
 from vservo.systems.vision_sampling import AddSampleAndHold
 
@@ -36,7 +38,6 @@ __all__ = [
     "RunKelly",
     "make_target",
     "controller_camera",
-    "controller_model",
     "KELLY_OUTPUTS",
 ]
 
@@ -47,9 +48,9 @@ KELLY_OUTPUTS = (*LOOP_OUTPUTS, "target", "desired")
 def make_target(config: TargetConfig) -> TargetTrajectory:
     """The desired-feature trajectory a scenario's ``target`` section describes."""
     if config.kind == "circle":
-        return circle_target(config.center_px, config.radius_px, config.omega)
+        return CircleTarget(config.center_px, config.radius_px, config.omega)
     if config.kind == "static":
-        return static_target(config.center_px)
+        return StaticTarget(config.center_px)
     return expression_target(config.u, config.v)
 
 
@@ -58,12 +59,6 @@ def controller_camera(scenario: KellyScenario) -> KellyParameters:
     error = scenario.controller.camera_error
     return kelly_camera_parameters(scenario).with_error(
         error.theta_deg, error.alpha_scale, error.depth_scale)
-
-
-def controller_model(scenario: KellyScenario) -> RobotModel:
-    """The controller's model of M, C, g and of the arm's kinematics."""
-    preset = scenario.controller.model_preset or scenario.robot.preset or None
-    return RobotModel.build(load_parameters(scenario.robot.model, preset))
 
 
 def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,

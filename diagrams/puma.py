@@ -26,6 +26,7 @@ from pydrake.systems.primitives import (
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario_types import PumaCalibrationScenario, PumaHybridScenario
 from vservo.diagrams.scene import (
+    controller_model,
     initial_positions,
     robot_parameters,
     set_initial_velocities,
@@ -41,7 +42,6 @@ from vservo.systems.vision_sampling import AddSampleAndHold
 
 __all__ = [
     "AddJointPlan",
-    "controller_model",
     "calibration_targets",
     "calibration_plan",
     "MakePumaCalibrationDiagram",
@@ -50,15 +50,6 @@ __all__ = [
 ]
 
 PumaScenario = PumaCalibrationScenario | PumaHybridScenario
-
-
-def controller_model(scenario: PumaScenario) -> RobotModel:
-    """The controller's model of the PUMA: the published one with the kinematic error."""
-    error = scenario.kinematic_error
-    return RobotModel.build(robot_parameters(scenario),
-                            joint_offsets=np.radians(error.joint_offsets_deg),
-                            origin_offsets=error.joint_origin_offsets_m,
-                            viscous=scenario.robot.viscous_friction)
 
 
 def AddJointPlan(builder, plan: DwellPlan, T_c: float):

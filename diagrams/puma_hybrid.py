@@ -25,11 +25,11 @@ from vservo.diagrams.puma import (
     AddJointPlan,
     CalibrationRun,
     RunCalibration,
-    controller_model,
 )
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario_types import PumaHybridScenario
 from vservo.diagrams.scene import (
+    controller_model,
     initial_positions,
     robot_parameters,
     set_initial_velocities,

@@ -32,6 +32,7 @@ __all__ = [
     "AddAlwaysVisible",
     "projection_at_start",
     "analytic_camera",
+    "controller_model",
     "initial_positions",
     "set_initial_velocities",
     "robot_parameters",
@@ -68,8 +69,23 @@ def robot_parameters(scenario: Scenario) -> RobotParameters:
 
 def true_robot_model(scenario: Scenario) -> RobotModel:
     """The exact model of the simulated robot (what the analytic camera sees through)."""
+    return RobotModel.build(robot_parameters(scenario))
+
+
+def controller_model(scenario: Scenario) -> RobotModel:
+    """The controller's own model of the robot (M, C, g and kinematics).
+
+    Kelly: the parameter set ``controller.model_preset`` (the robot's by default).
+    CH: the robot's, with the scenario's kinematic error (encoder offsets and joint-origin
+    errors, CH §5).
+    """
+    if isinstance(scenario, KellyScenario):
+        preset = scenario.controller.model_preset or scenario.robot.preset or None
+        return RobotModel.build(load_parameters(scenario.robot.model, preset))
+    error = scenario.kinematic_error
     return RobotModel.build(robot_parameters(scenario),
-                            viscous=scenario.robot.viscous_friction)
+                            joint_offsets=np.radians(error.joint_offsets_deg),
+                            origin_offsets=error.joint_origin_offsets_m)
 
 
 def AddScene(builder, scenario: Scenario, *, rendered: bool) -> Scene:

@@ -252,8 +252,7 @@ class FeatureExtractor(LeafSystem):
     nearest the last good feature.
     """
 
-    def __init__(self, period: float, search: DiscSearch, initial_feature, *,
-                 offset: float = 0.0):
+    def __init__(self, period: float, search: DiscSearch, initial_feature):
         """Build the extractor.
 
         Parameters
@@ -264,8 +263,6 @@ class FeatureExtractor(LeafSystem):
             What counts as the marker (area bounds from its expected size).
         initial_feature : array-like
             Feature held before the first image is found (pixels).
-        offset : float
-            Time of the first sample (s).
 
         """
         super().__init__()
@@ -275,7 +272,7 @@ class FeatureExtractor(LeafSystem):
             "color_image", AbstractValue.Make(ImageRgba8U()))
         initial = np.array([initial_feature[0], initial_feature[1], 0.0])
         self._state = self.DeclareDiscreteState(BasicVector(initial))
-        self.DeclarePeriodicDiscreteUpdateEvent(period, offset, self._sample)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._sample)
         ticket = {self.discrete_state_ticket(self._state)}
         self.feature_output = self.DeclareVectorOutputPort(
             "feature", 2, self._calc_feature, prerequisites_of_calc=ticket)

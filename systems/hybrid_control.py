@@ -28,7 +28,6 @@ from vservo.systems.robot_model import RobotModel
 from vservo.systems.scalars import to_float
 
 __all__ = [
-    "hybrid_task_velocity",
     "orientation_error",
     "damped_least_squares",
     "hybrid_jacobian_rate",
@@ -37,27 +36,23 @@ __all__ = [
 ]
 
 
-def hybrid_task_velocity(J_CH, s_ref_dot, e, gain):
-    """Tool-centre velocity v = J_CH^-1 (ds*/dt + gain e) (CH eq. 18, resolved rate)."""
-    return inv(J_CH) @ (s_ref_dot + gain * e)
-
-
 def orientation_error(R_ref, R):
     """Vee of the skew part of R_ref R^T: the rotation (axis times sin angle) still to go."""
     E = R_ref @ R.T
     return 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
 
 
-def damped_least_squares(J, V, damping: float, threshold: float = 0.05):
-    """Joint velocities qdot = J^T (J J^T + mu^2 I)^-1 V, damped only near singularities.
+def damped_least_squares(J, damping: float, threshold: float = 0.05):
+    """The damped inverse J^T (J J^T + mu^2 I)^-1, damped only near singularities.
 
     mu^2 = damping^2 (1 - (sigma_min / threshold)^2) when the smallest singular value
-    sigma_min of J is below ``threshold``, else 0 (the exact inverse).
+    sigma_min of J is below ``threshold``, else 0 (the exact inverse). Joint velocities
+    are this matrix times a spatial velocity.
     """
     values = np.array([[to_float(x) for x in row] for row in J])
     sigma_min = np.linalg.svd(values, compute_uv=False)[-1]
     mu2 = damping**2 * (1.0 - (sigma_min / threshold) ** 2) if sigma_min < threshold else 0.0
-    return J.T @ (inv(J @ J.T + mu2 * np.eye(J.shape[0])) @ V)
+    return J.T @ inv(J @ J.T + mu2 * np.eye(J.shape[0]))
 
 
 def hybrid_jacobian_rate(I, J, d_I, s_dot, p: CHParameters):
@@ -134,11 +129,14 @@ def HybridOuterLoop_(T):
             s = self._task(context)
             e = reference[:3] - s
             J_CH = ch_hybrid_jacobian(s[0], s[1], s[2], camera)              # CH eq. 18
-            v = hybrid_task_velocity(J_CH, reference[3:6], e, gain)
+            J_CH_inv = inv(J_CH)
+            w_task = reference[3:6] + gain * e
+            v = J_CH_inv @ w_task                               # CH eq. 16-18, resolved rate
             R = self._model.pose(q, frame).rotation().matrix()
             w = k_R * orientation_error(R_ref, R)
             J_G = self._model.spatial_jacobian(q, frame)
-            qdot_d = damped_least_squares(J_G, np.concatenate([w, v]), damping)
+            J_G_inv = damped_least_squares(J_G, damping)
+            qdot_d = J_G_inv @ np.concatenate([w, v])
             if not feedforward:
                 output.SetFromVector(np.concatenate([qdot_d, 0.0 * qdot_d]))
                 return
@@ -146,14 +144,11 @@ def HybridOuterLoop_(T):
             s_dot = J_CH @ V_now[3:]                            # ds/dt through CH eq. 18
             e_dot = reference[3:6] - s_dot
             J_CH_dot = hybrid_jacobian_rate(s[0], s[1], s[2], s_dot, camera)
-            J_CH_inv = inv(J_CH)
-            w_task = reference[3:6] + gain * e
             v_dot = J_CH_inv @ (reference[6:9] + gain * e_dot) - J_CH_inv @ (
                 J_CH_dot @ (J_CH_inv @ w_task))
             w_dot = -k_R * V_now[:3]
             bias = self._model.spatial_bias(q, qdot, frame)
-            qddot_d = damped_least_squares(J_G, np.concatenate([w_dot, v_dot]) - bias,
-                                           damping)
+            qddot_d = J_G_inv @ (np.concatenate([w_dot, v_dot]) - bias)
             output.SetFromVector(np.concatenate([qdot_d, qddot_d]))
 
     return Impl

@@ -31,8 +31,8 @@ class RobotModel:
         self.n = plant.num_positions()
 
     @staticmethod
-    def build(params: RobotParameters, *, joint_offsets=(), origin_offsets=(),
-              viscous: bool = True) -> "RobotModel":
+    def build(params: RobotParameters, *, joint_offsets=(),
+              origin_offsets=()) -> "RobotModel":
         """Build a double model from a parameter set, with optional kinematic errors.
 
         Parameters
@@ -43,11 +43,9 @@ class RobotModel:
             Encoder offsets (rad): the model is evaluated at q + offset. Empty for none.
         origin_offsets : sequence of 3-vectors
             Per joint, an error added to the joint origin in its parent link's frame (m).
-        viscous : bool
-            Whether the plant keeps its joint damping.
 
         """
-        plant = make_robot_plant(params, viscous=viscous)
+        plant = make_robot_plant(params)
         context = plant.CreateDefaultContext()
         for i, delta in enumerate(origin_offsets, start=1):
             frame = plant.GetJointByName(f"joint{i}").frame_on_parent()
@@ -109,13 +107,6 @@ class RobotModel:
         """World pose (RigidTransform) of ``frame``."""
         self.set_state(q)
         return self.frame(frame).CalcPoseInWorld(self.context)
-
-    def translational_jacobian(self, q, frame: str):
-        """D p / d qdot of the origin of ``frame`` in the world (3 x n)."""
-        self.set_state(q)
-        world = self.plant.world_frame()
-        return self.plant.CalcJacobianTranslationalVelocity(
-            self.context, JacobianWrtVariable.kV, self.frame(frame), np.zeros(3), world, world)
 
     def spatial_jacobian(self, q, frame: str):
         """Spatial-velocity Jacobian [w; v] of ``frame`` in the world (6 x n)."""

@@ -23,8 +23,6 @@ __all__ = [
     "StaticTarget",
     "ExpressionTarget",
     "parse_time_expression",
-    "circle_target",
-    "static_target",
     "expression_target",
     "TargetGenerator",
     "TargetGenerator_",
@@ -141,16 +139,6 @@ class StaticTarget(TargetTrajectory):
 
     def __repr__(self) -> str:
         return f"StaticTarget(point={self._value[:2].tolist()})"
-
-
-def circle_target(center, radius: float, omega: float = 1.0) -> TargetTrajectory:
-    """The circle of Kelly §5: u_d = cu + r sin(w t), v_d = cv + r cos(w t)."""
-    return CircleTarget(center, radius, omega)
-
-
-def static_target(point) -> TargetTrajectory:
-    """A fixed point in the image."""
-    return StaticTarget(point)
 
 
 def expression_target(u: str, v: str) -> TargetTrajectory:

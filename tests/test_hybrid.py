@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from vservo.diagrams.puma import controller_model
 from vservo.diagrams.puma_hybrid import (
     MakeHybridDiagram,
     hybrid_errors,
@@ -12,6 +11,7 @@ from vservo.diagrams.puma_hybrid import (
 )
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import load_scenario
+from vservo.diagrams.scene import controller_model
 from vservo.systems.ch_projection import (
     ch_hybrid_jacobian,
     ch_parameters_from_camera,
@@ -108,10 +108,10 @@ def test_damped_least_squares_is_exact_away_from_singularities():
     rng = np.random.default_rng(0)
     J = rng.normal(size=(6, 6))
     V = rng.normal(size=6)
-    np.testing.assert_allclose(J @ damped_least_squares(J, V, 0.02), V, atol=1e-10)
+    np.testing.assert_allclose(J @ damped_least_squares(J, 0.02) @ V, V, atol=1e-10)
     singular = J.copy()
     singular[5] = singular[4]
-    qdot = damped_least_squares(singular, V, 0.02)
+    qdot = damped_least_squares(singular, 0.02) @ V
     assert np.all(np.isfinite(qdot)) and np.linalg.norm(qdot) < 1e4
 
 

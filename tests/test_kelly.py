@@ -29,8 +29,8 @@ from vservo.systems.planar_kinematics import planar_jacobian, planar_jacobian_do
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.robots import add_robot, load_parameters
 from vservo.systems.target import (
+    CircleTarget,
     TargetGenerator,
-    circle_target,
     expression_target,
     parse_time_expression,
 )
@@ -43,7 +43,7 @@ def tail_rms(log, seconds=3.0):
 
 
 def test_circle_target_matches_its_expression_form():
-    circle = circle_target([220, 220], 55, 1.0)
+    circle = CircleTarget([220, 220], 55, 1.0)
     same = expression_target("220 + 55*sin(t)", "220 + 55*cos(t)")
     for t in np.linspace(0, 7, 15):
         np.testing.assert_allclose(circle(t), same(t), atol=1e-12)
@@ -118,7 +118,7 @@ def test_systems_convert_to_autodiff():
     systems = [VelocityInnerLoop(model, [1600, 1600], [100, 100], 0.0025),
                VelocityInnerLoop(model, [1600, 1600], [100, 100], 0.0),
                KellyOuterLoop(controller_camera(s), [.45, .45], [120, 120], [.04, .04], "tanh"),
-               TargetGenerator(circle_target([220, 220], 55))]
+               TargetGenerator(CircleTarget([220, 220], 55))]
     for system in systems:
         ad = system.ToAutoDiffXd()
         assert ad.num_output_ports() == system.num_output_ports()

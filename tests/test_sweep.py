@@ -142,14 +142,28 @@ def test_sweep_plot_draws_the_boundary(vservo, tmp_path):
     (["--param", "timing.T_v=0.025:0.026:3"], "must be a whole multiple of T_c"),
     ([], "nothing to sweep"),
 ])
-def test_bad_sweep_input_fails_before_any_worker(vservo, tmp_path, args, message):
-    start = time.monotonic()
+def test_bad_sweep_input_fails_with_one_line(vservo, tmp_path, args, message):
     result = vservo("sweep", "kelly-static", *args, "--out", tmp_path / "x.parquet")
     assert result.returncode == 1
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], result.stderr
-    assert time.monotonic() - start < 8, "no cluster was started"
     assert not (tmp_path / "x.parquet").exists()
+
+
+def test_bad_values_fail_before_any_worker_starts(tmp_path, monkeypatch):
+    import vservo.analysis.sweep as sweep
+
+    def no_cluster(*args, **kwargs):
+        raise AssertionError("a cluster was started")
+
+    monkeypatch.setattr(sweep, "_client", no_cluster)
+    spec = SweepSpec(grid=[parse_param("controller.K=log:80:240:3"),
+                           parse_param("timing.T_v=0.05:0.0512:3")], randoms=[], samples=1,
+                     seed=0)
+    with pytest.raises(ValueError, match="timing.T_v: must be a whole multiple of T_c"):
+        run_sweep(load_scenario("kelly-static"), spec, tmp_path / "x.parquet",
+                  options={"camera": "analytic"}, scenario_ref="kelly-static",
+                  progress=False)
 
 
 def test_spec_expansion_and_seeds():
