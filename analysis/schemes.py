@@ -98,12 +98,20 @@ class SchemeRun:
         """Why the run stopped early, or None."""
         return next((log.stop_reason for log in self.logs if log.stop_reason), None)
 
+    @property
+    def renderer(self):
+        """The engine that rendered the camera and why (``EngineChoice``), or None."""
+        return self.handle.renderer if self.handle is not None else None
+
     def health(self) -> dict:
-        """Status, stop reason, the figures behind them and the form, for summaries."""
+        """Status, stop reason, the figures behind them, the form and the renderer."""
         out = {"status": self.status, "stop_reason": self.stop_reason,
                "health": self.log.health, "form": self.form}
         if self.form_note:
             out["form_note"] = self.form_note
+        if self.renderer is not None:
+            out["renderer"] = self.renderer.engine
+            out["renderer_reason"] = self.renderer.reason
         return out
 
 

@@ -164,9 +164,12 @@ class SweepSpec:
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def overrides_for(scenario: Scenario, values: dict) -> list[str]:
-    """``--set`` strings for a sample's values (a number on a list key sets every item)."""
-    data = scenario_to_data(scenario)
+def overrides_for(scenario: Scenario | dict, values: dict) -> list[str]:
+    """``--set`` strings for a sample's values (a number on a list key sets every item).
+
+    ``scenario`` is a scenario or its plain data (as :func:`scenario_to_data` gives).
+    """
+    data = scenario if isinstance(scenario, dict) else scenario_to_data(scenario)
     out = []
     for key, value in values.items():
         current = _lookup(data, key)

@@ -12,7 +12,7 @@ import numpy as np
 from vservo.analysis.schemes import scheme_for
 from vservo.analysis.stability import largest_stable_gain, sampled_analysis, setup
 from vservo.analysis.sweep_spec import overrides_for
-from vservo.diagrams.scenario import apply_overrides, scenario_from_data
+from vservo.diagrams.scenario import scenario_from_data
 
 __all__ = ["run_sample", "run_overrides"]
 
@@ -56,9 +56,8 @@ def run_sample(scenario_data: dict, sample: dict, options: dict) -> dict:
     start = time.perf_counter()
     row = {"sample_id": sample["index"], "seed": sample["seed"], **sample["values"]}
     try:
-        scenario = scenario_from_data(scenario_data)
-        scenario = apply_overrides(scenario, overrides_for(scenario, sample["values"])
-                                   + run_overrides(options))
+        scenario = scenario_from_data(scenario_data, overrides_for(scenario_data, sample["values"])
+                                      + run_overrides(options))
         row.update(_metrics(scenario))
         if options.get("analysis"):
             s = setup(scenario)

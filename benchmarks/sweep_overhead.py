@@ -36,7 +36,6 @@ from vservo.analysis.sweep_spec import SweepSpec, check_keys, overrides_for, par
 from vservo.analysis.sweep_worker import run_overrides, run_sample
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import (
-    apply_overrides,
     load_scenario,
     scenario_from_data,
     scenario_to_data,
@@ -57,9 +56,8 @@ def phases(data: dict, sample: dict) -> dict:
     """Wall time of each phase of one sample, run here (s)."""
     times = {}
     start = time.perf_counter()
-    scenario = scenario_from_data(data)
-    scenario = apply_overrides(scenario, overrides_for(scenario, sample["values"])
-                               + run_overrides(OPTIONS))
+    scenario = scenario_from_data(data, overrides_for(data, sample["values"])
+                                  + run_overrides(OPTIONS))
     times["scenario"] = time.perf_counter() - start
     scheme = scheme_for(scenario)
     start = time.perf_counter()

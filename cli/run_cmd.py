@@ -15,6 +15,7 @@ from vservo.diagrams.health import EXIT_CODES
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import analytic_camera, initial_positions
 from vservo.diagrams.snapshot import take_snapshot
+from vservo.systems.rendered_camera import RENDER_ENGINES
 
 __all__ = ["register", "add_run_arguments", "scenario_for_run", "initial_feature"]
 
@@ -28,6 +29,9 @@ def add_run_arguments(p) -> None:
                    help="rendered camera and feature extractor, or analytic projection")
     p.add_argument("--sampling", choices=("multirate", "continuous"), default=None,
                    help="the real multi-rate loop, or its continuous idealisation")
+    p.add_argument("--renderer", choices=RENDER_ENGINES, default=None,
+                   help="the rendered camera's engine: gl (RenderEngineGl, on a private "
+                        "Xvfb if there is no display), vtk, or auto (gl where it runs)")
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default: out/SCENARIO/)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -50,12 +54,11 @@ def register(sub) -> None:
 
 
 def scenario_for_run(args):
-    """The scenario with the command line's --set, --camera, --sampling and --duration."""
+    """The scenario with the command line's --set, --camera, --sampling, --renderer, --duration."""
     overrides = list(args.overrides)
-    if args.camera:
-        overrides.append(f"simulation.camera={args.camera}")
-    if args.sampling:
-        overrides.append(f"simulation.sampling={args.sampling}")
+    for name in ("camera", "sampling", "renderer"):
+        if getattr(args, name):
+            overrides.append(f"simulation.{name}={getattr(args, name)}")
     if args.duration is not None:
         if not args.duration >= 0:
             raise ValueError(f"--duration must be >= 0 s, got {args.duration}")
@@ -110,7 +113,7 @@ def _meshcat(args):
 
 def _write_results(scheme, run, folder: Path) -> list[str]:
     """Write the log, the calibration and the figures into ``folder``; their names."""
-    paths = [_save_log(run.log, folder)]
+    paths = [_save_log(run, folder)]
     calibration = scheme.calibration_of(run)
     if calibration is not None:
         paths.append(_save_json(calibration, folder / "calibration.json"))
@@ -134,11 +137,14 @@ def initial_feature(scenario) -> np.ndarray:
     return camera.feature_output.Eval(context).copy()
 
 
-def _save_log(log, out) -> str:
+def _save_log(run, out) -> str:
+    """``log.npz``: the signals, how the run ended, and the renderer ("" if analytic)."""
     path = out / "log.npz"
+    log = run.log
     with atomic_output(path) as handle:
         np.savez(handle, **log.signals, status=np.array(log.status),
-                 stop_reason=np.array(log.stop_reason or ""))
+                 stop_reason=np.array(log.stop_reason or ""),
+                 renderer=np.array(str(run.renderer) if run.renderer is not None else ""))
     return str(path)
 
 

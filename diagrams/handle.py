@@ -154,6 +154,9 @@ class ServoDiagram:
     """The MeshcatVisualizer showing the scene, or None."""
     image_recorder: object = None
     """The ImageRecorder of the rendered images (for the camera's video), or None."""
+    renderer: object = None
+    """The engine rendering the camera and why (an ``EngineChoice``), or None for the
+    analytic camera."""
     logged: object = None
     """The runner's (diagram with loggers, loggers), built on first use and reused."""
 

@@ -178,7 +178,7 @@ def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
         target_source=target, sensor=loop.scene.sensor, extractor=loop.extractor,
         camera_model=loop.camera_model, guard=wiring.guard,
         random_seed=noise_seed(scenario), visualizer=loop.scene.visualizer,
-        image_recorder=loop.scene.recorder)
+        image_recorder=loop.scene.recorder, renderer=loop.scene.renderer)
 
 
 def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
@@ -288,4 +288,5 @@ def MakeFastKellyDiagram(scenario: KellyScenario, *, camera: str = "analytic", m
         discretisation=scenario.controller.outer_loop, plant=plant,
         scene_graph=scene.scene_graph, params=robot_parameters(scenario), inner_loop=None,
         truth=None, holds=Holds(), sensor=scene.sensor, form="fast", fast_loop=loop,
-        derive=loop.log_columns, visualizer=scene.visualizer, image_recorder=scene.recorder)
+        derive=loop.log_columns, visualizer=scene.visualizer, image_recorder=scene.recorder,
+        renderer=scene.renderer)

@@ -92,7 +92,8 @@ def puma_handle(diagram, scenario: PumaScenario, loop: ServoLoop, *, camera: str
         scene_graph=loop.scene.scene_graph, params=robot_parameters(scenario),
         inner_loop=loop.inner_loop, truth=loop.truth, holds=holds, sensor=loop.scene.sensor,
         extractor=loop.extractor, camera_model=loop.camera_model,
-        visualizer=loop.scene.visualizer, image_recorder=loop.scene.recorder, **blocks)
+        visualizer=loop.scene.visualizer, image_recorder=loop.scene.recorder,
+        renderer=loop.scene.renderer, **blocks)
 
 
 def AddJointPlan(builder, plan: DwellPlan, T_c: float):

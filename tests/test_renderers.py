@@ -12,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vservo.diagrams.scenario import ScenarioError, load_scenario
@@ -163,3 +164,24 @@ def test_unknown_renderer_is_named():
         load_scenario("kelly-circle", ["simulation.renderer=opengl"])
     with pytest.raises(ValueError, match="renderer must be one of auto, gl, vtk, got 'ogl'"):
         engine_choice("ogl")
+
+
+@pytest.mark.rendering
+@pytest.mark.parametrize("requested", ["vtk", "gl"])
+def test_a_run_says_which_renderer_it_used_in_its_json_and_log(requested, vservo_json,
+                                                               tmp_path):
+    if requested == "gl" and engine_choice("auto").engine != "gl":
+        pytest.skip(f"GL cannot run here: {engine_choice('auto').reason}")
+    out = tmp_path / requested
+    summary = vservo_json("run", "kelly-circle", "--renderer", requested, "--duration", "0.1",
+                          "--quiet", "--out", out)
+    assert summary["renderer"] == requested and summary["renderer_reason"]
+    logged = str(np.load(out / "log.npz")["renderer"])
+    assert logged == f"{requested} ({summary['renderer_reason']})"
+
+
+def test_an_analytic_run_names_no_renderer(vservo_json, tmp_path):
+    summary = vservo_json("run", "kelly-circle", "--camera", "analytic", "--duration", "0.1",
+                          "--quiet", "--out", tmp_path / "run")
+    assert "renderer" not in summary
+    assert str(np.load(tmp_path / "run" / "log.npz")["renderer"]) == ""
