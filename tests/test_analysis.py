@@ -147,6 +147,7 @@ def test_latency_boundary_is_confirmed_by_simulation():
                          stable, 4.0)
 
 
+@pytest.mark.slow
 def test_sampled_rotation_and_scale_boundaries_are_confirmed_by_simulation():
     base = load_scenario("kelly-static")
     s = setup(base)
@@ -176,6 +177,7 @@ def test_discretisations_differ():
     assert 1.0 / T_v < limits["held-velocity"] < 2.0 / T_v * 1.5
 
 
+@pytest.mark.slow
 def test_rotation_margin_continuous_and_sampled():
     s = setup(load_scenario("kelly-static"))
     continuous = stability_margin(s, "rotation", sampled=False, start=0, stop=150,
@@ -201,6 +203,7 @@ def test_vision_loop_margin_matches_the_gain_limit():
         assert 30 < m.phase_margin_deg < 180
 
 
+@pytest.mark.slow
 def test_analyze_json_and_report(tmp_path, vservo):
     result = vservo("analyze", "kelly-static", "--json", "--report", tmp_path)
     assert result.returncode == 0, result.stderr
@@ -227,6 +230,7 @@ def test_analyze_puma_hybrid_reports_the_model_errors():
     assert data["continuous"]["max_rel_error"] > 1e-3, "its own errors show"
 
 
+@pytest.mark.slow
 def test_analyze_refuses_a_calibration_scenario(vservo):
     result = vservo("analyze", "puma-calibration")
     assert result.returncode == 1 and "no closed loop to analyse" in result.stderr

@@ -174,6 +174,7 @@ def test_a_law_without_the_contract_is_refused(static):
         vservo.MakeServoDiagram(static, outer_loop=lambda s: ConstantVectorSource([0.0] * 4))
 
 
+@pytest.mark.slow
 def test_stock_diagrams_reproduce_the_recorded_runs():
     """Kelly and the hybrid diagram through the handle: the logs and Phi of before."""
     from regression import check_against_recorded
@@ -306,6 +307,7 @@ def test_subpackages_list_their_modules():
 @pytest.mark.parametrize("name", ["load_scenario", "replace", "MakeServoDiagram", "simulate",
                                   "run", "analyze", "open_loop_point", "explain_scenario",
                                   "calibrate"])
+@pytest.mark.slow
 def test_the_examples_in_the_docstrings_run(name):
     import doctest
 

@@ -383,6 +383,7 @@ def test_every_sweep_plot_option_has_help():
     ("puma-calibration", {}),
     ("puma-hybrid", {}),
 ])
+@pytest.mark.slow
 def test_sweep_plot_help_documents_every_metric_a_sweep_writes(name, options):
     scenario = load_scenario(name)
     row = run_sample(scenario_to_data(scenario), {"index": 0, "seed": 1, "values": {}},
@@ -434,6 +435,7 @@ def test_sweep_plot_names_what_is_wrong(tmp_path, x, y, metric, out, message):
     assert message in str(info.value)
 
 
+@pytest.mark.slow
 def test_sweep_plot_unknown_metric_at_the_command_line(vservo, tmp_path):
     path = sweep_file(tmp_path / "grid.parquet")
     one_line_error(vservo("sweep-plot", path, "--x", "controller.K", "--y", "timing.T_v",

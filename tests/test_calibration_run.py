@@ -49,6 +49,7 @@ def test_targets_spread_through_the_view():
     assert np.ptp(depth) > 0.8 * s.calibration.depth_range_m
 
 
+@pytest.mark.slow
 def test_pixel_noise_is_seeded_and_degrades_the_fit():
     base = ["simulation.camera=analytic", "calibration.noise_px=0.5"]
     a = RunCalibration(load_scenario("puma-calibration", base))
@@ -116,6 +117,7 @@ def test_calibrate_from_a_users_csv(tmp_path, vservo_json):
     assert "truth" not in data
 
 
+@pytest.mark.slow
 def test_calibrate_scenario_reports_truth_and_errors(vservo_json, tmp_path):
     data = vservo_json("calibrate", "puma-calibration", "--camera", "analytic",
                        "--noise-px", "0.3", "--seed", "2")

@@ -25,6 +25,7 @@ def claim(a, starting: str) -> dict:
     return next(c for c in claims(a) if c["claim"].startswith(starting))
 
 
+@pytest.mark.slow
 def test_a_gain_above_its_limit_is_reported_above_it(too_high):
     c = claim(too_high, "largest stable")
     limit = too_high.largest_gain[too_high.discretisation]
@@ -48,6 +49,7 @@ def test_margins_do_not_hold_for_an_unstable_loop(too_high):
                for m in too_high.margins), too_high.margins
 
 
+@pytest.mark.slow
 def test_the_inner_loop_claim_can_fail():
     """Kv = 900 at T_c = 2.5 ms: continuous stable, sampled not (Kv T_c > 2)."""
     a = analyze(load_scenario("kelly-static", ["inner_loop.Kv=[900, 900]"]), differences=False)
@@ -61,12 +63,20 @@ def test_the_report_text_follows_the_scenario():
     assert "40 1/s at 50 ms" in why_discretisations_differ(0.05)
 
 
+def _ctrl_c_as_at_a_terminal():
+    """SIGINT at its default in the child: a suite started in the background (``&``) has it
+    ignored, and a child that inherits that never sees a Ctrl-C, as a shell intends."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("delay_s", [0.3, 1.0, 3.0])
+@pytest.mark.slow
 def test_ctrl_c_at_any_moment_is_one_line(tmp_path, delay_s):
     """Ctrl-C while importing, building or simulating: one line, exit 130, outputs kept."""
     process = subprocess.Popen(
         [sys.executable, "-m", "vservo.cli.main", "run", "kelly-circle", "--camera", "analytic",
-         "--quiet", "--out", str(tmp_path / "run")], stderr=subprocess.PIPE, text=True)
+         "--quiet", "--out", str(tmp_path / "run")], stderr=subprocess.PIPE, text=True,
+        preexec_fn=_ctrl_c_as_at_a_terminal)
     time.sleep(delay_s)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=600)

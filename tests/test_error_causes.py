@@ -47,6 +47,7 @@ def test_the_default_scenario_has_every_physical_cause_and_no_deliberate_error(d
     assert not any(error.rotation_deg) and not any(error.translation_m)
 
 
+@pytest.mark.slow
 def test_with_every_cause_off_the_open_loop_misses_by_less_than_0_05_px(default):
     e = errors_of(without_causes(default))
     print({k: round(v, 6) for k, v in e.items() if isinstance(v, float)})

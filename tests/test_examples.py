@@ -15,6 +15,7 @@ def test_there_are_examples():
 
 
 @pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.stem)
+@pytest.mark.slow
 def test_example_runs(script, tmp_path):
     result = subprocess.run([sys.executable, str(script), "--fast", "--out", str(tmp_path)],
                             capture_output=True, text=True, timeout=900,

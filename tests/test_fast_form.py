@@ -109,6 +109,7 @@ def test_the_reference_form_stands_in_and_says_why(overrides, why):
     assert handle.form == "reference" and why in handle.form_note
 
 
+@pytest.mark.slow
 def test_runs_use_the_fast_form_and_say_so(vservo_json, tmp_path):
     summary = vservo_json("run", "kelly-circle", "--camera", "analytic", "--duration", "0.5",
                           "--quiet", "--out", tmp_path / "run")

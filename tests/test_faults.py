@@ -35,6 +35,7 @@ def test_torque_limits_switch_switches_and_the_log_shows_the_applied_torque():
     assert not np.array_equal(f["plant_state"][:n], s["plant_state"][:n])
 
 
+@pytest.mark.slow
 def test_a_diverging_run_is_diverged_not_ok(vservo, tmp_path):
     _, log = run("kelly-circle", WILD, 2.0)
     assert log.status == "diverged" and not log.completed
@@ -72,6 +73,7 @@ def test_the_analytic_camera_sees_only_inside_the_image_and_in_front():
     assert camera.visible_output.Eval(context)[0] == 0.0
 
 
+@pytest.mark.slow
 def test_a_run_that_loses_the_marker_says_so(vservo, tmp_path):
     result = vservo("run", "kelly-circle", "--duration", "1", "--camera", "analytic", "--json",
                     "--set", "faults.occlusions=[[0.1, 0.9]]", "--out", tmp_path / "blind")
@@ -176,6 +178,7 @@ def test_a_dark_or_bright_rendered_frame_loses_the_marker(kind):
     assert np.all(s["visible"][at] == 0.0) and np.all(s["visible"][t > 0.25] == 1.0)
 
 
+@pytest.mark.slow
 def test_drakes_own_failure_is_a_diverged_run_with_its_log(vservo, tmp_path):
     result = vservo("run", "puma-hybrid", "--camera", "analytic", "--json", "--quiet",
                     "--set", "hybrid.gain=1000", "--set", "hybrid.orientation_gain=1000",
@@ -187,6 +190,7 @@ def test_drakes_own_failure_is_a_diverged_run_with_its_log(vservo, tmp_path):
     assert (tmp_path / "wild" / "log.npz").is_file()
 
 
+@pytest.mark.slow
 def test_a_run_that_diverges_at_once_says_why(vservo, tmp_path):
     result = vservo("run", "kelly-circle", "--duration", "0.5", "--camera", "analytic",
                     "--quiet", "--set", "robot.q0_deg=[10, 0]", "--out", tmp_path / "singular")
@@ -194,6 +198,7 @@ def test_a_run_that_diverges_at_once_says_why(vservo, tmp_path):
     assert "diverged at t = 0.0" in result.stderr and "logged nothing" not in result.stderr
 
 
+@pytest.mark.slow
 def test_an_earlier_complete_result_is_kept_beside_a_partial_one(vservo, tmp_path):
     out = tmp_path / "run"
     ok = vservo("run", "kelly-circle", "--duration", "0.3", "--camera", "analytic", "--quiet",
@@ -210,6 +215,7 @@ def test_an_earlier_complete_result_is_kept_beside_a_partial_one(vservo, tmp_pat
     assert not list(tmp_path.glob(".run.writing-*"))
 
 
+@pytest.mark.slow
 def test_an_unwritable_out_fails_before_the_run(vservo, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")

@@ -95,6 +95,7 @@ def test_target_behind_the_camera_is_refused():
         load_scenario("puma-hybrid", ["hybrid.distance_m=-1.0"])
 
 
+@pytest.mark.slow
 def test_unreachable_target_at_the_cli(vservo, tmp_path):
     result = vservo("run", "puma-hybrid", "--set", "hybrid.target_px=[-5, 10]",
                     "--set", "simulation.camera=analytic", "--out", tmp_path, "--quiet")
@@ -119,6 +120,7 @@ def test_hybrid_loop_converts_to_autodiff():
     assert law.ToAutoDiffXd().num_output_ports() == 2
 
 
+@pytest.mark.slow
 def test_run_json_keys(vservo_json, tmp_path):
     data = vservo_json("run", "puma-hybrid", "--camera", "analytic", "--out", tmp_path)
     assert {"scenario", "open_loop_error_px", "final_error_px", "final_depth_error_m",

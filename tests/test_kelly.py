@@ -217,6 +217,7 @@ def test_residual_grows_with_friction_and_with_the_vision_period():
     assert rms["no friction, 50 ms"] > 5.0 * rms["no friction, 5 ms"]
 
 
+@pytest.mark.slow
 def test_run_command_json_and_files(tmp_path, vservo):
     result = vservo("run", "kelly-circle", "--camera", "analytic", "--duration", "2",
                     "--out", tmp_path / "run", "--json")
@@ -246,6 +247,7 @@ def test_run_duration_zero_reports_the_initial_feature(tmp_path, vservo_json):
     (("--duration", "-1"), "--duration must be >= 0"),
     (("--camera", "rendered", "--sampling", "continuous"), "rendered camera takes images"),
 ])
+@pytest.mark.slow
 def test_run_command_bad_input(tmp_path, vservo, args, message):
     result = vservo("run", "kelly-circle", *args, "--out", tmp_path, "--quiet")
     assert result.returncode != 0

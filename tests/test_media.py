@@ -89,6 +89,7 @@ def test_the_hybrid_replay_names_the_phases(browser, tmp_path, vservo):
 
 
 @pytest.mark.parametrize("name", [n for n, _ in list_scenarios()])
+@pytest.mark.slow
 def test_every_scenario_has_a_diagram_with_named_blocks(name, tmp_path, vservo):
     scenario = load_scenario(name, ["simulation.camera=analytic"])
     handle = scheme_for(scenario).picture(scenario)

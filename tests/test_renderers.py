@@ -180,6 +180,7 @@ def test_a_run_says_which_renderer_it_used_in_its_json_and_log(requested, vservo
     assert logged == f"{requested} ({summary['renderer_reason']})"
 
 
+@pytest.mark.slow
 def test_an_analytic_run_names_no_renderer(vservo_json, tmp_path):
     summary = vservo_json("run", "kelly-circle", "--camera", "analytic", "--duration", "0.1",
                           "--quiet", "--out", tmp_path / "run")

@@ -33,6 +33,7 @@ def rows_without_timing(path):
                   key=lambda r: r["sample_id"])
 
 
+@pytest.mark.slow
 def test_small_sweep_is_deterministic(vservo_json, tmp_path):
     a = vservo_json("sweep", "kelly-static", *SMALL, "--out", tmp_path / "a.parquet")
     b = vservo_json("sweep", "kelly-static", *SMALL, "--out", tmp_path / "b.parquet")
@@ -77,6 +78,7 @@ def wait_for_rows(out, process, timeout=240.0) -> int:
     pytest.fail(f"no row was written within {timeout:.0f} s")
 
 
+@pytest.mark.slow
 def test_resume_after_the_client_is_killed(vservo, tmp_path):
     # Each sample simulates 3 s; the client is killed as soon as a row is on disk, while
     # the ten samples still to come keep both workers busy for several samples' time.
@@ -102,6 +104,7 @@ def test_resume_after_the_client_is_killed(vservo, tmp_path):
     (signal.SIGTERM, False),  # kill PID
     (signal.SIGTERM, True),   # a batch system ending the job signals every process
 ])
+@pytest.mark.slow
 def test_a_signal_writes_every_finished_row_and_exits_quietly(tmp_path, signum, whole_group):
     out = tmp_path / "stopped.parquet"
     args = ["sweep", "kelly-static", "--param", "controller.K=log:80:240:12", "--duration",
@@ -119,6 +122,7 @@ def test_a_signal_writes_every_finished_row_and_exits_quietly(tmp_path, signum, 
     assert all(r["error"] is None and r["status"] == "ok" for r in rows)
 
 
+@pytest.mark.slow
 def test_local_workers_ignore_stop_signals_even_when_restarted():
     # Only the client handles Ctrl-C and SIGTERM; a worker that a terminal's SIGINT
     # reached would die with a traceback, and a restarted one must be as deaf as the first.
@@ -142,6 +146,7 @@ def test_local_workers_ignore_stop_signals_even_when_restarted():
         cluster.close()
 
 
+@pytest.mark.slow
 def test_worker_loss_keeps_every_sample_once(tmp_path):
     scenario = load_scenario("kelly-static")
     spec = SweepSpec(grid=[parse_param("controller.K=log:80:240:12")], randoms=[], samples=1,
@@ -189,6 +194,7 @@ def test_worker_loss_keeps_every_sample_once(tmp_path):
     assert all(r["error"] is None for r in result.rows)
 
 
+@pytest.mark.slow
 def test_lifted_analysis_predicts_which_runs_diverge(vservo_json, tmp_path):
     out = tmp_path / "gain.parquet"
     vservo_json("sweep", "kelly-static", "--param", "controller.K=log:400:8000:6",
@@ -206,6 +212,7 @@ def test_lifted_analysis_predicts_which_runs_diverge(vservo_json, tmp_path):
     assert {r["spectral_radius"] > 1 for r in rows} == {True, False}
 
 
+@pytest.mark.slow
 def test_sweep_plot_draws_the_boundary(vservo, tmp_path):
     out = tmp_path / "grid.parquet"
     result = vservo("sweep", "kelly-static", "--param", "controller.K=log:400:8000:4",
@@ -229,6 +236,7 @@ def test_sweep_plot_draws_the_boundary(vservo, tmp_path):
     (["--param", "timing.T_v=0.025:0.026:3"], "must be a whole multiple of T_c"),
     ([], "nothing to sweep"),
 ])
+@pytest.mark.slow
 def test_bad_sweep_input_fails_with_one_line(vservo, tmp_path, args, message):
     result = vservo("sweep", "kelly-static", *args, "--out", tmp_path / "x.parquet")
     assert result.returncode == 1
@@ -252,6 +260,7 @@ def test_an_unwritable_out_fails_before_any_worker_starts(tmp_path, monkeypatch)
                   progress=False)
 
 
+@pytest.mark.slow
 def test_an_unwritable_out_is_one_line(vservo, tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
