@@ -17,7 +17,7 @@ import re
 
 import numpy as np
 
-from vservo.diagrams.scenario import ScenarioError, apply_overrides, scenario_to_data
+from vservo.diagrams.scenario import ScenarioError, scenario_from_data, scenario_to_data
 from vservo.diagrams.scenario_types import Scenario
 
 __all__ = ["GridParameter", "RandomParameter", "Sample", "SweepSpec", "parse_param",
@@ -201,8 +201,10 @@ def check_keys(scenario: Scenario, spec: SweepSpec) -> None:
     """
     first = spec.samples_list()[0].values
     trials = [first] + [{**first, p.key: float(v)} for p in spec.grid for v in p.values]
+    data = scenario_to_data(scenario)
     for values in trials:
         try:
-            apply_overrides(scenario, overrides_for(scenario, values))
+            scenario_from_data(data, overrides_for(data, values),
+                               source=f"scenario '{scenario.name}'")
         except ScenarioError as e:
             raise SweepSpecError(str(e)) from None

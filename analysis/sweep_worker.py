@@ -57,7 +57,8 @@ def run_sample(scenario_data: dict, sample: dict, options: dict) -> dict:
     row = {"sample_id": sample["index"], "seed": sample["seed"], **sample["values"]}
     try:
         scenario = scenario_from_data(scenario_data, overrides_for(scenario_data, sample["values"])
-                                      + run_overrides(options))
+                                      + run_overrides(options),
+                                      source=f"scenario '{scenario_data.get('name', '')}'")
         row.update(_metrics(scenario))
         if options.get("analysis"):
             s = setup(scenario)

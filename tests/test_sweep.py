@@ -19,7 +19,8 @@ from dask.distributed import Client, LocalCluster
 from vservo.analysis import sweep
 from vservo.analysis.sweep import read_rows, run_sweep
 from vservo.analysis.sweep_spec import SweepSpec, parse_param, parse_random
-from vservo.diagrams.scenario import load_scenario
+from vservo.analysis.sweep_worker import run_sample
+from vservo.diagrams.scenario import load_scenario, scenario_to_data
 
 TIMING = {"wall_time_s", "realtime_factor", "sample_wall_time_s"}
 SMALL = ["--param", "controller.K=log:80:240:4",
@@ -295,3 +296,12 @@ def test_spec_expansion_and_seeds():
     again = SweepSpec(grid=spec.grid, randoms=spec.randoms, samples=2, seed=4).samples_list()
     assert [s.values for s in samples] == [s.values for s in again]
     assert all(-5 <= s.values["d"] <= 5 for s in samples)
+
+
+def test_a_refused_draw_is_a_row_whose_error_names_the_scenario_and_key():
+    scenario = load_scenario("kelly-circle")
+    sample = {"index": 7, "seed": 3, "values": {"timing.T_v": 0.021}}
+    row = run_sample(scenario_to_data(scenario), sample,
+                     {"camera": "analytic", "duration": 0.1})
+    assert row["sample_id"] == 7 and row["timing.T_v"] == 0.021
+    assert row["error"].startswith(f"scenario '{scenario.name}': timing.T_v: "), row["error"]
