@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 from dask.distributed import Client, LocalCluster
+from distributed.utils import silence_logging_cmgr
 
 from vservo.analysis.schemes import SchemeRun, scheme_for
 from vservo.analysis.sweep import _write, run_sweep
@@ -76,16 +77,19 @@ def phases(data: dict, sample: dict) -> dict:
 
 
 def direct(scenario) -> tuple[float, dict]:
-    """Median time of a whole sample run here, and the median of each of its phases."""
+    """Median time of a whole sample run here, and the median of each of its phases.
+
+    Whole samples and phased ones alternate, so that both see the same machine load.
+    """
     data = scenario_to_data(scenario)
     samples = [dc.asdict(s) for s in spec(0).samples_list()[:8]]
     run_sample(data, samples[0], OPTIONS)  # warm-up
-    whole = []
+    whole, parts = [], []
     for sample in samples:
         start = time.perf_counter()
         run_sample(data, sample, OPTIONS)
         whole.append(time.perf_counter() - start)
-    parts = [phases(data, sample) for sample in samples]
+        parts.append(phases(data, sample))
     return statistics.median(whole), {k: statistics.median(p[k] for p in parts)
                                       for k in parts[0]}
 
@@ -107,8 +111,9 @@ def dask_trial(scenario, workers: int, seed: int) -> tuple[float, list[dict]]:
                                scheduler=cluster.scheduler_address, progress=False)
             return time.perf_counter() - start, result.rows
     finally:
-        client.close()
-        cluster.close()
+        with silence_logging_cmgr(logging.CRITICAL):
+            client.close()
+            cluster.close()
 
 
 def serialisation(scenario, row: dict) -> tuple[int, float]:
