@@ -17,7 +17,7 @@ from vservo.systems.imaging import Imaging, imaged_feature
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.scalars import documented_template, to_float
 
-__all__ = ["in_view", "AnalyticCamera", "AnalyticCamera_"]
+__all__ = ["in_view", "marker_pose", "marker_feature", "AnalyticCamera", "AnalyticCamera_"]
 
 
 def in_view(point, feature, camera: CHParameters, image_size) -> bool:
@@ -30,6 +30,24 @@ def in_view(point, feature, camera: CHParameters, image_size) -> bool:
     width, height = image_size
     return (to_float(ch_depth(point, camera)) - camera.C_a > 0
             and -0.5 <= u <= width - 0.5 and -0.5 <= v <= height - 0.5)
+
+
+def marker_pose(model: RobotModel, plant_context, frame: str, imaging: Imaging | None, q):
+    """The marker's world position and (for a disc's silhouette) its normal: 6 values."""
+    pose = model.pose(q, frame, context=plant_context)
+    normal = (pose.rotation().matrix()[:, 2]
+              if imaging is not None and imaging.needs_normal else np.zeros(3))
+    return np.concatenate([pose.translation(), normal])
+
+
+def marker_feature(marker, camera: CHParameters, imaging: Imaging | None):
+    """The measured feature of a marker (:func:`marker_pose`): CH eq. 8, or the centroid.
+
+    With ``imaging``, the real camera's centroid of the silhouette, through its lens.
+    """
+    if imaging is None:
+        return ch_project(marker[:3], camera)                                # CH eq. 8
+    return imaged_feature(marker[:3], imaging, marker[3:])
 
 
 @TemplateSystem.define("AnalyticCamera_")
@@ -111,22 +129,16 @@ def AnalyticCamera_(T):
 
         def _calc_point(self, context, value):
             """The marker's position and (for a disc's silhouette) its normal."""
-            q = self.state_input.Eval(context)[: self._n]
-            pose = self._model.pose(q, self.frame, context=self._scratch.Eval(context))
-            normal = (pose.rotation().matrix()[:, 2]
-                      if self.imaging is not None and self.imaging.needs_normal
-                      else np.zeros(3))
-            value.set_value(np.concatenate([pose.translation(), normal]))
+            value.set_value(marker_pose(self._model, self._scratch.Eval(context), self.frame,
+                                        self.imaging,
+                                        self.state_input.Eval(context)[: self._n]))
 
         def _point(self, context):
             return self._point_cache.Eval(context)[:3]
 
         def _image(self, context):
             """The measured feature: CH eq. 8, or the real camera's through ``imaging``."""
-            marker = self._point_cache.Eval(context)
-            if self.imaging is None:
-                return ch_project(marker[:3], self.camera)                    # CH eq. 8
-            return imaged_feature(marker[:3], self.imaging, marker[3:])
+            return marker_feature(self._point_cache.Eval(context), self.camera, self.imaging)
 
         def _calc_feature(self, context, output):
             output.SetFromVector(self._image(context))

@@ -18,6 +18,8 @@ is block-triangular and its eigenvalues are those of the inner loop, of -k_R and
 -gain J_true J_est^-1.
 """
 
+import dataclasses as dc
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import inv
@@ -32,6 +34,9 @@ __all__ = [
     "orientation_error",
     "damped_least_squares",
     "hybrid_jacobian_rate",
+    "HybridLaw",
+    "measured_task",
+    "hybrid_command",
     "HybridOuterLoop",
     "HybridOuterLoop_",
 ]
@@ -62,6 +67,79 @@ def hybrid_jacobian_rate(I, J, d_I, s_dot, p: CHParameters):
     row_I = -(p.a * I_dot) / d_I - (p.H - p.a * I) * d_dot / d_I**2
     row_J = -(p.a * J_dot) / d_I - (p.V - p.a * J) * d_dot / d_I**2
     return np.vstack([row_I, row_J, 0.0 * p.a])
+
+
+@dc.dataclass(frozen=True)
+class HybridLaw:
+    """The constants of CH's hybrid law: what the controller knows and its gains."""
+
+    model: RobotModel
+    """The controller's model of the robot (kinematics)."""
+    frame: str
+    """The tool frame whose centre is imaged."""
+    camera: CHParameters
+    """The calibration the controller uses (H, V, a, C_H, C_V, C_a)."""
+    gain: float
+    """Resolved-rate gain on s = [I, J, d_I] (1/s)."""
+    orientation_gain: float
+    """Gain k_R of the held tool orientation (1/s)."""
+    R_ref: np.ndarray
+    """The tool orientation held (world, 3 x 3)."""
+    damping: float
+    """Largest damping of the damped least-squares solution."""
+
+
+def measured_task(law: HybridLaw, model: RobotModel, plant_context, q, feature):
+    """Measured s = [I, J, d_I]: vision for I, J; encoders for d_I (CH eq. 14).
+
+    ``model`` is ``law.model`` in the scalar type of ``q`` and ``plant_context`` its
+    context.
+    """
+    P = model.position(q, law.frame, context=plant_context)
+    return np.array([feature[0], feature[1], P @ law.camera.a - law.camera.C_a])
+
+
+def hybrid_command(law: HybridLaw, model: RobotModel, plant_context, x, reference, feature):
+    """[qdot_d, qddot_d] of CH eq. 16-18 from the measured state, reference and feature.
+
+    Parameters
+    ----------
+    law : HybridLaw
+        The law's constants.
+    model, plant_context :
+        ``law.model`` in the scalar type of ``x``, and a context of it.
+    x : array
+        The measured [q, qdot] (rad, rad/s).
+    reference : array
+        [s*, ds*/dt, d2s*/dt2] with s* = [I*, J*, d_I*].
+    feature : array
+        The measured [I, J] (px).
+
+    """
+    camera, gain, k_R = law.camera, law.gain, law.orientation_gain
+    n, frame = len(x) // 2, law.frame
+    q, qdot = x[:n], x[n:]
+    s = measured_task(law, model, plant_context, q, feature)
+    e = reference[:3] - s
+    J_CH = ch_hybrid_jacobian(s[0], s[1], s[2], camera)                  # CH eq. 18
+    J_CH_inv = inv(J_CH)
+    w_task = reference[3:6] + gain * e
+    v = J_CH_inv @ w_task                                   # CH eq. 16-18, resolved rate
+    R = model.pose(q, frame, context=plant_context).rotation().matrix()
+    w = k_R * orientation_error(law.R_ref, R)
+    J_G = model.spatial_jacobian(q, frame, context=plant_context)
+    J_G_inv = damped_least_squares(J_G, law.damping)
+    qdot_d = J_G_inv @ np.concatenate([w, v])
+    V_now = J_G @ qdot                                      # [w; p_dot] of the tool
+    s_dot = J_CH @ V_now[3:]                                # ds/dt through CH eq. 18
+    e_dot = reference[3:6] - s_dot
+    J_CH_dot = hybrid_jacobian_rate(s[0], s[1], s[2], s_dot, camera)
+    v_dot = J_CH_inv @ (reference[6:9] + gain * e_dot) - J_CH_inv @ (
+        J_CH_dot @ (J_CH_inv @ w_task))
+    w_dot = -k_R * V_now[:3]
+    bias = model.spatial_bias(q, qdot, frame, context=plant_context)
+    qddot_d = J_G_inv @ (np.concatenate([w_dot, v_dot]) - bias)
+    return np.concatenate([qdot_d, qddot_d])
 
 
 @TemplateSystem.define("HybridOuterLoop_")
@@ -122,6 +200,8 @@ def HybridOuterLoop_(T):
             self.orientation_gain = float(orientation_gain)
             self.R_ref = np.asarray(R_ref, dtype=float)
             self.damping = float(damping)
+            self.law = HybridLaw(model, frame, camera, self.gain, self.orientation_gain,
+                                 self.R_ref, self.damping)
             self._model = model.ToScalarType(T)
             self._scratch = self._model.DeclareScratchContext(self)
             n = self._n = model.n
@@ -146,11 +226,10 @@ def HybridOuterLoop_(T):
                             converter=converter)
 
         def _task(self, context, plant_context):
-            """Measured s = [I, J, d_I]: vision for I, J; encoders for d_I (CH eq. 14)."""
-            q = self.state_input.Eval(context)[: self._n]
-            P = self._model.position(q, self.frame, context=plant_context)
-            feature = self.feature_input.Eval(context)
-            return np.array([feature[0], feature[1], P @ self.camera.a - self.camera.C_a])
+            """Measured s = [I, J, d_I] (:func:`measured_task`)."""
+            return measured_task(self.law, self._model, plant_context,
+                                 self.state_input.Eval(context)[: self._n],
+                                 self.feature_input.Eval(context))
 
         def _calc_task(self, context, output):
             output.SetFromVector(self._task(context, self._scratch.Eval(context)))
@@ -167,34 +246,11 @@ def HybridOuterLoop_(T):
             output.SetFromVector(last["desired"])
 
         def _desired(self, context):
-            """[qdot_d, qddot_d] of CH eq. 16-18 from the inputs in ``context``."""
-            camera, gain, k_R = self.camera, self.gain, self.orientation_gain
-            n, model, frame = self._n, self._model, self.frame
-            plant_context = self._scratch.Eval(context)
-            x = self.state_input.Eval(context)
-            q, qdot = x[:n], x[n:]
-            reference = self.target_input.Eval(context)
-            s = self._task(context, plant_context)
-            e = reference[:3] - s
-            J_CH = ch_hybrid_jacobian(s[0], s[1], s[2], camera)              # CH eq. 18
-            J_CH_inv = inv(J_CH)
-            w_task = reference[3:6] + gain * e
-            v = J_CH_inv @ w_task                               # CH eq. 16-18, resolved rate
-            R = model.pose(q, frame, context=plant_context).rotation().matrix()
-            w = k_R * orientation_error(self.R_ref, R)
-            J_G = model.spatial_jacobian(q, frame, context=plant_context)
-            J_G_inv = damped_least_squares(J_G, self.damping)
-            qdot_d = J_G_inv @ np.concatenate([w, v])
-            V_now = J_G @ qdot                                  # [w; p_dot] of the tool
-            s_dot = J_CH @ V_now[3:]                            # ds/dt through CH eq. 18
-            e_dot = reference[3:6] - s_dot
-            J_CH_dot = hybrid_jacobian_rate(s[0], s[1], s[2], s_dot, camera)
-            v_dot = J_CH_inv @ (reference[6:9] + gain * e_dot) - J_CH_inv @ (
-                J_CH_dot @ (J_CH_inv @ w_task))
-            w_dot = -k_R * V_now[:3]
-            bias = model.spatial_bias(q, qdot, frame, context=plant_context)
-            qddot_d = J_G_inv @ (np.concatenate([w_dot, v_dot]) - bias)
-            return np.concatenate([qdot_d, qddot_d])
+            """[qdot_d, qddot_d] of CH eq. 16-18 (:func:`hybrid_command`)."""
+            return hybrid_command(self.law, self._model, self._scratch.Eval(context),
+                                  self.state_input.Eval(context),
+                                  self.target_input.Eval(context),
+                                  self.feature_input.Eval(context))
 
     return Impl
 
