@@ -431,7 +431,8 @@ class HybridScheme(Scheme):
         run = RunHybrid(scenario, progress=progress, **media)
         logs = [run.log] + ([run.calibration.log] if run.calibration else [])
         return SchemeRun(scenario=scenario, log=run.log, logs=logs, detail=run,
-                         form_note=_reference_only(scenario), handle=run.handle)
+                         form=run.handle.form, form_note=run.handle.form_note,
+                         handle=run.handle)
 
     def summarise(self, run: SchemeRun) -> dict:
         """Image and depth errors over the phases, and timing."""
@@ -451,7 +452,8 @@ class HybridScheme(Scheme):
         calibration run is needed to draw it.
         """
         _, _, task = self.analysis_models(scenario)
-        return MakeHybridDiagram(scenario, task, camera=camera, sampling=sampling)
+        return MakeHybridDiagram(scenario, task, camera=camera, sampling=sampling,
+                                 form="reference")
 
     def phases(self, run: SchemeRun) -> list:
         """Open loop, closed loop, the motion along the ray, the final hold (steps 2-4)."""
@@ -513,7 +515,7 @@ class HybridScheme(Scheme):
                        outer_loop=None) -> ServoDiagram:
         """The hybrid loop alone from t = 0, holding the target (no phases)."""
         return MakeHybridDiagram(scenario, task, camera="analytic", sampling=sampling,
-                                 phases=False, outer_loop=outer_loop)
+                                 phases=False, outer_loop=outer_loop, form="reference")
 
     def closed_form(self, scenario, camera, truth) -> np.ndarray:
         """The inner loop's, -k_R three times and those of -gain J_true J_est^-1 (CH §5)."""
@@ -562,7 +564,7 @@ class HybridScheme(Scheme):
 def _reference_only(scenario) -> str:
     """The note of a scheme that has only the reference form, when the fast one is asked."""
     if scenario.simulation.form == "fast":
-        return "reference form: the fast form exists for Kelly's loop"
+        return "reference form: the fast form exists for Kelly's loop and CH's steps 2-4"
     return ""
 
 

@@ -33,6 +33,7 @@ from vservo.diagrams.puma import (
     puma_controller_model,
     puma_handle,
 )
+from vservo.diagrams.puma_hybrid_fast import MakeFastHybridDiagram, hybrid_fast_refusal
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import PumaHybridScenario
@@ -168,7 +169,8 @@ def hybrid_law(task: HybridTask):
 def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
                       camera: str | None = None, sampling: str | None = None,
                       phases: bool = True, outer_loop=None, camera_model=None,
-                      extractor=None, meshcat=None, record_images: bool = False) -> ServoDiagram:
+                      extractor=None, meshcat=None, record_images: bool = False,
+                      form: str | None = None) -> ServoDiagram:
     """Build the hybrid vision/position diagram.
 
     Parameters
@@ -189,17 +191,43 @@ def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
         Your own analytic camera or feature extractor.
     meshcat, record_images :
         Show the scene in Meshcat; keep the rendered images (for the camera's video).
+    form : {"fast", "reference"}, optional
+        The fast form (the controller in one block,
+        :mod:`vservo.diagrams.puma_hybrid_fast`) or the reference diagram (one block per
+        element); ``simulation.form`` by default. The fast form exists for CH's own law
+        and the whole sequence, with the analytic camera, multirate, without faults;
+        otherwise the reference is built and its ``form_note`` says why.
 
     Returns
     -------
     ServoDiagram
         Exports ``LOOP_OUTPUTS``, ``target``, ``desired`` and, for CH's law, ``task``
-        (measured [I, J, d_I]).
+        (measured [I, J, d_I]); in the fast form, the handle's ``derive`` makes the same
+        columns.
 
     """
     check_scenario(scenario, PumaHybridScenario)
     camera = camera or scenario.simulation.camera
     sampling = sampling or scenario.simulation.sampling
+    why = None
+    if (form or scenario.simulation.form) == "fast":
+        why = hybrid_fast_refusal(scenario, camera, sampling)
+        if outer_loop is not None or camera_model is not None or extractor is not None:
+            why = "the fast form is of CH's own law and camera"
+        elif not phases:
+            why = "the fast form is of the whole sequence (steps 2-4)"
+        if why is None:
+            return MakeFastHybridDiagram(scenario, task, meshcat=meshcat)
+    handle = _reference_diagram(scenario, task, camera, sampling, phases, outer_loop,
+                                camera_model, extractor, meshcat, record_images)
+    if why is not None:
+        handle.form_note = f"reference form: {why}"
+    return handle
+
+
+def _reference_diagram(scenario, task, camera, sampling, phases, outer_loop, camera_model,
+                       extractor, meshcat, record_images) -> ServoDiagram:
+    """The hybrid diagram with one block per element (:func:`MakeHybridDiagram`)."""
     timing, hybrid = scenario.timing, scenario.hybrid
     discretisation = "held-velocity" if sampling == "multirate" else "continuous"
     builder = DiagramBuilder()

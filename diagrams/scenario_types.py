@@ -254,8 +254,9 @@ class SimulationConfig:
     form: str = "fast"
     """``fast``: the loop's controller in one block per rate, for runs and sweeps;
     ``reference``: one block per element (what ``analyze`` uses, and the one drawn). The
-    fast form exists for Kelly's own law with the analytic camera, multirate, without
-    encoder noise; otherwise a run uses the reference form and says why."""
+    fast form exists for Kelly's own law (multirate, without encoder noise or camera
+    errors) and for CH's steps 2-4 (analytic camera, multirate, without faults);
+    otherwise a run uses the reference form and says why."""
     health: HealthLimits = dc.field(default_factory=HealthLimits)
     """When the run's status is ``diverged``, ``marker_lost`` or ``saturated``."""
     simulator: SimulatorConfig = dc.field(default_factory=lambda: SimulatorConfig(

@@ -128,3 +128,48 @@ def test_fast_and_reference_agree_with_the_rendered_camera():
     assert fast.signals["visible"].min() == 0.0, "the dark frame is lost in both"
     for name, value in reference.signals.items():
         np.testing.assert_allclose(fast.signals[name], value, rtol=0, atol=1e-9, err_msg=name)
+
+
+@pytest.fixture(scope="module")
+def hybrid_task():
+    """The default puma-hybrid (every cause of error on) and a task from its calibration."""
+    from vservo.diagrams.puma_hybrid import RunHybrid, plan_hybrid_task
+
+    scenario = load_scenario("puma-hybrid", ["simulation.camera=analytic"])
+    calibration = RunHybrid(scenario).calibration
+    return scenario, plan_hybrid_task(scenario, calibration.result.params)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("overrides", [[], ["timing.latency_steps=3"]],
+                         ids=["every-cause", "latency"])
+def test_fast_and_reference_hybrid_runs_agree(hybrid_task, overrides):
+    from vservo.diagrams.puma_hybrid import MakeHybridDiagram
+
+    scenario, task = hybrid_task   # the task does not depend on the latency
+    scenario = load_scenario("puma-hybrid", ["simulation.camera=analytic", *overrides])
+    fast = MakeHybridDiagram(scenario, task)
+    reference = MakeHybridDiagram(scenario, task, form="reference")
+    assert fast.form == "fast" and reference.form == "reference"
+    a, b = vservo.simulate(reference, task.t_end), vservo.simulate(fast, task.t_end)
+    assert a.completed and b.completed, (a.stop_reason, b.stop_reason)
+    assert set(b.signals) == set(a.signals)
+    for key in ("feature", "feature_true", "task"):
+        assert np.max(np.abs(a.signals[key] - b.signals[key])) < 1e-9, key
+    for key in a.signals:
+        np.testing.assert_allclose(b.signals[key], a.signals[key], rtol=0, atol=1e-9,
+                                   err_msg=key)
+
+
+@pytest.mark.parametrize("overrides, options, why", [
+    (["faults.dropped_frame_rate=0.1"], {}, "no faults"),
+    ([], {"phases": False}, "whole sequence")], ids=["faults", "no-phases"])
+def test_the_hybrid_reference_form_stands_in_and_says_why(hybrid_task, overrides, options,
+                                                           why):
+    from vservo.diagrams.puma_hybrid import MakeHybridDiagram
+
+    scenario, task = hybrid_task
+    if overrides:
+        scenario = load_scenario("puma-hybrid", ["simulation.camera=analytic", *overrides])
+    handle = MakeHybridDiagram(scenario, task, **options)
+    assert handle.form == "reference" and why in handle.form_note
