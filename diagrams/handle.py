@@ -25,6 +25,7 @@ Exported output ports (the columns of a run's log, :attr:`RunLog.signals`):
 """
 
 import dataclasses as dc
+import functools
 
 import numpy as np
 from pydrake.common import RandomGenerator
@@ -166,7 +167,7 @@ class ServoDiagram:
         d = self.diagram
         return tuple(d.get_output_port(i).get_name() for i in range(d.num_output_ports()))
 
-    @property
+    @functools.cached_property
     def outputs(self) -> tuple[str, ...]:
         """Names of the logged signals (the columns of the log)."""
         if self.derive is None:
@@ -177,12 +178,17 @@ class ServoDiagram:
 
     def signal(self, name: str, context) -> np.ndarray:
         """The current value of a logged signal, from the diagram's root ``context``."""
+        return self.signals_now(context, [name])[name]
+
+    def signals_now(self, context, names) -> dict:
+        """The current values of logged signals (name -> value) from the root ``context``."""
         own = self.context_of(self.diagram, context)
         if self.derive is None:
-            return self.diagram.GetOutputPort(name).Eval(own)
+            return {name: self.diagram.GetOutputPort(name).Eval(own) for name in names}
         row = {port: self.diagram.GetOutputPort(port).Eval(own)[np.newaxis, :]
                for port in self.ports}
-        return self.derive({"time": np.array([own.get_time()]), **row})[name][0]
+        derived = self.derive({"time": np.array([own.get_time()]), **row})
+        return {name: derived[name][0] for name in names}
 
     @property
     def initial_positions(self) -> np.ndarray:

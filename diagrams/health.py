@@ -59,8 +59,8 @@ def divergence(handle, context) -> str | None:
             return (f"joint {i + 1} moves at {v[i]:.3g} rad/s, faster than "
                     f"{limits.max_joint_speed:g} rad/s")
     if "target" in handle.outputs:
-        target = handle.signal("target", context)[:2]
-        image = handle.signal("feature_true", context)
+        now = handle.signals_now(context, ["target", "feature_true"])
+        target, image = now["target"][:2], now["feature_true"]
         error = float(np.linalg.norm(target - image))
         if not error <= limits.max_feature_error_px:
             return (f"the marker's true image is {error:.0f} px from the target, beyond "

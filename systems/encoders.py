@@ -91,7 +91,9 @@ def quantise(q, count):
 
     """
     q = np.asarray(q)
-    count = np.broadcast_to(np.asarray(count, dtype=float), q.shape)
+    count = np.asarray(count, dtype=float)
+    if count.shape != q.shape:
+        count = np.broadcast_to(count, q.shape)
     if q.dtype != object:
         return np.round(q / count) * count
     flat = [x + (np.round(x.value() / c) * c - x.value())
