@@ -11,6 +11,7 @@ __all__ = [
     "outer_loop",
     "puma",
     "puma_hybrid",
+    "puma_hybrid_fast",
     "replay",
     "runner",
     "scenario",

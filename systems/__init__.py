@@ -18,6 +18,7 @@ __all__ = [
     "feature_extractor",
     "friction",
     "hybrid_control",
+    "hybrid_fast_loop",
     "image_arrival",
     "image_recorder",
     "imaging",

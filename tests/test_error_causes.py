@@ -16,7 +16,7 @@ from vservo.analysis.schemes import run
 from vservo.diagrams.puma import MakePumaCalibrationDiagram
 from vservo.diagrams.puma_hybrid import RunHybrid, hybrid_errors
 from vservo.diagrams.scenario import apply_overrides, load_scenario
-from vservo.diagrams.scene import projection_at_start
+from vservo.diagrams.scene import analytic_camera, projection_at_start
 from vservo.diagrams.servo_loop import encoder_counts
 from vservo.systems.imaging import Imaging, imaged_feature
 from vservo.systems.lens_distortion import BrownConrady, distort_pixels
@@ -147,7 +147,7 @@ def test_with_coarse_encoders_the_closed_loop_settles_within_one_count(default):
     k = int(np.searchsorted(s["time"], task.t_ray)) - 1
     q = s["plant_state"][k, :6]
     counts = encoder_counts(scenario)
-    image = run.handle.truth
+    image = analytic_camera(scenario)   # the real camera of the true robot
     context = image.CreateDefaultContext()
     jacobian = []
     for j in range(6):

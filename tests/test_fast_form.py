@@ -173,3 +173,21 @@ def test_the_hybrid_reference_form_stands_in_and_says_why(hybrid_task, overrides
         scenario = load_scenario("puma-hybrid", ["simulation.camera=analytic", *overrides])
     handle = MakeHybridDiagram(scenario, task, **options)
     assert handle.form == "reference" and why in handle.form_note
+
+
+def test_hybrid_fast_form_converts_to_autodiff(hybrid_task):
+    from pydrake.autodiffutils import AutoDiffXd
+    from pydrake.systems.analysis import Simulator_
+
+    from vservo.diagrams.puma_hybrid_fast import MakeFastHybridDiagram
+
+    _, task = hybrid_task      # pixel noise off: Drake's RandomSource is double only
+    quiet = load_scenario("puma-hybrid", ["simulation.camera=analytic",
+                                          "camera.feature_noise_px=0"])
+    fast = MakeFastHybridDiagram(quiet, task)
+    ad = fast.diagram.ToAutoDiffXd()
+    context = ad.CreateDefaultContext()
+    context.SetTimeStateAndParametersFrom(fast.CreateDefaultContext())
+    simulator = Simulator_[AutoDiffXd](ad, context)
+    simulator.AdvanceTo(0.01)
+    assert simulator.get_context().get_time() == pytest.approx(0.01)
