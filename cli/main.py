@@ -7,12 +7,11 @@ OpenCV, Dask ...) is imported only when that command runs, so ``vservo --help`` 
 """
 
 import argparse
-import importlib
-import importlib.metadata
 import os
+import signal
 import sys
 
-__all__ = ["main", "build_parser", "COMMANDS"]
+__all__ = ["main", "entry", "build_parser", "COMMANDS"]
 
 COMMANDS = {
     "scenarios": ("scenario_cmds", "list the built-in scenarios"),
@@ -49,6 +48,8 @@ def build_parser(command: str | None = None, *, lazy: bool = False
     Lazily, the other commands (all of them, when ``command`` is None) are listed with
     their help only, so that their modules need not be imported.
     """
+    import importlib.metadata  # here, not at the top: under main's Ctrl-C handling
+
     parser = _Parser(prog="vservo", description="Drake models of two fixed-camera "
                      "visual-servo schemes: Castano & Hutchinson, and Kelly et al.")
     parser.add_argument("--version", action="version",
@@ -75,18 +76,42 @@ def _command(argv) -> str | None:
     return next((word for word in argv if not word.startswith("-")), None)
 
 
+class _CtrlC:
+    """Python's Ctrl-C (KeyboardInterrupt), remembering that it came.
+
+    A Ctrl-C that arrives inside a compiled module (an import, a pybind11 call converting
+    its arguments) can reach the command as that module's own error, its
+    KeyboardInterrupt lost; the command was still interrupted.
+    """
+
+    def __init__(self):
+        self.seen = False
+
+    def __call__(self, signum, frame):
+        self.seen = True
+        raise KeyboardInterrupt
+
+
 def main(argv=None) -> int:
     """Run ``vservo`` with ``argv`` (default: the process arguments); return the exit code."""
     argv = sys.argv[1:] if argv is None else list(argv)
     os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
+    ctrl_c = _CtrlC()
+    handled = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    if handled:   # not when SIGINT is ignored (a background job) or already someone's
+        signal.signal(signal.SIGINT, ctrl_c)
     try:
         args = build_parser(_command(argv), lazy=True).parse_args(argv)
-        return args.func(args) or 0
+        code = args.func(args) or 0
+        if ctrl_c.seen:   # a library swallowed the KeyboardInterrupt; the user pressed it
+            print("vservo: interrupted", file=sys.stderr)
+            return 130
+        return code
     except KeyboardInterrupt:
         print("vservo: interrupted", file=sys.stderr)
         return 130
     except Exception as e:
-        if _caused_by_interrupt(e):
+        if ctrl_c.seen or _caused_by_interrupt(e):
             # Ctrl-C inside a compiled module's import arrives as its ImportError.
             print("vservo: interrupted", file=sys.stderr)
             return 130
@@ -95,6 +120,24 @@ def main(argv=None) -> int:
         message = " ".join(str(e).split()) or type(e).__name__
         print(f"vservo: error: {message}", file=sys.stderr)
         return 1
+    finally:
+        if handled and signal.getsignal(signal.SIGINT) is ctrl_c:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def entry() -> None:
+    """The ``vservo`` command: :func:`main`, then exit with its code.
+
+    After an interruption the process ends at once, its output flushed: what the command
+    wrote is complete (every file is closed by then), and a simulation stopped inside a
+    compiled call can leave Drake objects that crash Python's own shutdown.
+    """
+    code = main()
+    if code == 130:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
 
 
 def _caused_by_interrupt(error: BaseException) -> bool:
@@ -109,4 +152,4 @@ def _caused_by_interrupt(error: BaseException) -> bool:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -72,11 +72,15 @@ def _ctrl_c_as_at_a_terminal():
 @pytest.mark.parametrize("delay_s", [0.3, 1.0, 3.0])
 @pytest.mark.slow
 def test_ctrl_c_at_any_moment_is_one_line(tmp_path, delay_s):
-    """Ctrl-C while importing, building or simulating: one line, exit 130, outputs kept."""
+    """Ctrl-C while importing, building or simulating: one line, exit 130, outputs kept.
+
+    The run is ten minutes of simulated time (about 20 s here), so that it is still
+    running when the signal comes on any machine.
+    """
     process = subprocess.Popen(
         [sys.executable, "-m", "vservo.cli.main", "run", "kelly-circle", "--camera", "analytic",
-         "--quiet", "--out", str(tmp_path / "run")], stderr=subprocess.PIPE, text=True,
-        preexec_fn=_ctrl_c_as_at_a_terminal)
+         "--duration", "600", "--quiet", "--out", str(tmp_path / "run")],
+        stderr=subprocess.PIPE, text=True, preexec_fn=_ctrl_c_as_at_a_terminal)
     time.sleep(delay_s)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=600)
@@ -85,3 +89,31 @@ def test_ctrl_c_at_any_moment_is_one_line(tmp_path, delay_s):
     if process.returncode == 130:
         last = stderr.strip().splitlines()[-1]
         assert last.startswith("vservo: ") and "interrupted" in last, stderr
+
+
+def test_an_interrupt_a_compiled_call_turned_into_its_own_error_is_an_interruption(
+        monkeypatch, capsys):
+    """A Ctrl-C inside a pybind11 call can come out as that call's error, without its
+    KeyboardInterrupt: the command still says interrupted and exits 130."""
+    from vservo.cli import main as cli
+    from vservo.cli import scenario_cmds
+
+    def command(args):
+        lost = False
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            lost = True
+        if lost:   # raised outside the handler: no trace of the KeyboardInterrupt
+            raise RuntimeError("set_value(): incompatible function arguments: [264.0, "
+                               "204.1, 1.0]")
+        return 0
+
+    monkeypatch.setattr(scenario_cmds, "_scenarios", command)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # as at a terminal
+    try:
+        assert cli.main(["scenarios"]) == 130
+    finally:
+        signal.signal(signal.SIGINT, before)
+    assert capsys.readouterr().err == "vservo: interrupted\n"
+    assert signal.getsignal(signal.SIGINT) is before
