@@ -100,29 +100,26 @@ def main(argv=None) -> int:
     handled = signal.getsignal(signal.SIGINT) is signal.default_int_handler
     if handled:   # not when SIGINT is ignored (a background job) or already someone's
         signal.signal(signal.SIGINT, ctrl_c)
+    interrupted = False
     try:
         args = build_parser(_command(argv), lazy=True).parse_args(argv)
         code = args.func(args) or 0
-        if ctrl_c.seen:   # a library swallowed the KeyboardInterrupt; the user pressed it
-            print("vservo: interrupted", file=sys.stderr)
-            return 130
-        return code
     except KeyboardInterrupt:
-        print("vservo: interrupted", file=sys.stderr)
-        return 130
+        interrupted = True
     except Exception as e:
-        if ctrl_c.seen or _caused_by_interrupt(e):
-            # Ctrl-C inside a compiled module's import arrives as its ImportError.
-            print("vservo: interrupted", file=sys.stderr)
-            return 130
-        if not isinstance(e, ValueError | OSError | RuntimeError):
-            raise
-        message = " ".join(str(e).split()) or type(e).__name__
-        print(f"vservo: error: {message}", file=sys.stderr)
-        return 1
+        if not ctrl_c.seen:   # else a compiled call made the Ctrl-C its own error
+            if not isinstance(e, ValueError | OSError | RuntimeError):
+                raise
+            message = " ".join(str(e).split()) or type(e).__name__
+            print(f"vservo: error: {message}", file=sys.stderr)
+            return 1
     finally:
         if handled and signal.getsignal(signal.SIGINT) is ctrl_c:
             signal.signal(signal.SIGINT, signal.default_int_handler)
+    if interrupted or ctrl_c.seen:   # seen: also when a library swallowed it
+        print("vservo: interrupted", file=sys.stderr)
+        return 130
+    return code
 
 
 def entry() -> None:
@@ -138,17 +135,6 @@ def entry() -> None:
         sys.stderr.flush()
         os._exit(code)
     sys.exit(code)
-
-
-def _caused_by_interrupt(error: BaseException) -> bool:
-    """Whether ``error`` was raised because of a KeyboardInterrupt (its cause or context)."""
-    seen = set()
-    while error is not None and id(error) not in seen:
-        if isinstance(error, KeyboardInterrupt):
-            return True
-        seen.add(id(error))
-        error = error.__cause__ or error.__context__
-    return False
 
 
 if __name__ == "__main__":

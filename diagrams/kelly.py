@@ -36,6 +36,7 @@ from vservo.diagrams.servo_loop import (
     LOOP_OUTPUTS,
     AddServoLoop,
     LoopSetting,
+    connect_fast_loop,
     export_loop_outputs,
 )
 from vservo.systems.ch_projection import ch_parameters_from_camera
@@ -275,12 +276,7 @@ def MakeFastKellyDiagram(scenario: KellyScenario, *, camera: str = "analytic", m
     loop.set_name("kelly_fast_loop")
     if scene.sensor is not None:
         builder.Connect(scene.sensor.color_image_output_port(), loop.image_input)
-    builder.Connect(plant.get_state_output_port(), loop.state_input)
-    builder.Connect(loop.torque_output, plant.get_actuation_input_port())
-    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
-    builder.ExportOutput(loop.state_output, "controller_state")
-    builder.ExportOutput(loop.torque_output, "torque_commanded")
-    builder.ExportOutput(plant.get_net_actuation_output_port(), "torque")
+    connect_fast_loop(builder, plant, loop)
     diagram = builder.Build()
     diagram.set_name(scenario.name or "kelly")
     return ServoDiagram(

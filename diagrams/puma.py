@@ -38,6 +38,7 @@ from vservo.diagrams.servo_loop import (
 from vservo.systems.calibration import CalibrationResult, calibrate, reprojection_rms
 from vservo.systems.calibration_recorder import CalibrationRecorder
 from vservo.systems.ch_projection import CHParameters, ch_parameters_from_camera
+from vservo.systems.hybrid_control import HybridLaw
 from vservo.systems.motion_plan import DwellPlan, plan_dwell_motion
 from vservo.systems.named_ports import AddNamed
 from vservo.systems.noise import AddGaussianNoise
@@ -47,6 +48,7 @@ from vservo.systems.vision_sampling import AddSampleAndHold, held_block
 
 __all__ = [
     "puma_controller_model",
+    "ch_law",
     "AddPumaLoop",
     "puma_handle",
     "AddJointPlan",
@@ -70,6 +72,17 @@ def puma_controller_model(scenario: PumaScenario) -> RobotModel:
     return RobotModel.build(nominal_parameters(scenario),
                             joint_offsets=np.radians(error.joint_offsets_deg),
                             origin_offsets=error.joint_origin_offsets_m)
+
+
+def ch_law(scenario: PumaHybridScenario, task, model: RobotModel) -> HybridLaw:
+    """CH's hybrid law (eq. 16-18) of a scenario for a task, with the controller's ``model``.
+
+    The task gives the calibration the controller uses and the orientation it holds.
+    """
+    hybrid = scenario.hybrid
+    return HybridLaw(model, robot_parameters(scenario).tool_frame, task.camera,
+                     float(hybrid.gain), float(hybrid.orientation_gain),
+                     np.asarray(task.rotation, dtype=float), float(hybrid.damping))
 
 
 def AddPumaLoop(builder, scenario: PumaScenario, discretisation: str, *, camera: str,

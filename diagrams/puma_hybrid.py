@@ -30,6 +30,7 @@ from vservo.diagrams.puma import (
     AddPumaLoop,
     CalibrationRun,
     RunCalibration,
+    ch_law,
     puma_controller_model,
     puma_handle,
 )
@@ -158,10 +159,7 @@ def hybrid_law(task: HybridTask):
     """A factory of CH's hybrid law (eq. 16-18) for a task: ``law(setting)``."""
 
     def law(setting: LoopSetting) -> HybridOuterLoop:
-        hybrid = setting.scenario.hybrid
-        return HybridOuterLoop(setting.model, robot_parameters(setting.scenario).tool_frame,
-                               task.camera, hybrid.gain, hybrid.orientation_gain,
-                               task.rotation, hybrid.damping)
+        return HybridOuterLoop(ch_law(setting.scenario, task, setting.model))
 
     return law
 

@@ -7,13 +7,12 @@ instant what the reference diagram's blocks do (:func:`vservo.diagrams.puma_hybr
 MakeHybridDiagram`). :func:`hybrid_fast_refusal` says when it cannot stand in.
 """
 
-import numpy as np
 from pydrake.common import RandomDistribution
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import RandomSource
 
 from vservo.diagrams.handle import Holds, ServoDiagram
-from vservo.diagrams.puma import puma_controller_model
+from vservo.diagrams.puma import ch_law, puma_controller_model
 from vservo.diagrams.scenario_types import PumaHybridScenario
 from vservo.diagrams.scene import (
     AddScene,
@@ -23,9 +22,8 @@ from vservo.diagrams.scene import (
     robot_parameters,
     true_robot_model,
 )
-from vservo.diagrams.servo_loop import encoder_counts
+from vservo.diagrams.servo_loop import connect_fast_loop, encoder_counts
 from vservo.systems.ch_projection import ch_parameters_from_camera
-from vservo.systems.hybrid_control import HybridLaw
 from vservo.systems.hybrid_fast_loop import HybridFastLoop, HybridLoopPlan
 from vservo.systems.phase_switch import phase_step
 
@@ -48,13 +46,10 @@ def hybrid_fast_refusal(scenario: PumaHybridScenario, camera: str, sampling: str
 def hybrid_loop_plan(scenario: PumaHybridScenario, task) -> HybridLoopPlan:
     """The constants of the fast form of a scenario's hybrid run for ``task``."""
     hybrid, timing, gains = scenario.hybrid, scenario.timing, scenario.inner_loop
-    frame = robot_parameters(scenario).tool_frame
-    law = HybridLaw(puma_controller_model(scenario), frame, task.camera, float(hybrid.gain),
-                    float(hybrid.orientation_gain), np.asarray(task.rotation, dtype=float),
-                    float(hybrid.damping))
     return HybridLoopPlan(
         T_c=timing.T_c, steps_per_image=timing.steps_per_image, latency=timing.latency_steps,
-        law=law, truth=true_robot_model(scenario),
+        law=ch_law(scenario, task, puma_controller_model(scenario)),
+        truth=true_robot_model(scenario),
         camera=ch_parameters_from_camera(scenario.camera), imaging=camera_imaging(scenario),
         image_size=(scenario.camera.width, scenario.camera.height),
         noise_px=scenario.camera.feature_noise_px, counts=encoder_counts(scenario),
@@ -83,12 +78,7 @@ def MakeFastHybridDiagram(scenario: PumaHybridScenario, task, *, meshcat=None) -
                                                scenario.timing.T_v))
         draws.set_name("feature_noise")
         builder.Connect(draws.get_output_port(), loop.noise_input)
-    builder.Connect(plant.get_state_output_port(), loop.state_input)
-    builder.Connect(loop.torque_output, plant.get_actuation_input_port())
-    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
-    builder.ExportOutput(loop.state_output, "controller_state")
-    builder.ExportOutput(loop.torque_output, "torque_commanded")
-    builder.ExportOutput(plant.get_net_actuation_output_port(), "torque")
+    connect_fast_loop(builder, plant, loop)
     diagram = builder.Build()
     diagram.set_name(scenario.name or "puma-hybrid")
     return ServoDiagram(

@@ -51,7 +51,7 @@ from vservo.systems.vision_hold import VisionHold
 from vservo.systems.vision_sampling import AddImageArrival, AddSampleAndHold, held_block
 
 __all__ = ["LoopSetting", "ServoLoop", "AddServoLoop", "LOOP_OUTPUTS", "export_loop_outputs",
-           "require_ports", "role_name", "encoder_counts"]
+           "require_ports", "role_name", "encoder_counts", "connect_fast_loop"]
 
 LOOP_OUTPUTS = ("plant_state", "feature", "feature_true", "visible", "feature_age",
                 "torque_commanded", "torque", "tool_position")
@@ -308,4 +308,19 @@ def export_loop_outputs(builder, loop: ServoLoop) -> None:
                        ("visible", loop.visible), ("feature_age", loop.feature_age),
                        ("torque_commanded", loop.inner_loop.torque_output),
                        ("torque", loop.torque), ("tool_position", loop.truth.position_output)):
+        builder.ExportOutput(port, name)
+
+
+def connect_fast_loop(builder, plant, loop) -> None:
+    """Close a fast form's loop on the plant and export its ports.
+
+    ``loop`` has the input ``plant_state`` and the outputs ``torque`` and
+    ``controller_state`` (its whole state); the plant's applied torque is exported too.
+    """
+    builder.Connect(plant.get_state_output_port(), loop.GetInputPort("plant_state"))
+    builder.Connect(loop.GetOutputPort("torque"), plant.get_actuation_input_port())
+    for name, port in (("plant_state", plant.get_state_output_port()),
+                       ("controller_state", loop.GetOutputPort("controller_state")),
+                       ("torque_commanded", loop.GetOutputPort("torque")),
+                       ("torque", plant.get_net_actuation_output_port())):
         builder.ExportOutput(port, name)

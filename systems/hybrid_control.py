@@ -167,41 +167,16 @@ def HybridOuterLoop_(T):
         the measured s = [I, J, d_I], d_I from the encoders (CH eq. 14).
         """
 
-        def _construct(self, model: RobotModel, frame: str, camera: CHParameters,
-                       gain: float, orientation_gain: float, R_ref, damping: float,
-                       converter=None):
-            """Build the hybrid law.
+        def _construct(self, law: HybridLaw, converter=None):
+            """Build the block of ``law``.
 
-            Parameters
-            ----------
-            model : RobotModel
-                The controller's model of the robot (kinematics).
-            frame : str
-                The tool frame whose centre is imaged.
-            camera : CHParameters
-                The calibration the controller uses (H, V, a, C_H, C_V, C_a).
-            gain : float
-                Resolved-rate gain on s = [I, J, d_I] (1/s).
-            orientation_gain : float
-                Gain k_R of the held tool orientation (1/s).
-            R_ref : (3, 3) array
-                The tool orientation held (world).
-            damping : float
-                Largest damping of the damped least-squares solution.
-            converter : SystemScalarConverter, optional
-                Drake's scalar conversion (TemplateSystem passes it).
-
+            ``law`` is a :class:`HybridLaw` (the controller's model, its calibration, the
+            gains, the held orientation, the damping); ``converter`` is Drake's scalar
+            conversion (TemplateSystem passes it).
             """
             LeafSystem_[T].__init__(self, converter)
-            self.model = model
-            self.frame = frame
-            self.camera = camera
-            self.gain = float(gain)
-            self.orientation_gain = float(orientation_gain)
-            self.R_ref = np.asarray(R_ref, dtype=float)
-            self.damping = float(damping)
-            self.law = HybridLaw(model, frame, camera, self.gain, self.orientation_gain,
-                                 self.R_ref, self.damping)
+            self.law = law
+            model = law.model
             self._model = model.ToScalarType(T)
             self._scratch = self._model.DeclareScratchContext(self)
             n = self._n = model.n
@@ -221,9 +196,7 @@ def HybridOuterLoop_(T):
                 prerequisites_of_calc={self.nothing_ticket()})
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.model, other.frame, other.camera, other.gain,
-                            other.orientation_gain, other.R_ref, other.damping,
-                            converter=converter)
+            Impl._construct(self, other.law, converter=converter)
 
         def _task(self, context, plant_context):
             """Measured s = [I, J, d_I] (:func:`measured_task`)."""

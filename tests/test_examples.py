@@ -7,17 +7,21 @@ from pathlib import Path
 
 import pytest
 
-EXAMPLES = sorted((Path(__file__).parents[1] / "examples").glob("*.py"))
+FOLDER = Path(__file__).parents[1] / "examples"
+EXAMPLES = ["calibrate_and_position.py", "kelly_gains.py", "monte_carlo_camera_error.py",
+            "proportional_law.py", "vision_period_latency.py"]
+"""Every script of examples/, by name: each is run below."""
 
 
-def test_there_are_examples():
-    assert len(EXAMPLES) >= 5
+def test_every_example_is_run():
+    assert sorted(p.name for p in FOLDER.glob("*.py")) == EXAMPLES
 
 
-@pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.stem)
+@pytest.mark.parametrize("script", EXAMPLES, ids=lambda name: name.removesuffix(".py"))
 @pytest.mark.slow
 def test_example_runs(script, tmp_path):
-    result = subprocess.run([sys.executable, str(script), "--fast", "--out", str(tmp_path)],
+    result = subprocess.run([sys.executable, str(FOLDER / script), "--fast", "--out",
+                             str(tmp_path)],
                             capture_output=True, text=True, timeout=900,
                             env=dict(os.environ, MPLBACKEND="Agg"))
     assert result.returncode == 0, result.stderr[-3000:]

@@ -88,17 +88,22 @@ def test_fast_form_has_the_reference_lifted_map(overrides):
     assert lifted.spectral_radius == pytest.approx(reference.spectral_radius, rel=1e-9)
 
 
-def test_fast_form_converts_to_autodiff():
-    from pydrake.autodiffutils import AutoDiffXd
+def advance_in_autodiff(handle, duration: float = 0.01) -> float:
+    """Convert a handle's diagram to AutoDiffXd, start it where the double one starts,
+    simulate ``duration`` s; return the time reached."""
     from pydrake.systems.analysis import Simulator_
 
-    fast = MakeFastKellyDiagram(load_scenario("kelly-static"))
-    ad = fast.diagram.ToAutoDiffXd()
+    ad = handle.diagram.ToAutoDiffXd()
     context = ad.CreateDefaultContext()
-    context.SetTimeStateAndParametersFrom(fast.CreateDefaultContext())
+    context.SetTimeStateAndParametersFrom(handle.CreateDefaultContext())
     simulator = Simulator_[AutoDiffXd](ad, context)
-    simulator.AdvanceTo(0.01)
-    assert simulator.get_context().get_time() == pytest.approx(0.01)
+    simulator.AdvanceTo(duration)
+    return simulator.get_context().get_time()
+
+
+def test_fast_form_converts_to_autodiff():
+    fast = MakeFastKellyDiagram(load_scenario("kelly-static"))
+    assert advance_in_autodiff(fast) == pytest.approx(0.01)
 
 
 @pytest.mark.parametrize("overrides, why", [
@@ -154,9 +159,7 @@ def test_fast_and_reference_hybrid_runs_agree(hybrid_task, overrides):
     a, b = vservo.simulate(reference, task.t_end), vservo.simulate(fast, task.t_end)
     assert a.completed and b.completed, (a.stop_reason, b.stop_reason)
     assert set(b.signals) == set(a.signals)
-    for key in ("feature", "feature_true", "task"):
-        assert np.max(np.abs(a.signals[key] - b.signals[key])) < 1e-9, key
-    for key in a.signals:
+    for key in a.signals:   # feature, feature_true, task (px) among them
         np.testing.assert_allclose(b.signals[key], a.signals[key], rtol=0, atol=1e-9,
                                    err_msg=key)
 
@@ -176,18 +179,9 @@ def test_the_hybrid_reference_form_stands_in_and_says_why(hybrid_task, overrides
 
 
 def test_hybrid_fast_form_converts_to_autodiff(hybrid_task):
-    from pydrake.autodiffutils import AutoDiffXd
-    from pydrake.systems.analysis import Simulator_
-
     from vservo.diagrams.puma_hybrid_fast import MakeFastHybridDiagram
 
     _, task = hybrid_task      # pixel noise off: Drake's RandomSource is double only
     quiet = load_scenario("puma-hybrid", ["simulation.camera=analytic",
                                           "camera.feature_noise_px=0"])
-    fast = MakeFastHybridDiagram(quiet, task)
-    ad = fast.diagram.ToAutoDiffXd()
-    context = ad.CreateDefaultContext()
-    context.SetTimeStateAndParametersFrom(fast.CreateDefaultContext())
-    simulator = Simulator_[AutoDiffXd](ad, context)
-    simulator.AdvanceTo(0.01)
-    assert simulator.get_context().get_time() == pytest.approx(0.01)
+    assert advance_in_autodiff(MakeFastHybridDiagram(quiet, task)) == pytest.approx(0.01)

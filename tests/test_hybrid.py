@@ -18,7 +18,7 @@ from vservo.systems.ch_projection import (
     ch_parameters_from_camera,
     perturb_ch_parameters,
 )
-from vservo.systems.hybrid_control import HybridOuterLoop, damped_least_squares
+from vservo.systems.hybrid_control import HybridLaw, HybridOuterLoop, damped_least_squares
 
 EXACT_MODELS = [o for cause in CAUSES for o in cause.off]
 """Every cause of error off (CH §4's three reasons and the deliberate ones)."""
@@ -116,7 +116,8 @@ def test_damped_least_squares_is_exact_away_from_singularities():
 def test_hybrid_loop_converts_to_autodiff():
     s = load_scenario("puma-hybrid")
     truth = ch_parameters_from_camera(s.camera)
-    law = HybridOuterLoop(puma_controller_model(s), "tool", truth, 4.0, 4.0, np.eye(3), 0.02)
+    law = HybridOuterLoop(HybridLaw(puma_controller_model(s), "tool", truth, 4.0, 4.0,
+                                    np.eye(3), 0.02))
     assert law.ToAutoDiffXd().num_output_ports() == 2
 
 

@@ -298,6 +298,16 @@ documents = st.recursive(scalars, lambda inner: st.one_of(
 kinds = st.sampled_from(["kelly", "puma-calibration", "puma-hybrid"])
 
 
+def assert_scenario_or_one_line_naming(path) -> None:
+    """Loading ``path`` gives a scenario, or a ScenarioError of one line naming the file."""
+    try:
+        scenario = load_scenario(str(path))
+    except ScenarioError as e:
+        assert one_line(str(e)) and str(e).startswith(f"{path}: "), str(e)
+        return
+    assert isinstance(scenario, Scenario)
+
+
 @FAST
 @given(st.one_of(documents.map(lambda d: yaml.safe_dump(d, allow_unicode=True)),
                  st.tuples(kinds, documents).map(lambda t: yaml.safe_dump(
@@ -306,12 +316,7 @@ kinds = st.sampled_from(["kelly", "puma-calibration", "puma-hybrid"])
 def test_scenario_file_gives_a_scenario_or_one_line_naming_the_file(folder, text):
     path = folder / "mine.yaml"
     path.write_text(text, encoding="utf-8")
-    try:
-        scenario = load_scenario(str(path))
-    except ScenarioError as e:
-        assert one_line(str(e)) and str(e).startswith(f"{path}: "), str(e)
-        return
-    assert isinstance(scenario, Scenario)
+    assert_scenario_or_one_line_naming(path)
 
 
 BUILTINS = {name: load_scenario(name) for name in ("kelly-circle", "puma-calibration",
@@ -330,12 +335,7 @@ def test_a_builtin_with_one_value_replaced_gives_a_scenario_or_one_line(folder, 
     node[last] = data.draw(documents)
     path = folder / "mine.yaml"
     path.write_text(yaml.safe_dump(original, allow_unicode=True), encoding="utf-8")
-    try:
-        scenario = load_scenario(str(path))
-    except ScenarioError as e:
-        assert one_line(str(e)) and str(e).startswith(f"{path}: "), str(e)
-        return
-    assert isinstance(scenario, Scenario)
+    assert_scenario_or_one_line_naming(path)
 
 
 # ------------------------------------------------------------------ the feature extractor
