@@ -49,7 +49,7 @@ from vservo.systems.inner_loop import velocity_loop_torque
 from vservo.systems.ray_reference import ray_reference
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.scalars import documented_template, to_float
-from vservo.systems.vision_hold import hold_update
+from vservo.systems.vision_hold import first_hold, hold_update, image_seen
 
 __all__ = ["HybridLoopPlan", "HybridFastLoop", "HybridFastLoop_"]
 
@@ -163,18 +163,19 @@ def HybridFastLoop_(T):
             q = x[:n] if counts is None else quantise(x[:n], counts)
             return np.concatenate([q, x[n:]])
 
-        def _image(self, context, x):
+        def _image(self, context, x, t):
             """The measured feature (noise included) and whether the image shows the marker."""
             p = self.plan
             marker = marker_pose(self._truth, self._truth_context.Eval(context),
                                  p.law.frame, p.imaging, x[: self._n])
             clean = marker_feature(marker, p.camera, p.imaging)
-            seen = in_view(marker[:3], clean, p.camera, p.image_size)
             feature = clean
             if self.noise_input is not None:
                 draw = self.noise_input.Eval(context)
                 feature = clean + np.array([p.noise_px * draw[0], p.noise_px * draw[1]])
-            return feature, seen and all(np.isfinite(to_float(f)) for f in feature)
+            seen = image_seen(in_view(marker[:3], clean, p.camera, p.image_size), feature,
+                              NO_FAULTS, t, self._T_v)
+            return feature, seen
 
         def _plan_at(self, t):
             """The joint plan's hold input at t: [qdot, qddot] (qddot 0 past the plan's end)."""
@@ -189,12 +190,9 @@ def HybridFastLoop_(T):
             new = held.copy()
             new[s["encoders"]] = self._encoders(x)
             if first or step % p.steps_per_image == 0:
-                feature, seen = self._image(context, x)
-                last = held[s["vision"]]
-                if first:
-                    start = [f if np.isfinite(to_float(f)) else 0.0 * f for f in feature]
-                    last = np.array([start[0], start[1], 0.0 * start[0], -1.0 + 0.0 * start[0]])
-                new[s["vision"]] = hold_update(last, feature, seen)
+                feature, seen = self._image(context, x, t)
+                new[s["vision"]] = (first_hold(feature, seen) if first
+                                    else hold_update(held[s["vision"]], feature, seen))
             arrival = first or arrives_now(step, p.steps_per_image, p.latency, NO_FAULTS)
             if arrival:
                 if p.latency:

@@ -61,7 +61,7 @@ from vservo.systems.planar_kinematics import jacobian_dot_terms, jacobian_terms,
 from vservo.systems.robots import PlanarArmParameters
 from vservo.systems.scalars import documented_template, to_float
 from vservo.systems.target import TargetTrajectory
-from vservo.systems.vision_hold import hold_update
+from vservo.systems.vision_hold import first_hold, hold_update, image_seen
 
 __all__ = ["KellyLoopPlan", "LAYOUT", "HELD", "KellyFastLoop", "KellyFastLoop_"]
 
@@ -228,13 +228,9 @@ def KellyFastLoop_(T):
                                      p.faults)
                 return track_marker(image, last, p.search, self._window)
             point, feature, seen = self._image(x)
-            seen = (seen and all(np.isfinite(to_float(f)) for f in feature)
-                    and not p.faults.missing(t, self._T_v)
-                    and p.faults.garbage_kind(t, self._T_v) is None)
-            last = held[6:10]
-            if first:
-                last = [feature[0], feature[1], 0.0 * feature[0], -1.0 + 0.0 * feature[0]]
-            return hold_update(last, feature, seen)
+            seen = image_seen(seen, feature, p.faults, t, self._T_v)
+            return first_hold(feature, seen) if first else hold_update(held[6:10], feature,
+                                                                       seen)
 
         def _sampled(self, context, held, x, t, step, first: bool):
             """The holds after the instant t = step T_c (from the values before it)."""

@@ -18,7 +18,7 @@ from vservo.systems.faults import NO_FAULTS, FaultPlan
 from vservo.systems.image_arrival import control_step
 from vservo.systems.scalars import documented_template, to_float
 
-__all__ = ["hold_update", "VisionHold", "VisionHold_"]
+__all__ = ["hold_update", "image_seen", "first_hold", "VisionHold", "VisionHold_"]
 
 
 def hold_update(held, feature, seen: bool) -> list:
@@ -26,6 +26,22 @@ def hold_update(held, feature, seen: bool) -> list:
     if seen:
         return [feature[0], feature[1], 1.0 + 0.0 * feature[0], 0.0 * feature[0]]
     return [held[0], held[1], 0.0 * held[0], held[3] + 1.0]
+
+
+def image_seen(in_view: bool, feature, faults: FaultPlan, t: float, period: float) -> bool:
+    """Whether the image at t shows the marker: in view, a finite feature, not lost or spoilt."""
+    return (in_view and all(np.isfinite(to_float(x)) for x in feature)
+            and not faults.missing(t, period) and faults.garbage_kind(t, period) is None)
+
+
+def first_hold(feature, seen: bool) -> list:
+    """The held [u, v, visible, images missed] after the first image.
+
+    The first image is held even when unseen (its finite values), not zeros.
+    """
+    start = [x if np.isfinite(to_float(x)) else 0.0 * x for x in feature]
+    return hold_update([start[0], start[1], 0.0 * start[0], -1.0 + 0.0 * start[0]], feature,
+                       seen)
 
 
 @TemplateSystem.define("VisionHold_")
@@ -88,11 +104,8 @@ def VisionHold_(T):
             Impl._construct(self, other.T_c, other.steps, other.faults, converter=converter)
 
         def _seen(self, context, feature) -> bool:
-            t = to_float(context.get_time())
-            return (self.visible_input.Eval(context)[0] > 0.5
-                    and all(np.isfinite(to_float(x)) for x in feature)
-                    and not self.faults.missing(t, self.period)
-                    and self.faults.garbage_kind(t, self.period) is None)
+            return image_seen(self.visible_input.Eval(context)[0] > 0.5, feature, self.faults,
+                              to_float(context.get_time()), self.period)
 
         def _sample(self, context, discrete_state):
             held = context.get_discrete_state(self._held).CopyToVector()
@@ -106,10 +119,8 @@ def VisionHold_(T):
         def _start(self, context, discrete_state):
             """The first image, held even when unseen (its finite values), not zeros."""
             feature = self.feature_input.Eval(context)
-            start = np.array([x if np.isfinite(to_float(x)) else 0.0 * x for x in feature])
-            discrete_state.set_value(self._held, hold_update(
-                np.concatenate([start, [0.0 * start[0], -1.0 + 0.0 * start[0]]]), feature,
-                self._seen(context, feature)))
+            discrete_state.set_value(self._held, first_hold(feature,
+                                                            self._seen(context, feature)))
 
         def _calc_feature(self, context, output):
             output.SetFromVector(context.get_discrete_state(self._held).CopyToVector()[:2])
