@@ -94,6 +94,11 @@ class _CtrlC:
 
 def main(argv=None) -> int:
     """Run ``vservo`` with ``argv`` (default: the process arguments); return the exit code."""
+    return _run(argv)[0]
+
+
+def _run(argv) -> tuple[int, bool]:
+    """The exit code, and whether a Ctrl-C reached the command through Python's handling."""
     argv = sys.argv[1:] if argv is None else list(argv)
     os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
     ctrl_c = _CtrlC()
@@ -112,25 +117,27 @@ def main(argv=None) -> int:
                 raise
             message = " ".join(str(e).split()) or type(e).__name__
             print(f"vservo: error: {message}", file=sys.stderr)
-            return 1
+            return 1, False
     finally:
         if handled and signal.getsignal(signal.SIGINT) is ctrl_c:
             signal.signal(signal.SIGINT, signal.default_int_handler)
     if interrupted or ctrl_c.seen:   # seen: also when a library swallowed it
         print("vservo: interrupted", file=sys.stderr)
-        return 130
-    return code
+        return 130, True
+    return code, False
 
 
 def entry() -> None:
     """The ``vservo`` command: :func:`main`, then exit with its code.
 
-    After an interruption the process ends at once, its output flushed: what the command
-    wrote is complete (every file is closed by then), and a simulation stopped inside a
-    compiled call can leave Drake objects that crash Python's own shutdown.
+    After a Ctrl-C that reached the command as a KeyboardInterrupt the process ends at
+    once, its output flushed: what the command wrote is complete (every file is closed by
+    then), and a simulation stopped inside a compiled call can leave Drake objects that
+    crash Python's own shutdown. A command that handles the signal itself (a sweep: it
+    writes its rows and closes its cluster) exits normally.
     """
-    code = main()
-    if code == 130:
+    code, abrupt = _run(None)
+    if abrupt:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
