@@ -1,13 +1,19 @@
 """Recorded runs of the stock diagrams, and the check that today's code reproduces them.
 
-``data/recorded_runs.json`` holds, for a few short runs and lifted maps, the SHA-256 of
-every logged signal and of Phi (as float64, -0.0 counted as 0.0), the final values,
-and the state labels, recorded with vservo a9de43a (before the typed handle), re-recorded
-where a change of the model was meant (see ``recorded_with``). With the
-same Drake the check is bit for bit; with another Drake release (whose arithmetic may
-differ in the last bits) it compares the final values to 1e-9 and says so.
+``data/recorded_runs.json`` holds, for a few short runs and lifted maps, every logged
+signal at ``SAMPLES`` evenly spaced log samples (first and last included) and the whole
+of Phi, as exact decimal text, with the SHA-256 of every whole signal and of Phi (as
+float64, -0.0 counted as 0.0). It was recorded with vservo a9de43a (before the typed
+handle) and re-recorded where a change of the model was meant (see ``recorded_with``).
+
+The check compares within ``TOLERANCE`` (relative to each signal's largest recorded
+magnitude, at least 1) on every machine: the last bits of a run depend on the
+processor's vector instructions (FMA, AVX-512) as much as on Drake's release, so two
+machines of one kind may differ by 1e-13 px. Bit-identity is reported (``bitwise``),
+never required.
 """
 
+import dataclasses as dc
 import hashlib
 import json
 from importlib.metadata import version
@@ -22,6 +28,13 @@ from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import load_scenario
 
 RECORDED = Path(__file__).parent / "data" / "recorded_runs.json"
+
+TOLERANCE = 1e-9
+"""Largest difference from the record, relative to the signal's largest magnitude
+(at least 1: px, rad, m, N m), and to the spectral radius."""
+
+SAMPLES = 21
+"""Log samples of every signal kept in the record."""
 
 KELLY_RUNS = {
     "kelly-circle/held-feature": ["simulation.camera=analytic", "simulation.duration=1.0"],
@@ -51,23 +64,26 @@ LIFTED = (("kelly-static", []),
 """The recorded lifted maps."""
 
 
+@dc.dataclass
+class Comparison:
+    """How today's runs compare with the record."""
+
+    problems: list[str]
+    """Every signal or map beyond the tolerance (empty: reproduced)."""
+    bitwise: bool
+    """Whether every signal and map is bit for bit the record's."""
+    largest: float
+    """The largest relative difference seen."""
+
 
 def _digest(values) -> str:
     return hashlib.sha256(np.ascontiguousarray(np.asarray(values, float) + 0.0).tobytes()
                           ).hexdigest()
 
 
-def _compare_log(name: str, signals: dict, recorded: dict, finals: dict | None,
-                 bitwise: bool) -> list[str]:
-    problems = []
-    for key, old_digest in recorded.items():
-        if bitwise:
-            if _digest(signals[key]) != old_digest:
-                problems.append(f"{name}: {key} differs from the recorded run")
-        elif finals is not None and not np.allclose(signals[key][-1], finals[key],
-                                                    rtol=1e-9, atol=1e-12):
-            problems.append(f"{name}: final {key} differs beyond 1e-9 (Drake differs)")
-    return problems
+def _sample_rows(length: int) -> np.ndarray:
+    """The log rows kept in the record: SAMPLES evenly spaced, first and last included."""
+    return np.unique(np.linspace(0, length - 1, min(SAMPLES, length)).round().astype(int))
 
 
 def _runs() -> dict:
@@ -87,41 +103,80 @@ def _runs() -> dict:
     return out
 
 
+def as_record(runs: dict) -> dict:
+    """The record of runs (as :func:`_runs` gives them): samples, Phi, digests."""
+    cases = {}
+    for key, value in runs.items():
+        if key.startswith("rho/"):
+            cases[key] = {"spectral_radius": float(value.spectral_radius),
+                          "Phi": np.asarray(value.lifted.Phi, float).tolist(),
+                          "Phi_digest": _digest(value.lifted.Phi),
+                          "labels": list(value.lifted.labels)}
+            continue
+        rows = _sample_rows(len(value["time"]))
+        cases[key] = {"length": len(value["time"]), "rows": rows.tolist(),
+                      "digest": {k: _digest(v) for k, v in value.items()},
+                      "samples": {k: np.asarray(v, float)[rows].tolist()
+                                  for k, v in value.items()}}
+    return cases
+
+
 def record(made_by: str) -> None:
     """Write today's runs as the record (``--record``)."""
-    cases = {}
-    for key, value in _runs().items():
-        if key.startswith("rho/"):
-            cases[key] = {"spectral_radius": float(value.spectral_radius).hex(),
-                          "Phi_digest": _digest(value.lifted.Phi),
-                          "labels": value.lifted.labels}
-        else:
-            cases[key] = {"digest": {k: _digest(v) for k, v in value.items()},
-                          "final": {k: np.asarray(v[-1], float).tolist()
-                                    for k, v in value.items()}}
     RECORDED.write_text(json.dumps({"drake": version("drake"), "recorded_with": made_by,
-                                    "cases": cases}, indent=1))
+                                    "cases": as_record(_runs())}, separators=(",", ":")))
 
 
-def check_against_recorded() -> None:
-    """Raise AssertionError naming every signal that does not reproduce its record."""
-    data = json.loads(RECORDED.read_text())
-    bitwise = data["drake"] == version("drake")
-    cases, problems = data["cases"], []
-    for key, value in _runs().items():
-        record_ = cases[key]
-        if not key.startswith("rho/"):
-            problems += _compare_log(key, value, record_["digest"], record_["final"], bitwise)
+def _relative(today, recorded) -> float:
+    """Largest difference of two arrays relative to the record's magnitude (at least 1)."""
+    today, recorded = np.asarray(today, float), np.asarray(recorded, float)
+    if today.shape != recorded.shape:
+        return float("inf")
+    if not np.all(np.isfinite(today)):
+        return float("inf")
+    scale = max(1.0, float(np.max(np.abs(recorded), initial=0.0)))
+    return float(np.max(np.abs(today - recorded), initial=0.0)) / scale
+
+
+def compare(runs: dict, cases: dict) -> Comparison:
+    """Compare today's runs with the recorded ``cases``, within ``TOLERANCE``."""
+    problems, bitwise, largest = [], True, 0.0
+
+    def check(name: str, today, recorded) -> None:
+        nonlocal largest
+        difference = _relative(today, recorded)
+        largest = max(largest, difference)
+        if not difference <= TOLERANCE:
+            problems.append(f"{name} differs from the record by {difference:.3g} "
+                            f"(relative; tolerance {TOLERANCE:g})")
+
+    for key, value in runs.items():
+        recorded = cases[key]
+        if key.startswith("rho/"):
+            if list(value.lifted.labels) != recorded["labels"]:
+                problems.append(f"{key}: the state labels differ")
+                continue
+            bitwise &= _digest(value.lifted.Phi) == recorded["Phi_digest"]
+            check(f"{key} Phi", value.lifted.Phi, recorded["Phi"])
+            check(f"{key} spectral radius", value.spectral_radius,
+                  recorded["spectral_radius"])
             continue
-        rho = float.fromhex(record_["spectral_radius"])
-        if value.lifted.labels != record_["labels"]:
-            problems.append(f"{key}: the state labels differ")
-        elif bitwise and (value.spectral_radius != rho
-                          or _digest(value.lifted.Phi) != record_["Phi_digest"]):
-            problems.append(f"{key}: Phi or its spectral radius differs")
-        elif abs(value.spectral_radius - rho) > 1e-9 * rho:
-            problems.append(f"{key}: the spectral radius differs beyond 1e-9")
-    assert not problems, "; ".join(problems)
+        if len(value["time"]) != recorded["length"]:
+            problems.append(f"{key}: {len(value['time'])} log samples, the record has "
+                            f"{recorded['length']}")
+            continue
+        rows = np.asarray(recorded["rows"])
+        for signal, samples in recorded["samples"].items():
+            bitwise &= _digest(value[signal]) == recorded["digest"][signal]
+            check(f"{key}: {signal}", np.asarray(value[signal], float)[rows], samples)
+    return Comparison(problems=problems, bitwise=bitwise and not problems, largest=largest)
+
+
+def check_against_recorded() -> Comparison:
+    """Raise AssertionError naming every signal that does not reproduce its record."""
+    comparison = compare(_runs(), json.loads(RECORDED.read_text())["cases"])
+    assert not comparison.problems, "; ".join(comparison.problems)
+    return comparison
 
 
 if __name__ == "__main__":

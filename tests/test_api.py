@@ -179,7 +179,38 @@ def test_stock_diagrams_reproduce_the_recorded_runs():
     """Kelly and the hybrid diagram through the handle: the logs and Phi of before."""
     from regression import check_against_recorded
 
-    check_against_recorded()
+    comparison = check_against_recorded()
+    print(f"recorded runs: bit for bit {comparison.bitwise}, largest relative difference "
+          f"{comparison.largest:.2g}")
+
+
+def _fake_runs(scale: float):
+    """Runs of the record's shape (two logs, one lifted map), every value times ``scale``."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(3)
+    log = {"time": np.linspace(0, 1, 50), "feature": 300 * rng.random((50, 2)) * scale,
+           "plant_state": rng.standard_normal((50, 4)) * scale}
+    Phi = rng.standard_normal((5, 5)) * scale
+    lifted = SimpleNamespace(Phi=Phi, labels=["a", "b", "c", "d", "e"])
+    rho = SimpleNamespace(lifted=lifted, spectral_radius=max(abs(np.linalg.eigvals(Phi))))
+    return {"kelly": log, "rho/x/": rho}
+
+
+@pytest.mark.parametrize("relative, reproduced", [(0.0, True), (1e-13, True), (1e-6, False)])
+def test_the_recorded_runs_are_compared_within_a_tolerance_not_bit_for_bit(relative,
+                                                                           reproduced):
+    """Another processor's last bits (1e-13) reproduce the record; a real change does not."""
+    from regression import TOLERANCE, as_record, compare
+
+    cases = as_record(_fake_runs(1.0))
+    comparison = compare(_fake_runs(1.0 + relative), cases)
+    assert (not comparison.problems) is reproduced, comparison.problems
+    assert comparison.bitwise is (relative == 0.0)
+    assert (comparison.largest <= TOLERANCE) is reproduced
+    if not reproduced:
+        named = " ".join(comparison.problems)
+        assert "kelly: feature" in named and "rho/x/ Phi" in named
 
 
 @pytest.mark.parametrize("change, key", [({"timing.T_v": 0.021}, "timing.T_v"),
