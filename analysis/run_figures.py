@@ -37,7 +37,7 @@ def save_kelly_figures(log: RunLog, out_dir, *, width: int, height: int,
     """Write ``feature_error.png``, ``image_path.png`` and ``torques.png``; return the paths."""
     s, t = log.signals, log.signals["time"]
     paths = []
-    e = feature_error(log)
+    e = feature_error(s)
     fig = Figure(figsize=(7, 3.6))
     ax = fig.subplots()
     shade_blind(ax, log)

@@ -3,6 +3,8 @@
 Feature errors are measured on the true image position of the tip (the analytic
 projection of the simulated arm, ``feature_true``), not on the held feature the
 controller saw: a held feature is up to T_v old, and its staleness is not tracking error.
+The figures are taken at every control instant (``RunLog.control``), whatever the log
+period.
 """
 
 import numpy as np
@@ -15,9 +17,9 @@ TAIL_S = 3.0
 """The RMS error is taken over the last this many seconds of a run."""
 
 
-def feature_error(log: RunLog) -> np.ndarray:
-    """E = [u_d - u, v_d - v] at every logged sample (Kelly eq. 7), true feature (pixels)."""
-    return log.signals["target"][:, :2] - log.signals["feature_true"]
+def feature_error(signals: dict) -> np.ndarray:
+    """E = [u_d - u, v_d - v] at every sample of ``signals`` (Kelly eq. 7), true feature (px)."""
+    return signals["target"][:, :2] - signals["feature_true"]
 
 
 def kelly_summary(log: RunLog, torque_limits) -> dict:
@@ -34,13 +36,13 @@ def kelly_summary(log: RunLog, torque_limits) -> dict:
         Actuator limits (N m), for the saturated fraction.
 
     """
-    s = log.signals
+    s = log.control
     if len(s["time"]) == 0:
         return {"duration_s": log.duration_s, "initial_feature_px": None,
                 "final_feature_error_px": None, "rms_feature_error_px": None,
                 "max_abs_torque_Nm": None, "torque_saturated_fraction": None,
                 "wall_time_s": log.wall_time_s, "realtime_factor": None}
-    e = np.linalg.norm(feature_error(log), axis=1)
+    e = np.linalg.norm(feature_error(s), axis=1)
     tail = s["time"] >= s["time"][-1] - TAIL_S
     commanded = np.abs(s["torque_commanded"])
     saturated = np.any(commanded > np.asarray(torque_limits) * (1 - 1e-9), axis=1)

@@ -436,7 +436,7 @@ class HybridScheme(Scheme):
 
     def summarise(self, run: SchemeRun) -> dict:
         """Image and depth errors over the phases, and timing."""
-        errors = hybrid_errors(run.detail, run.scenario) if run.log.signals["time"].size else {}
+        errors = hybrid_errors(run.detail, run.scenario) if run.log.control["time"].size else {}
         return {"scenario": run.scenario.name, **run.health(), **errors,
                 "wall_time_s": run.wall_time_s, "realtime_factor": run.realtime_factor}
 

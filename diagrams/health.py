@@ -10,10 +10,13 @@ simulated time) and is judged when it ends (:func:`judge`): its status is
                    stopped being finite; the run stops there
 ``marker_lost``    too many images did not show the marker
 ``saturated``      the torque limits clipped the command too much of the time
+``failed``         a block raised an error (a target or a law that could not be
+                   evaluated); the run stops there and the stop reason names it
 ``interrupted``    Ctrl-C (or SIGTERM) stopped it
 =================  ==============================================================
 
-with the thresholds of the scenario's ``simulation.health`` section. The status and the
+with the thresholds of the scenario's ``simulation.health`` section, judged on every
+control instant (the runner's control log), whatever the log period. The status and the
 figures behind it travel with the log, its JSON summary and its figures; the command
 line's exit status says it (:data:`EXIT_CODES`).
 """
@@ -24,10 +27,11 @@ import numpy as np
 
 __all__ = ["STATUSES", "EXIT_CODES", "divergence", "judge"]
 
-STATUSES = ("ok", "diverged", "marker_lost", "saturated", "interrupted")
+STATUSES = ("ok", "diverged", "marker_lost", "saturated", "failed", "interrupted")
 """The statuses of a run, worst last but ``interrupted``."""
 
-EXIT_CODES = {"ok": 0, "diverged": 3, "marker_lost": 4, "saturated": 5, "interrupted": 130}
+EXIT_CODES = {"ok": 0, "diverged": 3, "marker_lost": 4, "saturated": 5, "failed": 6,
+              "interrupted": 130}
 """``vservo run``'s exit status for each run status (1 is bad input, 2 a usage error)."""
 
 
@@ -76,7 +80,7 @@ def judge(handle, signals: dict, stop_reason: str | None) -> tuple[str, dict]:
     handle : ServoDiagram
         The diagram run.
     signals : dict
-        The logged signals.
+        The signals at every control instant (``RunLog.control``).
     stop_reason : str or None
         Why the run stopped early (None: it reached its end).
 
@@ -85,8 +89,11 @@ def judge(handle, signals: dict, stop_reason: str | None) -> tuple[str, dict]:
     status : str
         One of :data:`STATUSES`.
     health : dict
-        ``marker_lost_fraction``, ``saturated_fraction`` (None when the limits are off),
-        and the thresholds they were judged by.
+        ``marker_lost_fraction`` (of the control instants at which the controller's
+        latest image lacked the marker, i.e. of the images, each weighted by how long
+        it is held), ``saturated_fraction`` (of the control instants at which the limits
+        clipped the command; None when the limits are off), and the thresholds they were
+        judged by.
 
     """
     limits = handle.scenario.simulation.health
@@ -101,7 +108,8 @@ def judge(handle, signals: dict, stop_reason: str | None) -> tuple[str, dict]:
               "limits": {"marker_lost_fraction": limits.marker_lost_fraction,
                          "saturated_fraction": limits.saturated_fraction}}
     if stop_reason is not None:
-        status = "interrupted" if stop_reason.startswith("interrupted") else "diverged"
+        status = next((s for s in ("interrupted", "failed") if stop_reason.startswith(s)),
+                      "diverged")
     elif lost > limits.marker_lost_fraction:
         status = "marker_lost"
     elif saturated is not None and saturated > limits.saturated_fraction:

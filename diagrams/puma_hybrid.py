@@ -340,9 +340,10 @@ def hybrid_errors(run: HybridRun, scenario: PumaHybridScenario) -> dict:
     real camera forms of the true tool without pixel noise (lens and silhouette
     included) and its true distance, which kinematic and calibration errors keep apart
     from the measured. ``*_ray_miss_m`` is the true tool's distance from the true ray of
-    (I*, J*), the points the real camera images there (:func:`true_ray`).
+    (I*, J*), the points the real camera images there (:func:`true_ray`). They are read
+    at every control instant (``RunLog.control``), whatever the log period.
     """
-    s, task = run.log.signals, run.task
+    s, task = run.log.control, run.task
     t = s["time"]
     target = np.asarray(scenario.hybrid.target_px)
     image_error = np.linalg.norm(s["feature"] - target, axis=1)

@@ -1,16 +1,24 @@
 """Simulate a servo diagram and log its exported outputs.
 
-The diagram of a :class:`~vservo.diagrams.handle.ServoDiagram` is wrapped with one Drake
-VectorLogSink per exported output port, put at the scenario's initial state, simulated
-with the scenario's integrator settings in chunks of simulated time (so that a progress
-bar can follow it and Ctrl-C stops it between two chunks), and checked for divergence
-after every chunk (:mod:`vservo.diagrams.health`): no NaN leaves a run. What was logged
-up to the stop is always returned, with the run's status.
+The diagram of a :class:`~vservo.diagrams.handle.ServoDiagram` is wrapped with Drake
+VectorLogSinks on every exported output port, put at the scenario's initial state,
+simulated with the scenario's integrator settings in chunks of simulated time (so that
+a progress bar can follow it and Ctrl-C stops it between two chunks), and checked for
+divergence after every chunk (:mod:`vservo.diagrams.health`): no NaN leaves a run.
+
+Two logs are kept: the control log, every exported signal at every control instant
+(period T_c), from which the run's health and its summary figures are judged; and the
+log at ``simulation.log_period`` that the figures and ``log.npz`` show (every m-th row
+of the control log when the period is m T_c). What was simulated up to a stop is
+always returned, with the run's status and why it stopped -- whatever stopped it: a
+diverging state, a block that raised an error (a target that became singular), Ctrl-C.
 """
 
 import dataclasses as dc
+import math
 import re
 import time
+import traceback
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, InitializeParams, Simulator
@@ -29,7 +37,8 @@ class RunLog:
     """Logged signals of a run and how it ended."""
 
     signals: dict[str, np.ndarray]
-    """Per exported output port, its samples, shape (samples, size); ``time`` is (samples,).
+    """Per exported output port, its samples every ``simulation.log_period``, shape
+    (samples, size); ``time`` is (samples,).
 
     The ports are those of the handle (see :mod:`vservo.diagrams.handle`)."""
     duration_s: float
@@ -43,10 +52,13 @@ class RunLog:
     result: object = None
     """What the ``finish`` callback of :func:`simulate` returned (None without one)."""
     status: str = "ok"
-    """``ok``, ``diverged``, ``marker_lost``, ``saturated`` or ``interrupted``
-    (:mod:`vservo.diagrams.health`)."""
+    """``ok``, ``diverged``, ``marker_lost``, ``saturated``, ``failed`` or
+    ``interrupted`` (:mod:`vservo.diagrams.health`)."""
     health: dict = dc.field(default_factory=dict)
     """The figures behind the status (fractions of lost images and of saturation)."""
+    control: dict[str, np.ndarray] = dc.field(default_factory=dict)
+    """The same signals at every control instant (period T_c): what the health and the
+    summary figures are judged on, whatever the log period."""
 
     @property
     def completed(self) -> bool:
@@ -74,7 +86,17 @@ def _failure_text(error: BaseException) -> str:
     if match:
         return (f"Drake's check {match['condition']} failed in {match['where']}() "
                 "(a signal became non-finite or invalid)")
-    return first
+    return first[:300]
+
+
+def _error_text(error: Exception) -> str:
+    """One line naming an error raised inside a block, and where it was raised."""
+    frames = traceback.extract_tb(error.__traceback__)
+    where = ""
+    if frames:
+        last = frames[-1]
+        where = f" (in {last.name}, {last.filename.rsplit('/', 1)[-1]}:{last.lineno})"
+    return f"{type(error).__name__}: {_failure_text(error)}{where}"
 
 
 def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None,
@@ -122,6 +144,7 @@ def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None
     """
     simulation = handle.scenario.simulation
     duration = simulation.duration if duration is None else duration
+    _check_options(duration, chunk, realtime_rate)
     root, loggers = _logged(handle)
     simulator = Simulator(root)
     ApplySimulatorConfig(simulation.simulator, simulator)
@@ -152,48 +175,123 @@ def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None
         # Drake reports a failed internal check (a non-finite state, say) as SystemExit;
         # a controller's division by zero (a singular Jacobian) is an ArithmeticError.
         stop_reason = f"diverged at t = {context.get_time():.3f} s: {_failure_text(e)}"
+    except Exception as e:  # a block that raised (a user's law, a target, ...): the run
+        stop_reason = f"failed at t = {context.get_time():.3f} s: {_error_text(e)}"
     finally:
         bar.close()
     wall = time.perf_counter() - start
-    signals = _collect(loggers, context)
-    if handle.derive is not None:
-        signals = handle.derive(signals)
+    control = _derived(handle, _collect(loggers.control, context))
+    signals = (_every(control, loggers.every) if loggers.log is None
+               else _derived(handle, _collect(loggers.log, context)))
     result = None
     if finish is not None and stop_reason is None:
         result = finish(context)
-    status, health = judge(handle, signals, stop_reason)
+    status, health = judge(handle, control, stop_reason)
     return RunLog(signals=signals, duration_s=float(context.get_time()), requested_s=duration,
                   wall_time_s=wall, stop_reason=stop_reason, result=result, status=status,
-                  health=health)
+                  health=health, control=control)
+
+
+def _check_options(duration, chunk, realtime_rate) -> None:
+    """Raise ValueError naming an option of :func:`simulate` that has no meaning."""
+    for name, value, low in (("duration", duration, 0.0), ("realtime_rate", realtime_rate, 0.0)):
+        if isinstance(value, bool) or not isinstance(value, int | float) or \
+                not (math.isfinite(value) and value >= low):
+            raise ValueError(f"simulate: {name} must be a finite number >= {low:g}, got "
+                             f"{value!r}")
+    if isinstance(chunk, bool) or not isinstance(chunk, int | float) or \
+            not (math.isfinite(chunk) and chunk > 0):
+        raise ValueError(f"simulate: chunk must be a finite number of seconds > 0, got "
+                         f"{chunk!r}")
+
+
+@dc.dataclass(frozen=True)
+class _Loggers:
+    """The loggers of a handle's diagram: every control instant, and the log period."""
+
+    control: dict
+    """Logger per exported port at the control period T_c."""
+    log: dict | None
+    """Logger per exported port at the log period; None when it is a multiple of T_c."""
+    every: int
+    """The log period in control periods (when ``log`` is None)."""
 
 
 def _logged(handle: ServoDiagram):
-    """The handle's diagram with a logger on every exported port (built once per handle)."""
+    """The handle's diagram with loggers on every exported port (built once per handle)."""
     if handle.logged is None:
         diagram = handle.diagram
         builder = DiagramBuilder()
         builder.AddSystem(diagram)
-        loggers = {name: LogVectorOutput(diagram.GetOutputPort(name), builder,
-                                         handle.scenario.simulation.log_period)
-                   for name in handle.ports}
+        scenario = handle.scenario
+        T_c, period = scenario.timing.T_c, scenario.simulation.log_period
+
+        def loggers(every: float) -> dict:
+            return {name: LogVectorOutput(diagram.GetOutputPort(name), builder, every)
+                    for name in handle.ports}
+
+        every = round(period / T_c)
+        multiple = every >= 1 and abs(period - every * T_c) <= 1e-9 * period
+        logs = _Loggers(control=loggers(T_c), log=None if multiple else loggers(period),
+                        every=every)
         root = builder.Build()
         root.set_name(f"{diagram.get_name()}_logged")
-        handle.logged = (root, loggers)
+        handle.logged = (root, logs)
     return handle.logged
 
 
-def _collect(loggers, context) -> dict[str, np.ndarray]:
-    """Logged samples by port name, cut at the first non-finite sample of any signal."""
+def _every(signals: dict, every: int) -> dict:
+    """Every ``every``-th row of logged signals."""
+    return {name: value[::every].copy() for name, value in signals.items()}
+
+
+def _derived(handle: ServoDiagram, raw: dict) -> dict:
+    """The handle's logged columns from its ports' logs, up to the first row it cannot make.
+
+    A fast form derives some columns (the target, the true image) from its logged
+    state; a row whose columns cannot be computed (a target that became singular there)
+    or are not finite ends the log, as the simulation ended there.
+    """
+    if handle.derive is None:
+        return _finite_rows(raw)
+    try:
+        return _finite_rows(handle.derive(raw))
+    except Exception:  # some row cannot be derived: keep the rows before the first one
+        good, bad = 0, len(raw["time"])
+        while bad - good > 1:
+            middle = (good + bad) // 2
+            try:
+                handle.derive(_rows(raw, middle))
+                good = middle
+            except Exception:
+                bad = middle
+        return _finite_rows(handle.derive(_rows(raw, good)))
+
+
+def _rows(signals: dict, count: int) -> dict:
+    """The first ``count`` rows of logged signals."""
+    return {name: value[:count] for name, value in signals.items()}
+
+
+def _finite_rows(signals: dict) -> dict:
+    """Logged signals cut at their first row that is not finite in every column."""
+    length = len(signals["time"])
+    if not length:
+        return signals
+    finite = np.ones(length, dtype=bool)
+    for value in signals.values():
+        finite &= np.all(np.isfinite(np.reshape(value, (length, -1))), axis=1)
+    return _rows(signals, int(np.argmin(finite)) if not finite.all() else length)
+
+
+def _collect(loggers: dict, context) -> dict[str, np.ndarray]:
+    """Logged samples by port name, all of the same length (the rows every port has)."""
     signals, times = {}, None
     for name, logger in loggers.items():
         log = logger.FindLog(context)
         times = log.sample_times() if times is None else times
         signals[name] = log.data().T.copy()
     length = min(len(times), *(len(v) for v in signals.values()))
-    finite = np.ones(length, dtype=bool)
-    for value in signals.values():
-        finite &= np.all(np.isfinite(value[:length]), axis=1)
-    keep = int(np.argmin(finite)) if not finite.all() else length
-    out = {"time": np.asarray(times[:keep]).copy()}
-    out.update({name: value[:keep] for name, value in signals.items()})
+    out = {"time": np.asarray(times[:length]).copy()}
+    out.update({name: value[:length] for name, value in signals.items()})
     return out
