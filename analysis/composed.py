@@ -105,11 +105,10 @@ def loop_blocks(handle, context) -> LoopBlocks:
             D[n:] = 0.0
     inner = handle.inner_loop
     inner_context = handle.context_of(inner, context)
-    (T_x, T_d, T_z), _ = block_jacobians(inner, inner_context,
-                                         [inner.state_input, inner.desired_input],
-                                         inner.torque_output, state=True)
-    Z_x, Z_d, Z_z = update_jacobians(inner, inner_context,
-                                     [inner.state_input, inner.desired_input])
+    inputs = [inner.GetInputPort("state"), inner.GetInputPort("desired")]
+    (T_x, T_d, T_z), _ = block_jacobians(inner, inner_context, inputs,
+                                         inner.GetOutputPort("torque"), state=True)
+    Z_x, Z_d, Z_z = update_jacobians(inner, inner_context, inputs)
     return LoopBlocks(A_p=linear.A(), B_p=linear.B(), C_h=C_h, D_f=D_f, D_x=D_x,
                       D_t=D_t[:, :target.size() // 3], T_x=T_x,
                       T_d=T_d, T_z=T_z, Z_d=Z_d, Z_x=Z_x, Z_z=Z_z,
@@ -255,12 +254,20 @@ class ComposedLoop:
         where = {"plant": (handle.plant, 0), "z": (handle.inner_loop, 0),
                  "encoders": (holds.encoders, 0), "vision": (holds.vision, 0)}
         if holds.latency is not None:
-            where["latency"] = (holds.latency, holds.latency.layout["feature"].start)
+            where["latency"] = (holds.latency, _offset(holds.latency, "feature"))
         if holds.image_state is not None:
-            where["image_state"] = (holds.image_state, holds.image_state.layout["state"].start)
+            where["image_state"] = (holds.image_state, _offset(holds.image_state, "state"))
         E = np.zeros((len(labels), n))
         for part, block in idx.items():
             system, start = where[part]
             for k, i in enumerate(range(block.start, block.stop)):
                 E[labels.index(f"{system.get_name()}[{start + k}]"), i] = 1.0
         return E
+
+
+def _offset(hold, signal: str) -> int:
+    """Where ``signal`` starts in the state of a hold of several signals."""
+    element = getattr(hold, "element", None)
+    if element is not None:
+        return element.state.index(f"{signal}[0]")
+    return hold.layout[signal].start

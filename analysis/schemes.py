@@ -245,17 +245,9 @@ class KellyScheme(Scheme):
     }
 
     def build(self, scenario, *, outer_loop=None, **options) -> ServoDiagram:
-        """The scenario's diagram: Kelly's law in ``simulation.form``, or a user's law.
-
-        A user's law is always in the reference form
-        (:func:`vservo.diagrams.kelly.MakeServoDiagram`).
-        """
-        if outer_loop is None:
-            return MakeKellyDiagram(scenario, **options)
-        handle = MakeServoDiagram(scenario, outer_loop=outer_loop, **options)
-        if scenario.simulation.form == "fast":
-            handle.form_note = "reference form: the fast form is of Kelly's own law"
-        return handle
+        """The scenario's diagram in ``simulation.form``: Kelly's law, or a user's law."""
+        return MakeServoDiagram(scenario, outer_loop=outer_loop or kelly_law,
+                                form=scenario.simulation.form, **options)
 
     def run(self, scenario, *, progress: bool = False, outer_loop=None, meshcat=None,
             record_images: bool = False, realtime_rate: float = 0.0) -> SchemeRun:

@@ -8,6 +8,8 @@ __all__ = [
     "handle",
     "health",
     "kelly",
+    "kelly_loop",
+    "loop_builder",
     "outer_loop",
     "puma",
     "puma_hybrid",

@@ -31,7 +31,8 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.primitives import ZeroOrderHold
 
-__all__ = ["Equilibrium", "Holds", "ServoDiagram", "DISCRETISATIONS"]
+__all__ = ["Equilibrium", "Holds", "ServoDiagram", "FusedRole", "role_blocks",
+           "DISCRETISATIONS", "ROLES", "HOLD_ROLES"]
 
 DISCRETISATIONS = ("continuous", "held-feature", "held-velocity")
 """How an outer law meets the two rates: no sampling; the law every T_c on the held
@@ -83,6 +84,53 @@ class Holds:
         return out
 
 
+@dc.dataclass(frozen=True)
+class FusedRole:
+    """A role of the loop that has no block of its own: an element inside the fused block."""
+
+    element: object
+    """The element (:class:`~vservo.systems.element.Element`)."""
+    block: object
+    """The fused block that runs it (a :class:`~vservo.systems.fused_loop.FusedLoop`)."""
+
+    def get_name(self) -> str:
+        """The element's name (the reference diagram's block name)."""
+        return self.element.name
+
+    def state(self, context) -> np.ndarray:
+        """The element's state, from the fused block's own ``context``."""
+        return self.block.element_state(context, self.element.name)
+
+    def set_state(self, context, values) -> None:
+        """Set the element's state in the fused block's own ``context``."""
+        self.block.set_element_state(context, self.element.name, values)
+
+    def __str__(self) -> str:
+        return (f"{self.element.name} (no block of its own: inside the fused block "
+                f"'{self.block.get_name()}')")
+
+
+ROLES = {"inner_loop": "inner_loop", "outer_loop": "outer_loop", "truth": "analytic_camera",
+         "target_source": "target", "guard": "command_guard", "camera_model": "camera_model",
+         "extractor": "feature_extractor", "phase_switch": "phase_switch",
+         "plan_source": "joint_plan", "recorder": "calibration_recorder"}
+"""The handle's role accessors and the block (element) name each one is."""
+
+HOLD_ROLES = {"encoders": "encoders", "vision": "vision_hold", "latency": "vision_latency",
+              "target": "target_hold", "image_state": "image_time",
+              "image_target": "image_time", "plan": "plan_hold", "phase": "phase_hold"}
+"""The fields of :class:`Holds` and the block (element) name each one is."""
+
+
+def role_blocks(*, holds: Holds | None = None, **roles) -> dict:
+    """The ``blocks`` of a handle from its blocks by role (:data:`ROLES`) and its holds."""
+    out = {ROLES[role]: block for role, block in roles.items() if block is not None}
+    if holds is not None:
+        out.update({name: getattr(holds, field) for field, name in HOLD_ROLES.items()
+                    if getattr(holds, field) is not None})
+    return out
+
+
 @dc.dataclass
 class ServoDiagram:
     """A visual-servo diagram and its blocks by role.
@@ -92,6 +140,10 @@ class ServoDiagram:
     :func:`vservo.diagrams.runner.simulate`; linearise or lift it with
     :mod:`vservo.analysis`. The exported output ports are listed in this module's
     docstring and in :attr:`outputs`.
+
+    Its blocks are named by role (:attr:`blocks`; :attr:`inner_loop`, :attr:`outer_loop`,
+    :attr:`truth`, :attr:`holds`, ...). In the fused form an element has no block of its
+    own: its role is a :class:`FusedRole`, which says so.
     """
 
     diagram: object
@@ -110,46 +162,28 @@ class ServoDiagram:
     """Its SceneGraph."""
     params: object
     """The simulated robot's parameter set."""
-    inner_loop: object
-    """The inverse-dynamics joint-velocity loop (Kelly eq. 8-9); None in the fast form."""
-    truth: object
-    """The analytic camera of the true robot (``feature_true``, ``tool_position``); None
-    in the fast form."""
-    holds: Holds
-    """The zero-order holds, by what they sample (none in the fast form)."""
-    outer_loop: object = None
-    """The outer law (Kelly's, CH's hybrid law, or a user's); None for a joint plan."""
-    target_source: object = None
-    """The system producing the target (Kelly's desired feature, CH's ray reference)."""
+    blocks: dict = dc.field(default_factory=dict)
+    """The loop's blocks by name (an element's name, :data:`ROLES`): a Drake system, or
+    a :class:`FusedRole` in the fused form."""
+    loop: object = None
+    """The element list both forms are built from (a :class:`~vservo.systems.loop.Loop`),
+    or None for a diagram wired by hand."""
     sensor: object = None
     """The rendered camera (RgbdSensor), or None."""
-    extractor: object = None
-    """The feature extractor on the rendered image, or None."""
-    camera_model: object = None
-    """The analytic camera that measures the feature, when it is not ``truth``."""
-    phase_switch: object = None
-    """CH: the switch from the open-loop plan to the hybrid law."""
-    plan_source: object = None
-    """A joint plan (calibration motion, open-loop move), or None."""
-    recorder: object = None
-    """CH calibration: the recorder of (P_m, I_m, J_m)."""
     plan: object = None
     """The joint plan itself (a DwellPlan), or None."""
     task: object = None
     """CH hybrid: the planned task (a HybridTask), or None."""
-    guard: object = None
-    """The CommandGuard between the outer law and the inner loop (held-velocity mask,
-    stop when blind), or None for a joint plan."""
     random_seed: int | None = None
     """Seed of the diagram's random sources (pixel or encoder noise), None without any."""
     form: str = "reference"
-    """``reference`` (one block per element) or ``fast`` (the controller in one block)."""
+    """``reference`` (one block per element) or ``fast`` (the loop in one fused block)."""
     form_note: str = ""
-    """Why a run asked for the fast form got the reference one (empty otherwise)."""
+    """Which form runs and why."""
     fast_loop: object = None
-    """The fast form's controller block, or None."""
+    """The fused form's block, or None."""
     derive: object = None
-    """The fast form: ``derive(logged)`` turns the logs of its exported ports into the
+    """The fused form: ``derive(logged)`` turns the logs of its exported ports into the
     reference diagram's columns (the module docstring's table)."""
     visualizer: object = None
     """The MeshcatVisualizer showing the scene, or None."""
@@ -161,6 +195,65 @@ class ServoDiagram:
     logged: object = None
     """The runner's (diagram with loggers, loggers), built on first use and reused."""
 
+    def block(self, role: str):
+        """The block (or :class:`FusedRole`) of a role or element name, or None."""
+        return self.blocks.get(ROLES.get(role, role))
+
+    @property
+    def inner_loop(self):
+        """The inverse-dynamics joint-velocity loop (Kelly eq. 8-9)."""
+        return self.block("inner_loop")
+
+    @property
+    def outer_loop(self):
+        """The outer law (Kelly's, CH's hybrid law, or a user's); None for a joint plan."""
+        return self.block("outer_loop")
+
+    @property
+    def truth(self):
+        """The analytic camera of the true robot (``feature_true``, ``tool_position``)."""
+        return self.block("truth")
+
+    @property
+    def target_source(self):
+        """The system producing the target (Kelly's desired feature, CH's ray reference)."""
+        return self.block("target_source")
+
+    @property
+    def guard(self):
+        """The CommandGuard between the outer law and the inner loop, or None."""
+        return self.block("guard")
+
+    @property
+    def camera_model(self):
+        """The analytic camera that measures the feature, when it is not ``truth``."""
+        return self.block("camera_model")
+
+    @property
+    def extractor(self):
+        """The feature extractor on the rendered image, or None."""
+        return self.block("extractor")
+
+    @property
+    def phase_switch(self):
+        """CH: the switch from the open-loop plan to the hybrid law."""
+        return self.block("phase_switch")
+
+    @property
+    def plan_source(self):
+        """A joint plan (calibration motion, open-loop move), or None."""
+        return self.block("plan_source")
+
+    @property
+    def recorder(self):
+        """CH calibration: the recorder of (P_m, I_m, J_m)."""
+        return self.block("recorder")
+
+    @property
+    def holds(self) -> Holds:
+        """The zero-order holds, by what they sample."""
+        return Holds(**{field: self.blocks.get(name) for field, name in HOLD_ROLES.items()})
+
     @property
     def ports(self) -> tuple[str, ...]:
         """Names of the diagram's exported output ports (what the runner logs)."""
@@ -170,6 +263,8 @@ class ServoDiagram:
     @functools.cached_property
     def outputs(self) -> tuple[str, ...]:
         """Names of the logged signals (the columns of the log)."""
+        if self.loop is not None:
+            return tuple(self.loop.exports)
         if self.derive is None:
             return self.ports
         dummy = {name: np.zeros((1, self.diagram.GetOutputPort(name).size()))
@@ -207,6 +302,8 @@ class ServoDiagram:
         ``context`` may be the diagram's own context or the root context of a diagram
         that contains it (as the runner's logged one does).
         """
+        if isinstance(system, FusedRole):
+            system = system.block
         return system.GetMyMutableContextFromRoot(context)
 
     def CreateDefaultContext(self):
@@ -230,9 +327,20 @@ class ServoDiagram:
         plant_context = self.context_of(self.plant, context)
         self.plant.SetPositions(plant_context, equilibrium.q)
         self.plant.SetVelocities(plant_context, np.zeros_like(equilibrium.q))
-        integral = self.inner_loop if self.fast_loop is None else self.fast_loop
-        integral.set_z(self.context_of(integral, context), equilibrium.z)
+        self.set_element_state(context, "inner_loop", equilibrium.z)
         self.prime(context)
+
+    def set_element_state(self, context, name: str, values) -> None:
+        """Set the state of the loop's element (or block) ``name`` in the root ``context``."""
+        block = self.block(name)
+        if block is None and self.fast_loop is not None:   # a fused form wired by hand
+            self.fast_loop.set_z(self.context_of(self.fast_loop, context), values)
+            return
+        own = self.context_of(block, context)
+        if hasattr(block, "set_state"):
+            block.set_state(own, values)
+        else:
+            block.set_z(own, values)
 
     def prime(self, context) -> None:
         """Give every hold the value it will sample at t = 0, as if at rest before it.
@@ -245,6 +353,12 @@ class ServoDiagram:
         then the holds, each after those it samples.
         """
         self.diagram.ExecuteInitializationEvents(self.context_of(self.diagram, context))
+        if self.loop is not None:
+            for i in self.loop.order:
+                block = self.blocks[self.loop.elements[i].name]
+                if self.loop.elements[i].state and not isinstance(block, FusedRole):
+                    block.ExecuteInitializationEvents(self.context_of(block, context))
+            return
         for hold in self.holds.in_order():
             own = self.context_of(hold, context)
             if isinstance(hold, ZeroOrderHold):

@@ -3,72 +3,73 @@
     target --> outer loop (eq. 11-15) --qdot_d, qddot_d--> inner loop (eq. 8-9) --tau-->
     planar arm (friction, torque limits) --> camera --> vision hold --> outer
 
-Multirate (the real loop): encoders and target are sampled every T_c, the image every
-T_v (rendered and measured by the feature extractor, or projected analytically), with
-an optional latency of whole control periods; the inner loop's integral is discrete.
-The outer loop is discretised ``held-feature`` (the law runs every T_c on the latest
-image and the fresh q, qdot) or ``held-velocity`` (it runs when an image arrives, on
-the state sampled then; its qdot_d is held and qddot_d is zero). Continuous: no holds,
-no delay, continuous integral -- the idealisation the paper's eq. 13 is about.
+The loop is a list of elements (:func:`vservo.diagrams.kelly_loop.kelly_loop`); both
+forms are built from it (:mod:`vservo.diagrams.loop_builder`): the reference diagram,
+one block per element (what is drawn, linearised and lifted), and the fused form, the
+whole loop in one block beside the robot (what runs fastest). Multirate (the real
+loop): encoders and target sampled every T_c, the image every T_v (rendered and
+measured by the feature extractor, or projected analytically), with an optional
+latency of whole control periods; the outer loop is discretised ``held-feature`` or
+``held-velocity``. Continuous: no holds, no delay, continuous integral -- the
+idealisation the paper's eq. 13 is about (reference form only).
 
 :func:`MakeServoDiagram` takes any outer law with the ports of
-:mod:`vservo.diagrams.outer_loop` (Kelly's is :func:`kelly_law`) and wires it the same
-way; :func:`MakeKellyDiagram` is that with Kelly's law.
+:mod:`vservo.diagrams.outer_loop` (Kelly's is :func:`kelly_law`) and builds either form;
+:func:`MakeKellyDiagram` is that with Kelly's law, in the scenario's form.
 """
 
 from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
 
-from vservo.diagrams.handle import Holds, ServoDiagram
-from vservo.diagrams.outer_loop import AddOuterLoop
+from vservo.diagrams.handle import FusedRole, ServoDiagram
+from vservo.diagrams.kelly_loop import LOG_COLUMNS, kelly_loop
+from vservo.diagrams.loop_builder import (
+    AddFusedLoop,
+    AddReferenceLoop,
+    fused_raw_ports,
+    loop_columns,
+    reference_port,
+)
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import KellyScenario, TargetConfig
 from vservo.diagrams.scene import (
     AddScene,
-    fault_plan,
     initial_positions,
     kelly_camera_parameters,
-    marker_search,
+    lens_image,
     noise_seed,
-    projection_at_start,
     robot_parameters,
 )
-from vservo.diagrams.servo_loop import (
-    LOOP_OUTPUTS,
-    AddServoLoop,
-    LoopSetting,
-    connect_fast_loop,
-    export_loop_outputs,
-)
-from vservo.systems.ch_projection import ch_parameters_from_camera
-from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
-from vservo.systems.kelly_fast_loop import KellyFastLoop, KellyLoopPlan
-from vservo.systems.kelly_outer_loop import KellyOuterLoop
+from vservo.diagrams.servo_loop import LoopSetting, require_ports
+from vservo.systems.element import Element
+from vservo.systems.kelly_camera import KellyParameters
+from vservo.systems.kelly_outer_loop import kelly_law_element
+from vservo.systems.noise import AddDraws
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.robots import load_parameters
+from vservo.systems.system_element import system_element
 from vservo.systems.target import (
     CircleTarget,
     StaticTarget,
-    TargetGenerator,
     TargetTrajectory,
     expression_target,
+    target_element,
 )
 
 __all__ = [
     "MakeServoDiagram",
     "MakeKellyDiagram",
-    "MakeFastKellyDiagram",
-    "fast_form_refusal",
-    "kelly_loop_plan",
     "kelly_law",
     "kelly_discretisation",
     "kelly_controller_model",
     "make_target",
     "controller_camera",
+    "as_element",
     "KELLY_OUTPUTS",
 ]
 
-KELLY_OUTPUTS = (*LOOP_OUTPUTS, "target", "desired")
-"""Output ports every Kelly diagram exports."""
+KELLY_OUTPUTS = LOG_COLUMNS
+"""Output ports every Kelly diagram exports (the columns of its log)."""
 
 
 def make_target(config: TargetConfig) -> TargetTrajectory:
@@ -98,19 +99,38 @@ def kelly_discretisation(scenario: KellyScenario, sampling: str) -> str:
     return "continuous" if sampling == "continuous" else scenario.controller.outer_loop
 
 
-def kelly_law(setting: LoopSetting) -> KellyOuterLoop:
+def kelly_law(setting: LoopSetting) -> Element:
     """Kelly's outer law (eq. 11-15) for a loop: the scenario's gains and camera model."""
     control = setting.scenario.controller
-    return KellyOuterLoop(controller_camera(setting.scenario),
-                          [k.length for k in setting.model.params.links], control.K,
-                          control.Gamma, control.law)
+    return kelly_law_element(controller_camera(setting.scenario),
+                             [k.length for k in setting.model.params.links], control.K,
+                             control.Gamma, control.law)
+
+
+def as_element(block, role: str, inputs, outputs) -> Element:
+    """A user's block for a role: an Element as it is, a Drake system checked and wrapped.
+
+    A system must have the named ports of its role's contract
+    (:func:`~vservo.diagrams.servo_loop.require_ports`).
+    """
+    if isinstance(block, Element):
+        missing = [p for p in inputs if p not in [q.name for q in block.inputs]]
+        missing += [p for p in outputs if p not in [q.name for q in block.outputs]]
+        if missing:
+            raise ValueError(f"the {role} element '{block.name}' lacks the port(s) "
+                             f"{', '.join(missing)} of its contract")
+        if block.name != role:
+            raise ValueError(f"the {role} element must be named '{role}', got '{block.name}'")
+        return block
+    require_ports(block, role, inputs, outputs)
+    return system_element(block, role)
 
 
 def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
                      camera: str | None = None, sampling: str | None = None,
-                     camera_model=None, extractor=None, meshcat=None,
-                     record_images: bool = False) -> ServoDiagram:
-    """Build the servo loop of a ``kelly`` scenario around an outer law.
+                     camera_model=None, extractor=None, form: str = "reference",
+                     meshcat=None, record_images: bool = False) -> ServoDiagram:
+    """Build the servo loop of a ``kelly`` scenario around an outer law, in either form.
 
     Parameters
     ----------
@@ -118,17 +138,21 @@ def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
         The scenario (validated here); its ``simulation.camera`` and
         ``simulation.sampling`` are the defaults of the options below.
     outer_loop : callable
-        ``outer_loop(setting)`` returns the outer law, a system with inputs ``feature``,
-        ``state``, ``target`` and output ``desired`` (:mod:`vservo.diagrams.outer_loop`);
-        it is wired for the discretisation ``setting.discretisation``. Default: Kelly's
-        law of eq. 11-15.
+        ``outer_loop(setting)`` returns the outer law: a system with inputs ``feature``,
+        ``state``, ``target`` and output ``desired`` (:mod:`vservo.diagrams.outer_loop`),
+        or an :class:`~vservo.systems.element.Element` named ``outer_loop`` with those
+        ports. Default: Kelly's law of eq. 11-15.
     camera : {"rendered", "analytic"}, optional
         Rendered camera and feature extractor, or the analytic projection.
     sampling : {"multirate", "continuous"}, optional
         The real multi-rate loop or its continuous idealisation.
     camera_model, extractor : callable, optional
         Your own analytic camera or feature extractor
-        (:mod:`vservo.diagrams.servo_loop`).
+        (:mod:`vservo.diagrams.servo_loop`), made by ``factory(setting)``.
+    form : {"reference", "fast"}
+        One block per element, or the whole loop in one fused block. A loop the fused
+        form cannot run (the continuous loop, a user's block with a state of its own)
+        is built as the reference, and ``form_note`` says why.
     meshcat : Meshcat, optional
         Show the scene in Meshcat (live, or recorded for a replay).
     record_images : bool
@@ -137,7 +161,8 @@ def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
     Returns
     -------
     ServoDiagram
-        Its diagram is named after the scenario and exports ``KELLY_OUTPUTS``.
+        Its diagram is named after the scenario; its log has the columns
+        ``KELLY_OUTPUTS``.
 
     Examples
     --------
@@ -150,42 +175,82 @@ def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
     check_scenario(scenario, KellyScenario)
     camera = camera or scenario.simulation.camera
     sampling = sampling or scenario.simulation.sampling
+    if camera not in ("rendered", "analytic"):
+        raise ValueError(f"camera must be 'rendered' or 'analytic', got '{camera}'")
+    if sampling not in ("multirate", "continuous"):
+        raise ValueError(f"sampling must be 'multirate' or 'continuous', got '{sampling}'")
+    if form not in ("reference", "fast"):
+        raise ValueError(f"form must be 'reference' or 'fast', got '{form}'")
     discretisation = kelly_discretisation(scenario, sampling)
     setting = LoopSetting(scenario=scenario, discretisation=discretisation,
                           model=kelly_controller_model(scenario))
+    law = as_element(outer_loop(setting), "outer_loop", ("feature", "state", "target"),
+                     ("desired",))
+    measuring = (None if camera_model is None else
+                 as_element(camera_model(setting), "camera_model", ("state",), ("feature",)))
+    found = (None if extractor is None else
+             as_element(extractor(setting), "feature_extractor", ("color_image",),
+                        ("feature", "visible")))
+    loop = kelly_loop(setting, law=law, target=target_element(make_target(scenario.target)),
+                      sampling=sampling, camera=camera, camera_model=measuring,
+                      extractor=found)
+    note = "reference form: asked for"
+    if form == "fast":
+        why = loop.fused_refusal()
+        form, note = ("fast", "fast form: the loop in one fused block") if why is None else \
+            ("reference", f"reference form: {why}")
     builder = DiagramBuilder()
-    loop = AddServoLoop(builder, setting, camera=camera, sampling=sampling,
-                        camera_model=camera_model, extractor=extractor, meshcat=meshcat,
-                        record_images=record_images)
-    target = builder.AddSystem(TargetGenerator(make_target(scenario.target)))
-    target.set_name("target")
-    wiring = AddOuterLoop(builder, loop, outer_loop(setting), target.target_output,
-                          discretisation, scenario.timing,
-                          scenario.faults.feature_timeout_s, fault_plan(scenario))
-    builder.Connect(wiring.desired, loop.inner_loop.desired_input)
-    export_loop_outputs(builder, loop)
-    builder.ExportOutput(target.target_output, "target")
-    builder.ExportOutput(wiring.desired, "desired")
+    scene = AddScene(builder, scenario, rendered=camera == "rendered", meshcat=meshcat,
+                     record_images=record_images)
+    plant = scene.plant
+    plant.SetDefaultPositions(initial_positions(scenario))
+    robot = {"state": plant.get_state_output_port(),
+             "net_actuation": plant.get_net_actuation_output_port()}
+    inputs = _loop_inputs(builder, loop, scenario, scene)
+    actuation = plant.get_actuation_input_port()
+    if form == "fast":
+        block = AddFusedLoop(builder, loop, plant=robot, inputs=inputs, actuation=actuation)
+        for name, port in fused_raw_ports(loop, block, robot, inputs).items():
+            builder.ExportOutput(port, name)
+        blocks = {e.name: FusedRole(e, block) for e in loop.elements}
+    else:
+        block = None
+        blocks = AddReferenceLoop(builder, loop, plant=robot, inputs=inputs,
+                                  actuation=actuation)
+        for name, source in loop.exports.items():
+            builder.ExportOutput(reference_port(blocks, source, robot, inputs), name)
     diagram = builder.Build()
     diagram.set_name(scenario.name or "kelly")
-    holds = loop.holds
-    holds.target, holds.image_state = wiring.holds.target, wiring.holds.image_state
-    holds.image_target = wiring.holds.image_target
     return ServoDiagram(
         diagram=diagram, scenario=scenario, camera=camera, sampling=sampling,
-        discretisation=discretisation, plant=loop.scene.plant,
-        scene_graph=loop.scene.scene_graph, params=robot_parameters(scenario),
-        inner_loop=loop.inner_loop, truth=loop.truth, holds=holds, outer_loop=wiring.law,
-        target_source=target, sensor=loop.scene.sensor, extractor=loop.extractor,
-        camera_model=loop.camera_model, guard=wiring.guard,
-        random_seed=noise_seed(scenario), visualizer=loop.scene.visualizer,
-        image_recorder=loop.scene.recorder, renderer=loop.scene.renderer)
+        discretisation=discretisation, plant=plant, scene_graph=scene.scene_graph,
+        params=robot_parameters(scenario), blocks=blocks, loop=loop, sensor=scene.sensor,
+        random_seed=noise_seed(scenario), form=form, form_note=note, fast_loop=block,
+        derive=None if block is None else (lambda raw: loop_columns(loop, raw)),
+        visualizer=scene.visualizer, image_recorder=scene.recorder, renderer=scene.renderer)
+
+
+def _loop_inputs(builder, loop, scenario, scene) -> dict:
+    """The sources of the loop's inputs: the rendered image, the noise draws, a zero."""
+    timing, inputs = scenario.timing, {}
+    if "color_image" in loop.inputs:
+        inputs["color_image"] = lens_image(builder, scenario, scene.sensor)
+    if "feature_noise" in loop.inputs:
+        inputs["feature_noise"] = AddDraws(builder, 2, timing.T_v, name="pixel_draws")
+    if "encoder_noise" in loop.inputs:
+        inputs["encoder_noise"] = AddDraws(builder, loop.inputs["encoder_noise"], timing.T_c,
+                                           name="encoder_draws")
+    if "no_feature_age" in loop.inputs:
+        zero = builder.AddSystem(ConstantVectorSource([0.0]))
+        zero.set_name("no_feature_age")
+        inputs["no_feature_age"] = zero.get_output_port()
+    return inputs
 
 
 def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
                      sampling: str | None = None, form: str | None = None, meshcat=None,
                      record_images: bool = False) -> ServoDiagram:
-    """The diagram of a ``kelly`` scenario with Kelly's law.
+    """The diagram of a ``kelly`` scenario with Kelly's law, in ``simulation.form``.
 
     Parameters
     ----------
@@ -194,11 +259,8 @@ def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
     camera, sampling : str, optional
         As for :func:`MakeServoDiagram`; the scenario's by default.
     form : {"fast", "reference"}, optional
-        The fast form (the controller in one block, :mod:`vservo.systems.kelly_fast_loop`)
-        or the reference diagram (one block per element, :func:`MakeServoDiagram`);
-        ``simulation.form`` by default. The fast form exists for the analytic camera,
-        multirate, without encoder noise; otherwise the reference is built and its
-        ``form_note`` says why.
+        The fused form or the reference diagram; ``simulation.form`` by default
+        (:func:`MakeServoDiagram` says which runs and why in ``form_note``).
     meshcat, record_images :
         As for :func:`MakeServoDiagram`.
 
@@ -208,81 +270,6 @@ def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
 
     """
     check_scenario(scenario, KellyScenario)
-    camera = camera or scenario.simulation.camera
-    sampling = sampling or scenario.simulation.sampling
-    if (form or scenario.simulation.form) == "fast":
-        why = fast_form_refusal(scenario, camera, sampling)
-        if why is None:
-            return MakeFastKellyDiagram(scenario, camera=camera, meshcat=meshcat,
-                                        record_images=record_images)
-        handle = MakeServoDiagram(scenario, camera=camera, sampling=sampling, meshcat=meshcat,
-                                  record_images=record_images)
-        handle.form_note = f"reference form: {why}"
-        return handle
-    return MakeServoDiagram(scenario, camera=camera, sampling=sampling, meshcat=meshcat,
+    return MakeServoDiagram(scenario, camera=camera, sampling=sampling,
+                            form=form or scenario.simulation.form, meshcat=meshcat,
                             record_images=record_images)
-
-
-def fast_form_refusal(scenario: KellyScenario, camera: str, sampling: str) -> str | None:
-    """Why the fast form cannot run this loop, or None when it can."""
-    if sampling != "multirate":
-        return "the fast form is of the multirate loop"
-    if scenario.faults.encoder_noise_rad > 0:
-        return "the fast form has no encoder noise"
-    cam = scenario.camera
-    if cam.has_distortion or cam.feature_noise_px > 0 or cam.centroid_bias:
-        return "the fast form's camera is a noiseless pin-hole (no distortion, noise or bias)"
-    return None
-
-
-def kelly_loop_plan(scenario: KellyScenario, camera: str = "analytic") -> KellyLoopPlan:
-    """The constants of the fast form of a scenario's loop (its camera, as given)."""
-    control, gains, timing = scenario.controller, scenario.inner_loop, scenario.timing
-    truth = robot_parameters(scenario)
-    return KellyLoopPlan(
-        T_c=timing.T_c, steps_per_image=timing.steps_per_image,
-        latency=timing.latency_steps, held_velocity=control.outer_loop == "held-velocity",
-        S=tuple(map(tuple, kelly_scale_matrix(controller_camera(scenario)).tolist())),
-        controller=kelly_controller_model(scenario).params, truth=truth,
-        camera=ch_parameters_from_camera(scenario.camera),
-        image_size=(scenario.camera.width, scenario.camera.height),
-        marker_offset=truth.marker_offset, K=tuple(control.K),
-        Gamma=tuple(control.Gamma) if control.Gamma else (0.0, 0.0), law=control.law,
-        Kp=tuple(gains.Kp), Kv=tuple(gains.Kv),
-        target=make_target(scenario.target), faults=fault_plan(scenario),
-        timeout=scenario.faults.feature_timeout_s,
-        search=marker_search(scenario) if camera == "rendered" else None,
-        initial_feature=tuple(projection_at_start(scenario)))
-
-
-def MakeFastKellyDiagram(scenario: KellyScenario, *, camera: str = "analytic", meshcat=None,
-                         record_images: bool = False) -> ServoDiagram:
-    """The fast form of a ``kelly`` scenario's multirate loop.
-
-    The simulated arm (a MultibodyPlant, with its friction and torque limits), the
-    rendered camera if ``camera`` is ``rendered``, and one block for the controller
-    (:class:`~vservo.systems.kelly_fast_loop.KellyFastLoop`).
-    It exports ``plant_state``, ``controller_state`` (the block's state),
-    ``torque_commanded`` and ``torque`` (the plant's applied torque); the handle's
-    ``derive`` turns their logs into the reference diagram's columns.
-    """
-    check_scenario(scenario, KellyScenario)
-    builder = DiagramBuilder()
-    scene = AddScene(builder, scenario, rendered=camera == "rendered", meshcat=meshcat,
-                     record_images=record_images)
-    plant = scene.plant
-    plant.SetDefaultPositions(initial_positions(scenario))
-    loop = builder.AddSystem(KellyFastLoop(kelly_loop_plan(scenario, camera)))
-    loop.set_name("kelly_fast_loop")
-    if scene.sensor is not None:
-        builder.Connect(scene.sensor.color_image_output_port(), loop.image_input)
-    connect_fast_loop(builder, plant, loop)
-    diagram = builder.Build()
-    diagram.set_name(scenario.name or "kelly")
-    return ServoDiagram(
-        diagram=diagram, scenario=scenario, camera=camera, sampling="multirate",
-        discretisation=scenario.controller.outer_loop, plant=plant,
-        scene_graph=scene.scene_graph, params=robot_parameters(scenario), inner_loop=None,
-        truth=None, holds=Holds(), sensor=scene.sensor, form="fast", fast_loop=loop,
-        derive=loop.log_columns, visualizer=scene.visualizer, image_recorder=scene.recorder,
-        renderer=scene.renderer)

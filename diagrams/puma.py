@@ -19,7 +19,7 @@ from pydrake.systems.primitives import (
     TrajectorySource,
 )
 
-from vservo.diagrams.handle import Holds, ServoDiagram
+from vservo.diagrams.handle import Holds, ServoDiagram, role_blocks
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import PumaCalibrationScenario, PumaHybridScenario
@@ -97,16 +97,18 @@ def AddPumaLoop(builder, scenario: PumaScenario, discretisation: str, *, camera:
 
 
 def puma_handle(diagram, scenario: PumaScenario, loop: ServoLoop, *, camera: str,
-                sampling: str, discretisation: str, holds: Holds, **blocks) -> ServoDiagram:
-    """The handle of a PUMA diagram: the loop's blocks and the scheme's own ``blocks``."""
+                sampling: str, discretisation: str, holds: Holds, plan=None, task=None,
+                random_seed=None, **roles) -> ServoDiagram:
+    """The handle of a PUMA diagram: the loop's blocks and the scheme's own, by role."""
+    blocks = role_blocks(holds=holds, inner_loop=loop.inner_loop, truth=loop.truth,
+                         extractor=loop.extractor, camera_model=loop.camera_model, **roles)
     return ServoDiagram(
         diagram=diagram, scenario=scenario, camera=camera, sampling=sampling,
         discretisation=discretisation, plant=loop.scene.plant,
         scene_graph=loop.scene.scene_graph, params=robot_parameters(scenario),
-        inner_loop=loop.inner_loop, truth=loop.truth, holds=holds, sensor=loop.scene.sensor,
-        extractor=loop.extractor, camera_model=loop.camera_model,
-        visualizer=loop.scene.visualizer, image_recorder=loop.scene.recorder,
-        renderer=loop.scene.renderer, **blocks)
+        blocks=blocks, sensor=loop.scene.sensor, plan=plan, task=task,
+        random_seed=random_seed, visualizer=loop.scene.visualizer,
+        image_recorder=loop.scene.recorder, renderer=loop.scene.renderer)
 
 
 def AddJointPlan(builder, plan: DwellPlan, T_c: float):

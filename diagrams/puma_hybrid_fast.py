@@ -11,7 +11,7 @@ from pydrake.common import RandomDistribution
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import RandomSource
 
-from vservo.diagrams.handle import Holds, ServoDiagram
+from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.puma import ch_law, puma_controller_model
 from vservo.diagrams.scenario_types import PumaHybridScenario
 from vservo.diagrams.scene import (
@@ -84,6 +84,6 @@ def MakeFastHybridDiagram(scenario: PumaHybridScenario, task, *, meshcat=None) -
     return ServoDiagram(
         diagram=diagram, scenario=scenario, camera="analytic", sampling="multirate",
         discretisation="held-velocity", plant=plant, scene_graph=scene.scene_graph,
-        params=robot_parameters(scenario), inner_loop=None, truth=None, holds=Holds(),
-        form="fast", fast_loop=loop, derive=loop.log_columns, visualizer=scene.visualizer,
+        params=robot_parameters(scenario), form="fast", fast_loop=loop,
+        derive=loop.log_columns, visualizer=scene.visualizer,
         plan=task.plan, task=task, random_seed=noise_seed(scenario))

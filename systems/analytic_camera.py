@@ -13,11 +13,14 @@ from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from vservo.systems.ch_projection import CHParameters, ch_depth, ch_project
+from vservo.systems.element import Element, Kernel, Port, scalar_math
 from vservo.systems.imaging import Imaging, imaged_feature
+from vservo.systems.planar_kinematics import tip_terms
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.scalars import documented_template, to_float
 
-__all__ = ["in_view", "marker_pose", "marker_feature", "AnalyticCamera", "AnalyticCamera_"]
+__all__ = ["in_view", "marker_pose", "marker_feature", "AnalyticCamera", "AnalyticCamera_",
+           "camera_element"]
 
 
 def in_view(point, feature, camera: CHParameters, image_size) -> bool:
@@ -159,3 +162,59 @@ def AnalyticCamera_(T):
 
 AnalyticCamera = documented_template(AnalyticCamera_[None])
 """The analytic camera in double; ``AnalyticCamera_[T]`` for other scalar types."""
+
+
+class _CameraKernel(Kernel):
+    def __init__(self, T, model: RobotModel, frame: str, camera: CHParameters, image_size,
+                 imaging: Imaging | None):
+        planar = model.planar
+        self.planar = planar if planar is not None and frame == planar.tool_frame else None
+        self.models = () if self.planar else (model,)
+        self.m = scalar_math(T)
+        self.frame, self.camera, self.imaging = frame, camera, imaging
+        self.image_size, self.n = image_size, model.n
+
+    def _marker(self, q, scratch):
+        """The marker's pose (:func:`marker_pose`); the planar arm's in closed form."""
+        if self.planar is None:
+            return marker_pose(self.models[0], scratch[0], self.frame, self.imaging, q)
+        p = self.planar
+        x, y = tip_terms(q[0], q[1], p.links[0].length, p.links[1].length, self.m)  # eq. 2
+        return [x, y, p.marker_offset + 0.0 * x, 0.0, 0.0, 1.0]
+
+    def output_rows(self, times, u_rows, scratch):
+        if self.planar is None or self.imaging is not None:
+            return None
+        p, q = self.planar, u_rows[0]
+        x, y = tip_terms(q[:, 0], q[:, 1], p.links[0].length, p.links[1].length, np)
+        point = np.column_stack([x, y, np.full_like(x, p.marker_offset)])
+        feature = ch_project(point, self.camera).T.reshape(-1, 2)
+        depth = point @ np.asarray(self.camera.a, dtype=float)
+        width, height = self.image_size
+        seen = ((depth - self.camera.C_a > 0) & (feature[:, 0] >= -0.5)
+                & (feature[:, 0] <= width - 0.5) & (feature[:, 1] >= -0.5)
+                & (feature[:, 1] <= height - 0.5))
+        return [feature, seen[:, np.newaxis].astype(float), depth[:, np.newaxis], point]
+
+    def output(self, instant, x, u, scratch):
+        marker = self._marker(u[0][: self.n], scratch)
+        point = marker[:3]
+        feature = marker_feature(marker, self.camera, self.imaging)
+        seen = in_view(point, feature, self.camera, self.image_size)
+        return [list(feature), [1.0 if seen else 0.0], [ch_depth(point, self.camera)],
+                list(point)]
+
+
+def camera_element(model: RobotModel, frame: str, camera: CHParameters,
+                   image_size=(np.inf, np.inf), imaging: Imaging | None = None, *,
+                   name: str = "camera") -> Element:
+    """The analytic camera as a loop element (see :class:`AnalyticCamera`)."""
+    n = model.n
+    return Element(name, inputs=(Port("state", 2 * n),),
+                   outputs=(Port("feature", 2), Port("visible", 1), Port("depth", 1),
+                            Port("position", 3)),
+                   direct=frozenset({"state"}),
+                   kernel=lambda T: _CameraKernel(T, model.ToScalarType(T), frame, camera,
+                                                  tuple(float(s) for s in image_size),
+                                                  imaging),
+                   doc="the marker's image by projection (CH eq. 8, Kelly eq. 5)")

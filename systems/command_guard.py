@@ -12,9 +12,10 @@ Two rules, applied to whatever outer law runs the loop:
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.scalars import documented_template, to_float
 
-__all__ = ["guarded_command", "CommandGuard", "CommandGuard_"]
+__all__ = ["guarded_command", "CommandGuard", "CommandGuard_", "guard_element"]
 
 
 def guarded_command(desired, age: float, timeout: float, held_velocity: bool) -> list:
@@ -86,3 +87,22 @@ def CommandGuard_(T):
 
 CommandGuard = documented_template(CommandGuard_[None])
 """The guard in double; ``CommandGuard_[T]`` for other scalar types."""
+
+
+class _GuardKernel(Kernel):
+    def __init__(self, timeout: float, held_velocity: bool):
+        self.timeout, self.held_velocity = timeout, held_velocity
+
+    def output(self, instant, x, u, scratch):
+        desired, age = u
+        return [guarded_command(desired, to_float(age[0]), self.timeout, self.held_velocity)]
+
+
+def guard_element(size: int, timeout: float, held_velocity: bool,
+                  name: str = "command_guard") -> Element:
+    """The command guard as a loop element (see :class:`CommandGuard`)."""
+    return Element(name, inputs=(Port("desired", size), Port("feature_age", 1)),
+                   outputs=(Port("desired", size),),
+                   direct=frozenset({"desired", "feature_age"}),
+                   kernel=lambda T: _GuardKernel(timeout, held_velocity),
+                   doc="qddot_d zeroed in held-velocity; the arm stopped when blind")

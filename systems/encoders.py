@@ -27,6 +27,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.robots import PumaParameters
 from vservo.systems.scalars import documented_template
 
@@ -38,6 +39,7 @@ __all__ = [
     "quantise",
     "QuantisedEncoders",
     "QuantisedEncoders_",
+    "encoder_element",
 ]
 
 PUMA560_COUNTS_PER_DEGREE = (173.92, 239.59, 149.18, 211.21, 199.79, 106.51)
@@ -194,3 +196,51 @@ def QuantisedEncoders_(T):
 
 QuantisedEncoders = documented_template(QuantisedEncoders_[None])
 """The encoders in double; ``QuantisedEncoders_[T]`` for other scalar types."""
+
+
+class _EncoderKernel(Kernel):
+    def __init__(self, n: int, counts, noise_sd: float):
+        self.n, self.counts, self.noise_sd = n, counts, noise_sd
+
+    def _read(self, u) -> list:
+        n, x = self.n, u[0]
+        q = x[:n]
+        if self.noise_sd > 0:
+            q = [q[j] + self.noise_sd * u[1][j] for j in range(n)]
+        if self.counts is not None:
+            q = list(quantise(q, self.counts))
+        return [*q, *x[n:]]
+
+    def update(self, instant, x, u, scratch):
+        return self._read(u)
+
+    def start(self, instant, x, u, scratch):
+        return self._read(u)
+
+    def output(self, instant, x, u, scratch):
+        return [x]
+
+
+def encoder_element(n: int, *, counts=None, noise_sd: float = 0.0,
+                    name: str = "encoders") -> Element:
+    """The joint encoders, sampled every T_c: [q, qdot] read, noisy and counted if asked.
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+    counts : array-like, optional
+        Count size per joint (rad): positions are read in whole counts (:func:`quantise`).
+    noise_sd : float
+        Standard deviation of Gaussian noise on the positions (rad), from the input
+        ``noise`` (standard normal draws, 2n of them, the last n unused).
+    name : str
+        The element's name.
+
+    """
+    inputs = (Port("state", 2 * n),) + ((Port("noise", 2 * n),) if noise_sd > 0 else ())
+    counts = None if counts is None else np.asarray(counts, dtype=float)
+    return Element(name, inputs=inputs, outputs=(Port("state", 2 * n),),
+                   state=tuple(f"state[{k}]" for k in range(2 * n)),
+                   kernel=lambda T: _EncoderKernel(n, counts, float(noise_sd)),
+                   doc="the joint encoders, read every T_c")

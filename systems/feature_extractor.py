@@ -25,6 +25,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
+from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.faults import NO_FAULTS, FaultPlan
 from vservo.systems.image_arrival import control_step
 
@@ -38,6 +39,7 @@ __all__ = [
     "camera_image",
     "track_marker",
     "FeatureExtractor",
+    "extractor_element",
 ]
 
 REJECT_REASONS = ("too small", "too large", "not round", "cut by the image border")
@@ -361,3 +363,35 @@ class FeatureExtractor(LeafSystem):
     def _calc_age(self, context, output):
         missed = context.get_discrete_state(self._state).CopyToVector()[3:4]
         output.SetFromVector(self._period * missed)
+
+
+class _ExtractorKernel(Kernel):
+    def __init__(self, steps: int, search: DiscSearch, faults: FaultPlan, period: float):
+        self.steps, self.search, self.faults, self.period = steps, search, faults, period
+        self.window = search_window(search)
+
+    def start(self, instant, x, u, scratch):
+        image = camera_image(u[0]().data, instant.t, self.period, self.faults)
+        return track_marker(image, x, self.search, self.window)
+
+    def update(self, instant, x, u, scratch):
+        if instant.step % self.steps:
+            return x
+        return self.start(instant, x, u, scratch)
+
+    def output(self, instant, x, u, scratch):
+        return [x[:2], x[2:3], [self.period * x[3]]]
+
+
+def extractor_element(T_c: float, steps_per_image: int, search: DiscSearch, initial_feature,
+                      faults: FaultPlan = NO_FAULTS, name: str = "feature_extractor"
+                      ) -> Element:
+    """The feature extractor as a loop element (see :class:`FeatureExtractor`); double only."""
+    period = T_c * steps_per_image
+    return Element(name, inputs=(Port("color_image", 0, ImageRgba8U()),),
+                   outputs=(Port("feature", 2), Port("visible", 1), Port("feature_age", 1)),
+                   state=("u", "v", "visible", "missed"),
+                   initial=(float(initial_feature[0]), float(initial_feature[1]), 0.0, 0.0),
+                   kernel=lambda T: _ExtractorKernel(steps_per_image, search, faults, period),
+                   doc="the marker measured in the rendered image every T_v (OpenCV)",
+                   doubles_only=True)

@@ -18,10 +18,12 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.faults import FaultPlan
 from vservo.systems.scalars import documented_template, to_float
 
-__all__ = ["arrives_now", "control_step", "ImageArrival", "ImageArrival_"]
+__all__ = ["arrives_now", "control_step", "ImageArrival", "ImageArrival_",
+           "image_arrival_element"]
 
 
 def control_step(t: float, T_c: float) -> int:
@@ -117,3 +119,37 @@ def ImageArrival_(T):
 
 ImageArrival = documented_template(ImageArrival_[None])
 """The image arrival in double; ``ImageArrival_[T]`` for other scalar types."""
+
+
+class _ArrivalKernel(Kernel):
+    def __init__(self, steps: int, latency: int, faults: FaultPlan, sizes: dict):
+        self.steps, self.latency, self.faults = steps, latency, faults
+        self.slices, start = [], 0
+        for size in sizes.values():
+            self.slices.append(slice(start, start + size))
+            start += size
+
+    def update(self, instant, x, u, scratch):
+        if arrives_now(instant.step, self.steps, self.latency, self.faults):
+            return [v for values in u for v in values]
+        return x
+
+    def start(self, instant, x, u, scratch):
+        return [v for values in u for v in values]
+
+    def output(self, instant, x, u, scratch):
+        return [x[s] for s in self.slices]
+
+
+def image_arrival_element(sizes: dict, *, steps_per_image: int, latency_steps: int,
+                          faults: FaultPlan, name: str) -> Element:
+    """A hold of ``sizes`` (signal -> size) from each image's arrival to the next."""
+    if faults.jitter_steps and latency_steps < 1:
+        raise ValueError("a jittered latency needs at least one control period of "
+                         "latency (timing.latency_steps >= 1)")
+    ports = tuple(Port(signal, size) for signal, size in sizes.items())
+    labels = tuple(f"{signal}[{k}]" for signal, size in sizes.items() for k in range(size))
+    return Element(name, inputs=ports, outputs=ports, state=labels,
+                   kernel=lambda T: _ArrivalKernel(steps_per_image, latency_steps, faults,
+                                                   sizes),
+                   doc="what is sampled when an image reaches the controller, held")

@@ -13,6 +13,8 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from vservo.systems.element import Element, Kernel, Port, scalar_math
+from vservo.systems.planar_dynamics import dynamics_terms
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.scalars import documented_template
 
@@ -21,6 +23,7 @@ __all__ = [
     "inner_loop_matrix",
     "VelocityInnerLoop",
     "VelocityInnerLoop_",
+    "inner_loop_element",
 ]
 
 
@@ -154,3 +157,44 @@ def VelocityInnerLoop_(T):
 
 VelocityInnerLoop = documented_template(VelocityInnerLoop_[None])
 """The inner loop in double; ``VelocityInnerLoop_[T]`` for other scalar types."""
+
+
+class _InnerLoopKernel(Kernel):
+    def __init__(self, T, model: RobotModel, Kp, Kv, T_c: float):
+        self.planar, self.m = model.planar, scalar_math(T)
+        self.models = () if self.planar else (model,)
+        self.Kp, self.Kv, self.T_c, self.n = tuple(Kp), tuple(Kv), T_c, model.n
+
+    def update(self, instant, x, u, scratch):
+        n, (state, desired) = self.n, u
+        return [x[j] + self.T_c * (desired[j] - state[n + j]) for j in range(n)]  # eq. 9
+
+    def derivatives(self, t, x, u, scratch):
+        n, (state, desired) = self.n, u
+        return [desired[j] - state[n + j] for j in range(n)]                 # Kelly eq. 9
+
+    def output(self, instant, x, u, scratch):
+        n, (state, desired) = self.n, u
+        if self.planar:   # the closed form of the same model (Kelly eq. 1), a fast path
+            M, Cqdot, g = dynamics_terms(*state, self.planar, self.m)
+        else:
+            M, Cqdot, g = self.models[0].dynamics(state[:n], state[n:], context=scratch[0])
+        return [velocity_loop_torque(M, Cqdot, g, desired[n:],                # Kelly eq. 8
+                                     [desired[j] - state[n + j] for j in range(n)], x,
+                                     self.Kp, self.Kv)]
+
+
+def inner_loop_element(model: RobotModel, Kp, Kv, T_c: float, *, continuous: bool = False,
+                       name: str = "inner_loop") -> Element:
+    """The inner loop (Kelly eq. 8-9) as a loop element, its integral z sampled or not.
+
+    Sampled, z gains T_c times the velocity error of the period just ended at each
+    instant, and the torque is computed from z and the fresh inputs.
+    """
+    n = model.n
+    return Element(name, inputs=(Port("state", 2 * n), Port("desired", 2 * n)),
+                   outputs=(Port("torque", n),), state=tuple(f"z[{j}]" for j in range(n)),
+                   rate="continuous" if continuous else "discrete",
+                   direct=frozenset({"state", "desired"}),
+                   kernel=lambda T: _InnerLoopKernel(T, model.ToScalarType(T), Kp, Kv, T_c),
+                   doc="inverse-dynamics joint-velocity loop with integral (Kelly eq. 8-9)")

@@ -17,14 +17,21 @@ import pydrake.math as drake_math
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from vservo.systems.element import Element, Kernel, Port, scalar_math
 from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
-from vservo.systems.planar_kinematics import planar_jacobian, planar_jacobian_dot
+from vservo.systems.planar_kinematics import (
+    jacobian_dot_terms,
+    jacobian_terms,
+    planar_jacobian,
+    planar_jacobian_dot,
+)
 from vservo.systems.scalars import documented_template
 
 __all__ = [
     "kelly_outer_law",
     "KellyOuterLoop",
     "KellyOuterLoop_",
+    "kelly_law_element",
 ]
 
 
@@ -162,3 +169,39 @@ def KellyOuterLoop_(T):
 
 KellyOuterLoop = documented_template(KellyOuterLoop_[None])
 """The outer loop in double; ``KellyOuterLoop_[T]`` for other scalar types."""
+
+
+def _times(S, A):
+    """The 2 x 2 product S A in scalars."""
+    return ((S[0][0] * A[0][0] + S[0][1] * A[1][0], S[0][0] * A[0][1] + S[0][1] * A[1][1]),
+            (S[1][0] * A[0][0] + S[1][1] * A[1][0], S[1][0] * A[0][1] + S[1][1] * A[1][1]))
+
+
+class _KellyLawKernel(Kernel):
+    def __init__(self, T, S, link_lengths, K, Gamma, law: str):
+        self.m = scalar_math(T)
+        self.S, (self.l1, self.l2) = S, link_lengths
+        self.K, self.Gamma, self.law = tuple(K), tuple(Gamma), law
+
+    def output(self, instant, x, u, scratch):
+        feature, state, target = u
+        m, l1, l2 = self.m, self.l1, self.l2
+        J = _times(self.S, jacobian_terms(state[0], state[1], l1, l2, m))        # eq. 10
+        Jdot = _times(self.S, jacobian_dot_terms(state[0], state[1], state[2], state[3],
+                                                 l1, l2, m))
+        qdot_d, qddot_d = kelly_outer_law(J, Jdot, target, feature, state[2:4], self.K,
+                                          self.Gamma, self.law, m)
+        return [[*qdot_d, *qddot_d]]
+
+
+def kelly_law_element(camera: KellyParameters, link_lengths, K, Gamma, law: str, *,
+                      name: str = "outer_loop") -> Element:
+    """Kelly's outer law (eq. 11-15) as a loop element (see :class:`KellyOuterLoop`)."""
+    S = tuple(map(tuple, kelly_scale_matrix(camera).tolist()))
+    lengths = tuple(float(length) for length in link_lengths)
+    Gamma = tuple(Gamma) if len(Gamma) else (0.0, 0.0)
+    return Element(name, inputs=(Port("feature", 2), Port("state", 4), Port("target", 6)),
+                   outputs=(Port("desired", 4),),
+                   direct=frozenset({"feature", "state", "target"}),
+                   kernel=lambda T: _KellyLawKernel(T, S, lengths, K, Gamma, law),
+                   doc=f"Kelly's {law} law (eq. {'14-15' if law == 'tanh' else '11-12'})")

@@ -10,7 +10,9 @@ from pydrake.common import RandomDistribution
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, MatrixGain, RandomSource
 
-__all__ = ["AddGaussianNoise"]
+from vservo.systems.element import Element, Kernel, Port
+
+__all__ = ["AddGaussianNoise", "AddDraws", "noise_element"]
 
 
 def AddGaussianNoise(builder, port, sigma, period: float, *, name: str, signal: str):
@@ -52,3 +54,33 @@ def AddGaussianNoise(builder, port, sigma, period: float, *, name: str, signal: 
     builder.AddSystem(noise)
     builder.Connect(port, noise.GetInputPort(signal))
     return noise.GetOutputPort(signal)
+
+
+def AddDraws(builder, size: int, period: float, *, name: str):
+    """Standard normal draws, ``size`` of them, fresh every ``period`` s; the output port.
+
+    The draws of a noise element (:func:`noise_element`), seeded through the diagram's
+    random context like every RandomSource.
+    """
+    source = builder.AddSystem(RandomSource(RandomDistribution.kGaussian, size, period))
+    source.set_name(name)
+    return source.get_output_port()
+
+
+class _NoiseKernel(Kernel):
+    def __init__(self, sigma):
+        self.sigma = sigma
+
+    def output(self, instant, x, u, scratch):
+        value, draws = u
+        return [[v + s * d for v, s, d in zip(value, self.sigma, draws, strict=True)]]
+
+
+def noise_element(signal: str, sigma, *, name: str) -> Element:
+    """``signal`` plus Gaussian noise of standard deviation ``sigma[i]`` (input ``draws``)."""
+    n = len(sigma)
+    sigma = tuple(float(s) for s in sigma)
+    return Element(name, inputs=(Port(signal, n), Port("draws", n)),
+                   outputs=(Port(signal, n),), direct=frozenset({signal, "draws"}),
+                   kernel=lambda T: _NoiseKernel(sigma),
+                   doc=f"Gaussian noise on {signal}")

@@ -18,7 +18,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import ValueProducer
 
-from vservo.systems.robots import RobotParameters, make_robot_plant
+from vservo.systems.robots import PlanarArmParameters, RobotParameters, make_robot_plant
 
 __all__ = ["RobotModel"]
 
@@ -27,7 +27,7 @@ class RobotModel:
     """Kinematics and dynamics of a robot model, in the scalar type of its plant."""
 
     def __init__(self, plant, context, joint_offsets: np.ndarray, params: RobotParameters,
-                 T: type = float):
+                 T: type = float, exact: bool = False):
         """Wrap ``plant`` and its ``context``; prefer :meth:`build` and :meth:`ToScalarType`."""
         self.T = T
         """Scalar type of the model."""
@@ -35,6 +35,8 @@ class RobotModel:
         self.context = context
         self.joint_offsets = np.asarray(joint_offsets, dtype=float)
         self.params = params
+        self.exact = exact
+        """Whether the model is its parameter set's, without kinematic errors."""
         self._frames = {}
         self.n = plant.num_positions()
 
@@ -62,7 +64,8 @@ class RobotModel:
             frame.SetPoseInParentFrame(context, X)
         n = plant.num_positions()
         offsets = np.asarray(joint_offsets, dtype=float) if len(joint_offsets) else np.zeros(n)
-        return RobotModel(plant, context, offsets, params)
+        exact = not np.any(offsets) and not np.any(np.asarray(origin_offsets, dtype=float))
+        return RobotModel(plant, context, offsets, params, exact=exact)
 
     def ToScalarType(self, T) -> "RobotModel":
         """Return the same model (errors included) in scalar type ``T``."""
@@ -73,7 +76,16 @@ class RobotModel:
         plant = self.plant.ToScalarType[T]()
         context = plant.CreateDefaultContext()
         context.SetTimeStateAndParametersFrom(self.context)
-        return RobotModel(plant, context, self.joint_offsets, self.params, T)
+        return RobotModel(plant, context, self.joint_offsets, self.params, T, self.exact)
+
+    @property
+    def planar(self) -> PlanarArmParameters | None:
+        """The parameters of an exact two-link planar arm, else None.
+
+        Its closed forms (Kelly eq. 1-3) equal the plant's (tested at random states).
+        """
+        exact_planar = self.exact and isinstance(self.params, PlanarArmParameters)
+        return self.params if exact_planar else None
 
     def frame(self, name: str):
         """Return the plant frame called ``name`` (cached)."""

@@ -15,6 +15,7 @@ from pydrake import symbolic
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.scalars import documented_template, to_float
 
 __all__ = [
@@ -26,6 +27,7 @@ __all__ = [
     "expression_target",
     "TargetGenerator",
     "TargetGenerator_",
+    "target_element",
 ]
 
 _T = symbolic.Variable("t")
@@ -179,3 +181,21 @@ def TargetGenerator_(T):
 
 TargetGenerator = documented_template(TargetGenerator_[None])
 """The target generator in double; ``TargetGenerator_[T]`` for other scalar types."""
+
+
+class _TargetKernel(Kernel):
+    def __init__(self, trajectory: TargetTrajectory):
+        self.trajectory = trajectory
+
+    def output(self, instant, x, u, scratch):
+        return [list(self.trajectory(instant.t))]
+
+    def output_rows(self, times, u_rows, scratch):
+        return [np.array([self.trajectory(t) for t in times], dtype=float).reshape(-1, 6)]
+
+
+def target_element(trajectory: TargetTrajectory, name: str = "target") -> Element:
+    """The target as a loop element: [u_d, v_d] and two derivatives at each instant."""
+    return Element(name, outputs=(Port("target", 6),), timed=True,
+                   kernel=lambda T: _TargetKernel(trajectory),
+                   doc="the desired feature u_d(t) and its derivatives (Kelly §5)")

@@ -14,11 +14,13 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.faults import NO_FAULTS, FaultPlan
 from vservo.systems.image_arrival import control_step
 from vservo.systems.scalars import documented_template, to_float
 
-__all__ = ["hold_update", "image_seen", "first_hold", "VisionHold", "VisionHold_"]
+__all__ = ["hold_update", "image_seen", "first_hold", "VisionHold", "VisionHold_",
+           "vision_hold_element"]
 
 
 def hold_update(held, feature, seen: bool) -> list:
@@ -137,3 +139,34 @@ def VisionHold_(T):
 
 VisionHold = documented_template(VisionHold_[None])
 """The vision hold in double; ``VisionHold_[T]`` for other scalar types."""
+
+
+class _VisionHoldKernel(Kernel):
+    def __init__(self, T_c: float, steps: int, faults: FaultPlan):
+        self.steps, self.period, self.faults = steps, T_c * steps, faults
+
+    def _seen(self, instant, u) -> bool:
+        feature, visible = u
+        return image_seen(to_float(visible[0]) > 0.5, feature, self.faults, instant.t,
+                          self.period)
+
+    def update(self, instant, x, u, scratch):
+        if instant.step % self.steps:
+            return x
+        return hold_update(x, u[0], self._seen(instant, u))
+
+    def start(self, instant, x, u, scratch):
+        return first_hold(u[0], self._seen(instant, u))
+
+    def output(self, instant, x, u, scratch):
+        return [x[:2], x[2:3], [self.period * x[3]]]
+
+
+def vision_hold_element(T_c: float, steps_per_image: int, faults: FaultPlan = NO_FAULTS,
+                        name: str = "vision_hold") -> Element:
+    """The vision hold as a loop element (see :class:`VisionHold`)."""
+    return Element(name, inputs=(Port("feature", 2), Port("visible", 1)),
+                   outputs=(Port("feature", 2), Port("visible", 1), Port("feature_age", 1)),
+                   state=("u", "v", "visible", "missed"),
+                   kernel=lambda T: _VisionHoldKernel(T_c, steps_per_image, faults),
+                   doc="the image sampled every T_v, the last good feature held")

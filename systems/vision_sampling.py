@@ -9,11 +9,12 @@ clock, together with whatever else is sampled at that instant.
 
 from pydrake.systems.primitives import ZeroOrderHold
 
+from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.faults import NO_FAULTS, FaultPlan
 from vservo.systems.image_arrival import ImageArrival
 from vservo.systems.named_ports import AddNamed
 
-__all__ = ["AddSampleAndHold", "held_block", "AddImageArrival"]
+__all__ = ["AddSampleAndHold", "held_block", "AddImageArrival", "sample_hold_element"]
 
 
 def AddSampleAndHold(builder, port, period: float, *, offset: float = 0.0, name: str,
@@ -49,3 +50,22 @@ def AddImageArrival(builder, ports: dict, *, T_c: float, steps_per_image: int,
     for key, port in ports.items():
         builder.Connect(port, hold.input(key))
     return hold, hold.outputs
+
+
+class _SampleHoldKernel(Kernel):
+    def update(self, instant, x, u, scratch):
+        return u[0]
+
+    def start(self, instant, x, u, scratch):
+        return u[0]
+
+    def output(self, instant, x, u, scratch):
+        return [x]
+
+
+def sample_hold_element(signal: str, size: int, *, name: str) -> Element:
+    """A zero-order hold at the control period: ``signal`` sampled every T_c."""
+    return Element(name, inputs=(Port(signal, size),), outputs=(Port(signal, size),),
+                   state=tuple(f"{signal}[{k}]" for k in range(size)),
+                   kernel=lambda T: _SampleHoldKernel(),
+                   doc=f"{signal} sampled and held every T_c")

@@ -31,7 +31,8 @@ RECORDED = Path(__file__).parent / "data" / "recorded_runs.json"
 
 TOLERANCE = 1e-9
 """Largest difference from the record, relative to the signal's largest magnitude
-(at least 1: px, rad, m, N m), and to the spectral radius."""
+(at least 1: px, rad, m, N m), and to the spectral radius. Phi is compared in the
+record's order of its state labels (a diagram may list its blocks in another order)."""
 
 SAMPLES = 21
 """Log samples of every signal kept in the record."""
@@ -153,11 +154,15 @@ def compare(runs: dict, cases: dict) -> Comparison:
     for key, value in runs.items():
         recorded = cases[key]
         if key.startswith("rho/"):
-            if list(value.lifted.labels) != recorded["labels"]:
+            labels = list(value.lifted.labels)
+            if sorted(labels) != sorted(recorded["labels"]):
                 problems.append(f"{key}: the state labels differ")
                 continue
-            bitwise &= _digest(value.lifted.Phi) == recorded["Phi_digest"]
-            check(f"{key} Phi", value.lifted.Phi, recorded["Phi"])
+            order = [labels.index(label) for label in recorded["labels"]]
+            Phi = np.asarray(value.lifted.Phi)[np.ix_(order, order)]  # the record's order
+            bitwise &= labels == recorded["labels"] and \
+                _digest(value.lifted.Phi) == recorded["Phi_digest"]
+            check(f"{key} Phi", Phi, recorded["Phi"])
             check(f"{key} spectral radius", value.spectral_radius,
                   recorded["spectral_radius"])
             continue

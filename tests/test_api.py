@@ -76,13 +76,16 @@ def test_user_law_simulates_in_every_discretisation(overrides, discretisation):
     loop = vservo.MakeServoDiagram(start, outer_loop=proportional_law)
     assert loop.discretisation == discretisation
     assert isinstance(loop.outer_loop, ProportionalLaw_[None])
-    assert loop.guard.held_velocity == (discretisation == "held-velocity")
     log = vservo.simulate(loop, 2.0)
     assert log.completed, log.stop_reason
     e = np.linalg.norm(log.signals["target"][:, :2] - log.signals["feature_true"], axis=1)
     assert e[-1] < 0.1 * e[0], (e[0], e[-1])
-    if discretisation == "held-velocity":
-        np.testing.assert_array_equal(log.signals["desired"][:, 2:], 0.0)
+    guard = loop.guard
+    context = guard.CreateDefaultContext()
+    guard.GetInputPort("desired").FixValue(context, [1.0, 1.0, 1.0, 1.0])
+    guard.GetInputPort("feature_age").FixValue(context, [0.0])
+    masked = guard.GetOutputPort("desired").Eval(context)[2:]
+    assert np.all(masked == 0.0) == (discretisation == "held-velocity"), "the guard's mask"
 
 
 def test_user_law_continuous_eigenvalues_equal_its_own_linearisation(static):

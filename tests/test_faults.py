@@ -138,19 +138,21 @@ def test_latency_jitter_delays_each_image_by_its_draw():
     assert len({plan.extra_latency(k) for k in range(20)}) > 1
 
 
-def test_encoder_noise_is_on_the_encoders_not_the_plant():
+@pytest.mark.parametrize("form", ["fast", "reference"])
+def test_encoder_noise_is_on_the_encoders_not_the_plant(form):
     sigma = 1e-3
     scenario = load_scenario("kelly-circle", [*ANALYTIC, f"faults.encoder_noise_rad={sigma}"])
-    handle = vservo.MakeKellyDiagram(scenario)
+    handle = vservo.MakeKellyDiagram(scenario, form=form)
+    assert handle.form == form
     context = handle.CreateDefaultContext()
-    simulator_free = handle.holds.encoders
+    encoders = handle.holds.encoders
     errors = []
     from pydrake.systems.analysis import Simulator
 
     simulator = Simulator(handle.diagram, context)
     for k in range(1, 200):
         simulator.AdvanceTo(k * scenario.timing.T_c + 1e-6)
-        q_read = simulator_free.get_output_port().Eval(handle.context_of(simulator_free, context))
+        q_read = np.asarray(encoders.state(handle.context_of(encoders, context)))
         q_true = handle.plant.GetPositions(handle.context_of(handle.plant, context))
         errors.append(q_read[:2] - q_true)
     spread = np.std(np.array(errors))

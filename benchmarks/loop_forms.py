@@ -1,0 +1,126 @@
+"""The fused form of a loop against the machine's floor: the plant alone and a do-nothing block.
+
+Each round times, one after another on the same machine: the plant alone (zero torque,
+the scenario's integrator), the plant with one Python block that does nothing but read
+the plant's state at each T_c and hold a zero torque in its state (the floor of any
+fused Python block), and each form of the loop through ``vservo.simulate`` (its two
+logs and their conversion included). The machine's speed drifts by up to 2x within a
+minute, so each figure is the median over ROUNDS of its ratio to the floors timed in
+the same round.
+"""
+
+import statistics
+import sys
+import time
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
+
+from vservo.diagrams.kelly import MakeServoDiagram
+from vservo.diagrams.runner import simulate
+from vservo.diagrams.scenario import load_scenario
+from vservo.diagrams.scene import AddScene, initial_positions
+
+ROUNDS = 7
+DURATION = 10.0
+
+
+class DoNothing(LeafSystem):
+    """Reads the plant's state every T_c and holds a zero torque: a Python block's floor."""
+
+    def __init__(self, n: int, T_c: float):
+        super().__init__()
+        self._state = self.DeclareVectorInputPort("plant_state", 2 * n)
+        self._torque = self.DeclareDiscreteState(BasicVector(np.zeros(n)))
+        self.DeclarePeriodicDiscreteUpdateEvent(T_c, 0.0, self._update)
+        self.DeclareStateOutputPort("torque", self._torque)
+
+    def _update(self, context, discrete_state):
+        self._state.Eval(context)
+        discrete_state.set_value(self._torque, [0.0] * discrete_state.get_vector(0).size())
+
+
+def floor(scenario, python_block: bool) -> float:
+    """Wall time of DURATION s of the plant alone, or with the do-nothing block."""
+    builder = DiagramBuilder()
+    scene = AddScene(builder, scenario, rendered=False)
+    plant = scene.plant
+    plant.SetDefaultPositions(initial_positions(scenario))
+    n = plant.num_actuators()
+    if python_block:
+        block = builder.AddSystem(DoNothing(n, scenario.timing.T_c))
+        builder.Connect(plant.get_state_output_port(), block.get_input_port())
+        builder.Connect(block.get_output_port(), plant.get_actuation_input_port())
+    else:
+        zero = builder.AddSystem(ConstantVectorSource(np.zeros(n)))
+        builder.Connect(zero.get_output_port(), plant.get_actuation_input_port())
+    simulator = Simulator(builder.Build())
+    ApplySimulatorConfig(scenario.simulation.simulator, simulator)
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(DURATION)
+    return time.perf_counter() - start
+
+
+def loop_time(make) -> float:
+    """Wall time of ``simulate`` over DURATION s of the handle ``make()`` builds."""
+    handle = make()
+    start = time.perf_counter()
+    log = simulate(handle, DURATION)
+    wall = time.perf_counter() - start
+    assert log.completed, log.stop_reason
+    return wall
+
+
+def forms(scenario, laws: dict) -> dict:
+    """The loops timed: name -> a function building the handle."""
+    out = {}
+    for name, law in laws.items():
+        for form in ("fast", "reference"):
+            out[f"{name}, {form}"] = (lambda law=law, form=form:
+                                      MakeServoDiagram(scenario, outer_loop=law, form=form))
+    return out
+
+
+def measure(scenario, loops: dict) -> dict:
+    """Per loop: medians of (its speed / the do-nothing block's, / the plant alone's)."""
+    ratios = {name: ([], []) for name in loops}
+    alone_rate, block_rate = [], []
+    for _ in range(ROUNDS):
+        alone, block = floor(scenario, False), floor(scenario, True)
+        alone_rate.append(DURATION / alone)
+        block_rate.append(DURATION / block)
+        for name, make in loops.items():
+            wall = loop_time(make)
+            ratios[name][0].append(block / wall)
+            ratios[name][1].append(alone / wall)
+    print(f"plant alone {statistics.median(alone_rate):.0f}x real time; do-nothing block "
+          f"{statistics.median(block_rate):.0f}x (median of {ROUNDS} rounds)")
+    return {name: (statistics.median(a), statistics.median(b))
+            for name, (a, b) in ratios.items()}
+
+
+def report(results: dict) -> None:
+    """Print each loop's two ratios."""
+    for name, (to_block, to_alone) in results.items():
+        print(f"  {name:40s} {to_block:5.2f} of the do-nothing block, {to_alone:5.2f} of "
+              "the plant alone")
+
+
+def users_law():
+    """The proportional law of examples/proportional_law.py (a user's Drake system), k = 4 1/s."""
+    sys.path.insert(0, "examples")
+    from proportional_law import proportional_law
+
+    return proportional_law(4.0)
+
+
+if __name__ == "__main__":
+    from vservo.diagrams.kelly import kelly_law
+
+    kelly = load_scenario("kelly-circle", ["simulation.camera=analytic"])
+    print(f"10 s of analytic kelly-circle ({ROUNDS} interleaved rounds)")
+    report(measure(kelly, forms(kelly, {"Kelly's law": kelly_law,
+                                        "the README's proportional law": users_law()})))

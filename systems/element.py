@@ -1,0 +1,176 @@
+"""An element of a servo loop, written once: its ports, labelled state, update and output.
+
+An element is data and functions, not a Drake system: its input and output ports (name
+and size), the labels of its state, whether that state is sampled on the control clock
+(period T_c, ``discrete``) or continuous, which inputs its outputs read directly (the
+others reach its outputs only through its state), and a :class:`Kernel` per scalar
+type holding
+
+* ``update(instant, x, u)``: the state after a control instant, from the state and the
+  inputs *from before the instant* (Drake's rule for discrete updates: every element
+  samples the values the others had before it);
+* ``start(instant, x, u)``: the state at t = 0, as if the loop had been at rest before it
+  (a hold takes its input's first value, an integral keeps its value);
+* ``derivatives(t, x, u)``: the state's rate, for a continuous element;
+* ``output(instant, x, u)``: the outputs, a list of lists in port order.
+
+``x`` and ``u`` are lists of scalars (float, or AutoDiffXd), one list per vector input
+port; an abstract input (an image) is a function that evaluates it, so that it is read
+(and rendered) only when the kernel needs it. The functions call the papers' equations
+(``vservo.systems``) in their scalar form.
+
+Two builders read a loop of elements (:mod:`vservo.systems.loop`): one wraps each element
+in a thin LeafSystem (:class:`~vservo.systems.element_system.ElementSystem`) for the
+reference diagram, the other runs every element in one block per control instant
+(:class:`~vservo.systems.fused_loop.FusedLoop`), in the order Drake's events would.
+"""
+
+import dataclasses as dc
+import math
+import typing
+
+import pydrake.math as drake_math
+
+__all__ = ["Port", "Instant", "Kernel", "Element", "scalar_math"]
+
+
+@dc.dataclass(frozen=True)
+class Port:
+    """A port of an element: its name and its size (0 for an abstract value)."""
+
+    name: str
+    """The signal's name (``feature``, ``state``, ``desired``, ...)."""
+    size: int
+    """Number of scalars; 0 for an abstract value (an image)."""
+    model: object = None
+    """For an abstract port, a model value (e.g. ``ImageRgba8U()``)."""
+
+
+@dc.dataclass(frozen=True)
+class Instant:
+    """When an element is updated: a control instant t = step T_c."""
+
+    t: float
+    """Time (s), as a float."""
+    step: int
+    """Index of the control instant, t = step T_c."""
+    first: bool = False
+    """Whether this is the start (the initialisation at t = 0), not an update."""
+
+
+def scalar_math(T: type):
+    """The math module for scalar type ``T``: ``math`` for float, ``pydrake.math`` else."""
+    return math if T is float else drake_math
+
+
+class Kernel:
+    """An element's functions in one scalar type (override what the element has).
+
+    ``models`` lists the :class:`~vservo.systems.robot_model.RobotModel` s (in this
+    scalar type) the functions compute with; the block running the kernel gives each
+    of its contexts a scratch plant context per model, passed as ``scratch`` (a list in
+    the order of ``models``), so that two contexts never share one.
+    """
+
+    models: tuple = ()
+    """RobotModels (of this kernel's scalar type) needing a scratch plant context."""
+
+    def update(self, instant: Instant, x: list, u: list, scratch: list) -> list:
+        """The state after the control instant (from the values before it)."""
+        raise NotImplementedError
+
+    def start(self, instant: Instant, x: list, u: list, scratch: list) -> list:
+        """The state at t = 0 as if at rest before it (a kernel without it keeps its state)."""
+        raise NotImplementedError
+
+    @property
+    def primes(self) -> bool:
+        """Whether the kernel has a start of its own (else its state is kept at t = 0)."""
+        return type(self).start is not Kernel.start
+
+    def derivatives(self, t, x: list, u: list, scratch: list) -> list:
+        """D x / dt of a continuous element."""
+        raise NotImplementedError
+
+    def output(self, instant: Instant, x: list, u: list, scratch: list) -> list:
+        """The outputs, one list of scalars per output port (in port order)."""
+        raise NotImplementedError
+
+    def output_rows(self, times, u_rows: list, scratch: list) -> list | None:
+        """The outputs of a stateless element at many samples at once, or None.
+
+        ``times`` is (N,), ``u_rows`` one (N, size) array per input; returns one
+        (N, size) array per output. An element whose log columns are computed after a
+        run (the true image, the target) may vectorise them; None: evaluate row by row.
+        """
+        return None
+
+
+@dc.dataclass(frozen=True)
+class Element:
+    """One element of a servo loop (see the module docstring)."""
+
+    name: str
+    """Its role in the loop, unique there; the reference block's name."""
+    inputs: tuple[Port, ...] = ()
+    """Input ports, in the order of ``u``."""
+    outputs: tuple[Port, ...] = ()
+    """Output ports, in the order of ``output``'s lists."""
+    state: tuple[str, ...] = ()
+    """Labels of its state variables (empty: a static element)."""
+    initial: tuple = ()
+    """The state's default value (zeros when empty)."""
+    rate: str = "discrete"
+    """``discrete`` (updated every control instant) or ``continuous``."""
+    direct: frozenset = frozenset()
+    """Names of the inputs its outputs read directly (feedthrough)."""
+    timed: bool = False
+    """Whether its outputs read the time directly (a trajectory)."""
+    kernel: typing.Callable = None
+    """``kernel(T)``: its :class:`Kernel` for the scalar type T (float, AutoDiffXd, ...)."""
+    doc: str = ""
+    """What it is, one line (with the paper's equation)."""
+    doubles_only: bool = False
+    """Whether it runs in double only (it reads an image)."""
+    system: object = None
+    """A Drake system that is this element in the reference diagram (a user's block), or
+    None for an :class:`~vservo.systems.element_system.ElementSystem` of the kernel."""
+
+    def __post_init__(self):
+        names = [p.name for p in self.inputs]
+        unknown = set(self.direct) - set(names)
+        if unknown:
+            raise ValueError(f"element '{self.name}': direct inputs {sorted(unknown)} are not "
+                             f"among its inputs {names}")
+        if self.initial and len(self.initial) != len(self.state):
+            raise ValueError(f"element '{self.name}': {len(self.initial)} initial values for "
+                             f"{len(self.state)} states")
+        if self.rate not in ("discrete", "continuous"):
+            raise ValueError(f"element '{self.name}': rate must be 'discrete' or "
+                             f"'continuous', got '{self.rate}'")
+
+    def input(self, name: str) -> Port:
+        """The input port called ``name``."""
+        return _port(self.inputs, name, self.name, "input")
+
+    def output(self, name: str) -> Port:
+        """The output port called ``name``."""
+        return _port(self.outputs, name, self.name, "output")
+
+    @property
+    def default_state(self) -> list[float]:
+        """The state's default value."""
+        return list(self.initial) if self.initial else [0.0] * len(self.state)
+
+    @property
+    def labels(self) -> list[str]:
+        """Its state labels, prefixed with its name (``inner_loop.z[0]``)."""
+        return [f"{self.name}.{label}" for label in self.state]
+
+
+def _port(ports, name: str, element: str, kind: str) -> Port:
+    for port in ports:
+        if port.name == name:
+            return port
+    known = ", ".join(p.name for p in ports) or "none"
+    raise ValueError(f"element '{element}' has no {kind} '{name}' (its {kind}s: {known})")
