@@ -5,7 +5,9 @@ import json
 import numpy as np
 import pytest
 
+import vservo
 from vservo.systems.calibration import (
+    CENTRE_SD_LIMIT,
     CalibrationError,
     CalibrationResult,
     calibrate,
@@ -120,8 +122,12 @@ def test_as_dict_is_plain_and_complete():
     d = result.as_dict()
     for key in ("H", "V", "a", "C_H", "C_V", "C_a", "C", "reprojection_rms_px",
                 "condition_number", "normalised_by", "a_from_I", "a_from_J", "C_a_from_I",
-                "C_a_from_J", "a_disagreement_deg", "C_a_disagreement"):
+                "C_a_from_J", "a_disagreement_deg", "C_a_disagreement", "conditioning",
+                "warnings"):
         assert key in d
+    assert set(d["conditioning"]) == {"flatness", "noise_px", "distance_m", "C_sd_m",
+                                      "C_sd_relative", "C_covariance_m2", "a_sd_deg",
+                                      "a_disagreement_sd_deg"}
     assert json.loads(json.dumps(d)) == d
     assert d["normalised_by"] == "a_x"
     assert 10 < d["condition_number"] < 1e5
@@ -276,3 +282,171 @@ def test_degenerate_image():
     IJ[:, 0] = 100.0
     with pytest.raises(CalibrationError, match="degenerate image: every I is equal"):
         calibrate(P, IJ)
+
+
+# ------------------------------------------------------------------- conditioning
+
+
+def flattened(thickness_m, n=20, seed=0, sigma=0.5):
+    """The issue's case: n points spread in y and z, x = +-thickness_m, noisy pixels."""
+    rng = np.random.default_rng(seed)
+    P = np.column_stack([rng.choice([-thickness_m, thickness_m], n),
+                         rng.uniform(-0.3, 0.3, n), rng.uniform(0.2, 0.8, n)])
+    return P, REALISTIC.project(P) + rng.normal(0.0, sigma, (n, 2))
+
+
+@pytest.mark.parametrize("thickness_m", [1e-5, 1e-3, 1e-2])
+@pytest.mark.parametrize("seed", range(4))
+def test_nearly_coplanar_noisy_points_are_refused_with_the_numbers(thickness_m, seed):
+    # The issue: x = +-1e-5 m and 0.5 px gave a camera centre 1.65 m off, exit 0. Even
+    # +-1 cm (a 2 cm slab seen almost face-on from 2 m) leaves the centre undetermined
+    # at this noise: the slab's depth moves the image by about a pixel.
+    P, IJ = flattened(thickness_m, seed=seed)
+    with pytest.raises(CalibrationError) as info:
+        calibrate(P, IJ)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith("the camera centre is not determined"), message
+    assert f"(limit {100 * CENTRE_SD_LIMIT:g} %)" in message, message
+    assert "spread the points in depth" in message, message
+    flatness = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+    assert f"thickness {flatness[2] / flatness[0]:.2g} of their extent" in message, message
+    percent = float(message.split(" % of its distance")[0].rsplit(" ", 1)[1])
+    assert percent > 100 * CENTRE_SD_LIMIT
+
+
+def test_the_python_api_refuses_as_the_solver_does():
+    with pytest.raises(ValueError, match="the camera centre is not determined"):
+        vservo.calibrate(*flattened(1e-5))
+
+
+def test_nearly_coplanar_exact_points_still_give_the_exact_camera():
+    # Without noise the slab's depth is seen exactly: nothing is uncertain.
+    P, IJ = flattened(1e-5, sigma=0.0)
+    result = calibrate(P, IJ)
+    assert_rel(result.C, REALISTIC.C, 1e-6)
+    assert result.conditioning.C_sd_m < 1e-6 and not result.warnings
+
+
+@pytest.mark.parametrize("depth, flagged", [((1.5, 1.8), 0.1), ((1.0, 2.5), 0.0)])
+def test_well_spread_noisy_clouds_are_never_refused(depth, flagged):
+    # 20 points filling the view, 0.5 px. 1.5-1.8 m deep is the stock calibration's
+    # layout: over 5000 draws C_sd_relative had median 0.016, p99 0.030, and one draw of
+    # 5000 was refused (0.0505, its centre 229 mm off); over these 300, max 0.044, and
+    # 5 % are marginal. 1.0-2.5 m deep: max 0.008 over 2000 draws.
+    relative = []
+    for seed in range(300):
+        rng = np.random.default_rng(5000 + seed)
+        P = points_in_view(REALISTIC, 20, rng, depth=depth)
+        result = calibrate(P, REALISTIC.project(P) + rng.normal(0.0, 0.5, (20, 2)))
+        relative.append(result.conditioning.C_sd_relative)
+        assert bool(result.warnings) == (relative[-1] > CENTRE_SD_LIMIT / 2)
+    assert np.mean(np.array(relative) > CENTRE_SD_LIMIT / 2) <= flagged
+
+
+def test_the_reported_uncertainty_is_the_scatter_of_the_estimates():
+    # One layout, 400 noise draws: the spread of C, of a and of the I/J angle over the
+    # draws against what each result reports (first-order covariance of CH eq. 11 with
+    # the noise its residual implies).
+    rng = np.random.default_rng(7)
+    P = points_in_view(REALISTIC, 20, rng, depth=(1.5, 1.8))
+    exact = REALISTIC.project(P)
+    results = [calibrate(P, exact + rng.normal(0.0, 0.5, exact.shape)) for _ in range(400)]
+    C = np.array([r.C for r in results])
+    reported = np.median([r.conditioning.C_sd_m for r in results])
+    assert 0.8 < np.sqrt(np.trace(np.cov(C.T))) / reported < 1.25
+    covariance = np.median([r.conditioning.C_covariance_m2 for r in results], axis=0)
+    np.testing.assert_allclose(np.sqrt(np.diag(np.cov(C.T))), np.sqrt(np.diag(covariance)),
+                               rtol=0.25)
+    a = np.array([r.params.a for r in results])
+    a_sd = np.degrees(np.sqrt(np.trace(np.cov(a.T))))
+    assert 0.8 < a_sd / np.median([r.conditioning.a_sd_deg for r in results]) < 1.25
+    # CH's issue 3: the I and J systems' disagreement on a is what the noise explains.
+    angle = np.sqrt(np.mean([r.a_disagreement_deg**2 for r in results]))
+    explained = np.median([r.conditioning.a_disagreement_sd_deg for r in results])
+    assert 0.8 < angle / explained < 1.25
+    noise = np.array([r.conditioning.noise_px for r in results])
+    assert 0.45 < np.median(noise) < 0.55
+
+
+def test_exact_data_reports_no_uncertainty():
+    result = calibrate(*exact_data())
+    c = result.conditioning
+    assert c.noise_px < 1e-9 and c.C_sd_m < 1e-9 and c.a_sd_deg < 1e-9
+    assert c.distance_m == pytest.approx(np.linalg.norm(REALISTIC.C - exact_data()[0].mean(0)))
+    assert 0.1 < c.flatness <= 1.0
+    assert result.warnings == ()
+
+
+def test_a_marginal_calibration_is_flagged():
+    # 20 points only 0.1 m deep at 1.65 m with 0.5 px: determined, but barely.
+    flagged = 0
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        P = points_in_view(REALISTIC, 20, rng, depth=(1.6, 1.7))
+        try:
+            result = calibrate(P, REALISTIC.project(P) + rng.normal(0.0, 0.5, (20, 2)))
+        except CalibrationError as e:
+            assert str(e).startswith("the camera centre is not determined"), str(e)
+            continue
+        relative = result.conditioning.C_sd_relative
+        assert relative <= CENTRE_SD_LIMIT
+        if relative > CENTRE_SD_LIMIT / 2:
+            flagged += 1
+            (warning,) = result.warnings
+            assert warning.startswith("marginal calibration: the camera centre is uncertain "
+                                      f"by {1e3 * result.conditioning.C_sd_m:.0f} mm"), warning
+        else:
+            assert not result.warnings
+    assert flagged >= 5
+
+
+def test_nearly_collinear_noisy_points_are_refused():
+    rng = np.random.default_rng(2)
+    t = rng.uniform(-1.0, 1.0, (20, 1))
+    P = np.array([0.5, 0.0, 0.4]) + t * [0.3, 0.2, 0.1] + rng.normal(0.0, 1e-4, (20, 3))
+    with pytest.raises(CalibrationError, match="the camera centre is not determined"):
+        calibrate(P, REALISTIC.project(P) + rng.normal(0.0, 0.5, (20, 2)))
+
+
+@pytest.mark.parametrize("sigma", [0.05, 0.5])
+def test_six_places_measured_again_and_again(sigma):
+    # 24 rows but 6 places, each measured 4 times 10 um apart: the I and J systems of CH
+    # eq. 10 (7 unknowns each) are not determined on their own, and used to refuse the
+    # whole calibration ("points behind the camera"). The joint solve (11 unknowns, 2
+    # equations a place) is, and is returned with its uncertainty; the separate solves
+    # are reported as failed.
+    rng = np.random.default_rng(4)
+    P = np.repeat(points_in_view(REALISTIC, 6, rng), 4, axis=0) + rng.normal(0, 1e-5, (24, 3))
+    result = calibrate(P, REALISTIC.project(P) + rng.normal(0.0, sigma, (24, 2)))
+    assert np.linalg.norm(result.C - REALISTIC.C) < 3 * result.conditioning.C_sd_m
+    separate = [w for w in result.warnings if "system alone (CH eq. 10-12)" in w]
+    assert separate and all("the estimate is the joint solve" in w for w in separate)
+
+
+def test_image_points_on_a_line_are_degenerate():
+    # A camera images points that are not coplanar onto a line only if it is no camera.
+    P, IJ = exact_data()
+    IJ[:, 1] = 0.5 * IJ[:, 0] + 30.0
+    with pytest.raises(CalibrationError, match="degenerate image: the image points lie on a "
+                                               "line"):
+        calibrate(P, IJ)
+
+
+@pytest.mark.parametrize("which", ["P", "IJ"])
+def test_coordinates_too_large_for_double_precision_are_refused(which):
+    # P = 1e300 used to end in scipy's "Encountering floating point overflow", IJ = 1e300
+    # in a "rank-deficient" system: the solver multiplies and squares the coordinates.
+    P, IJ = exact_data()
+    data = {"P": P, "IJ": IJ}
+    data[which][[3, 8]] *= 1e300
+    with pytest.raises(CalibrationError, match=rf"^{which} has values beyond 1e\+50 in "
+                                               r"magnitude at row\(s\) \[3, 8\]"):
+        calibrate(data["P"], data["IJ"])
+
+
+def test_points_too_close_together_for_double_precision_are_refused():
+    P, IJ = exact_data()
+    with pytest.raises(CalibrationError, match=r"^the calibration points span only [\d.]+e-30\d "
+                                               r"m: too close together"):
+        calibrate(P * 1e-300, IJ)

@@ -103,15 +103,16 @@ def test_calibration_recovers_any_camera_from_exact_data(view):
 def test_calibration_with_noise_is_a_camera_or_an_error(view, sigma):
     # With noise the linear solve is no longer exact. Whatever it returns must still be a
     # camera with every point in front; with few points, much noise or a near-affine
-    # view the estimate may leave points behind it or fit worse than no camera at all,
-    # and then it is an error.
+    # view the estimate may leave points behind it, fit worse than no camera at all, or
+    # leave its centre undetermined by the noise, and then it is an error.
     camera, P, rng = view
     IJ = camera.project(P) + rng.normal(0.0, sigma, (len(P), 2))
     try:
         result = calibrate(P, IJ)
     except CalibrationError as e:
         assert one_line(str(e)), str(e)
-        assert "in front of it" in str(e) or "more than their spread" in str(e), str(e)
+        assert any(reason in str(e) for reason in (
+            "in front of it", "more than their spread", "centre is not determined")), str(e)
         return
     p = result.params
     assert np.isclose(np.linalg.norm(p.a), 1.0, rtol=1e-12)
