@@ -2,6 +2,7 @@
 
 import csv
 import math
+import sys
 from array import array
 from pathlib import Path
 
@@ -11,18 +12,31 @@ from vservo.cli.output import print_json, print_table
 from vservo.diagrams.puma import RunCalibration
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scenario_types import PumaCalibrationScenario, PumaHybridScenario
-from vservo.systems.calibration import calibrate
+from vservo.systems.calibration import CENTRE_SD_LIMIT, calibrate
 
 __all__ = ["register", "read_points_csv", "COLUMNS"]
 
 COLUMNS = ("x", "y", "z", "I", "J")
 """Header of a calibration CSV: world point (m) and its image coordinates (pixels)."""
 
+CONDITIONING_HELP = (
+    "Every result is judged against the noise it shows: the reprojection residual implies "
+    "an image noise, the least squares carries it to the camera centre, and a centre whose "
+    f"uncertainty (1 sigma) exceeds {100 * CENTRE_SD_LIMIT:g} % of its distance from the "
+    "points is refused (exit 1; beyond that the linear estimate's error outgrows its "
+    "stated uncertainty): nearly coplanar, nearly collinear or too few points, or too much "
+    "noise. Above half of it the result carries a warning (on stderr and in the JSON's "
+    "'warnings'; exit 0). The figures are printed, and are the JSON's 'conditioning'.")
+"""The rule of the calibration's conditioning, for the command's help."""
+
 
 def register(sub) -> None:
     """Add the ``calibrate`` command."""
     p = sub.add_parser("calibrate", help="calibrate a camera (CH eq. 9-12): from a scenario's "
-                       "calibration motion, or from your own points (--points FILE.csv)")
+                       "calibration motion, or from your own points (--points FILE.csv)",
+                       description="Calibrate a camera by CH's linear method (CH eq. 9-12), "
+                       "from a scenario's calibration motion or from your own points.",
+                       epilog=CONDITIONING_HELP)
     p.add_argument("scenario", metavar="SCENARIO", nargs="?", default=None,
                    help="a scenario with a calibration motion (puma-calibration, puma-hybrid)")
     p.add_argument("--set", dest="overrides", action="append", default=[],
@@ -181,19 +195,33 @@ def _report(estimate: dict, truth: dict | None, errors: dict | None, args) -> in
         out["truth"], out["errors"] = truth, errors
     if args.json:
         print_json(out)
-        return 0
+    else:
+        _print_text(estimate, truth, errors)
+    for warning in estimate["warnings"]:
+        print(f"vservo: warning: {warning}", file=sys.stderr)
+    return 0
+
+
+def _print_text(estimate: dict, truth: dict | None, errors: dict | None) -> None:
+    """Print the estimate as a table and its diagnostics as sentences."""
     rows = [[k, np.round(estimate[k], 6).tolist() if isinstance(estimate[k], list)
              else estimate[k], "" if truth is None or k not in truth
              else np.round(truth[k], 6).tolist() if isinstance(truth[k], list) else truth[k]]
             for k in ("H", "V", "a", "C_H", "C_V", "C_a", "C")]
     print_table(rows, headers=("", "estimate", "truth" if truth else ""))
+    c = estimate["conditioning"]
     print(f"normalised by {estimate['normalised_by']}; {estimate['points']} points; "
           f"reprojection RMS {estimate['reprojection_rms_px']:.3f} px; condition number "
           f"{estimate['condition_number']:.3g}")
-    print(f"I and J systems disagree on a by {estimate['a_disagreement_deg']:.3f} deg and on "
-          f"C_a by {estimate['C_a_disagreement']:.4g} m (CH section 3, issue 3)")
+    print(f"uncertainty (1 sigma, from the {c['noise_px']:.2f} px of image noise the residual "
+          f"implies): camera centre {1e3 * c['C_sd_m']:.1f} mm, "
+          f"{100 * c['C_sd_relative']:.2g} % of its distance {c['distance_m']:.3g} m (refused "
+          f"above {100 * CENTRE_SD_LIMIT:g} %); a {c['a_sd_deg']:.3f} deg; point cloud "
+          f"thickness {c['flatness']:.2g} of its extent")
+    print(f"I and J systems disagree on a by {estimate['a_disagreement_deg']:.3f} deg (the "
+          f"noise explains {c['a_disagreement_sd_deg']:.3f} deg) and on C_a by "
+          f"{estimate['C_a_disagreement']:.4g} m (CH section 3, issue 3)")
     if errors:
         print(f"errors: camera centre {1e3 * errors['camera_centre_m']:.2f} mm, a "
               f"{errors['a_angle_deg']:.3f} deg; the true camera reprojects the recorded "
               f"points with {errors['true_camera_reprojection_rms_px']:.3f} px RMS")
-    return 0

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from vservo.analysis.budget import without_causes
+from vservo.cli.main import main
 from vservo.diagrams.puma import (
     MakePumaCalibrationDiagram,
     RunCalibration,
@@ -14,6 +15,7 @@ from vservo.diagrams.puma import (
 from vservo.diagrams.puma_hybrid import plan_hybrid_task
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import true_robot_model
+from vservo.systems.calibration import CENTRE_SD_LIMIT, calibrate
 from vservo.systems.ch_projection import ch_depth, ch_parameters_from_camera, ch_project
 from vservo.systems.open_loop import ch_open_loop_point
 from vservo.systems.tool_ik import tool_ik
@@ -31,6 +33,10 @@ def test_rendered_calibration_recovers_the_camera(calibration_run):
     assert errors["a_angle_deg"] <= 0.5
     assert run.result.reprojection_rms_px <= 0.5
     assert run.result.points == 20
+    # Well determined by the noise it shows, and that uncertainty covers the error.
+    assert not run.result.warnings
+    assert run.result.conditioning.C_sd_relative < CENTRE_SD_LIMIT / 2
+    assert errors["camera_centre_m"] < 3 * run.result.conditioning.C_sd_m
     assert np.all(run.log.signals["visible"][:, 0] == 1.0), "the marker stays in view"
     P, IJ = run.points
     assert np.linalg.svd(P - P.mean(0), compute_uv=False)[2] > 0.02, "not coplanar"
@@ -58,6 +64,8 @@ def test_pixel_noise_is_seeded_and_degrades_the_fit():
     np.testing.assert_array_equal(a.points[1], b.points[1])
     assert not np.allclose(a.points[1], c.points[1])
     assert 0.1 < a.result.reprojection_rms_px < 0.6
+    assert not a.result.warnings and a.result.conditioning.C_sd_relative < CENTRE_SD_LIMIT / 2
+    assert a.errors()["camera_centre_m"] < 3 * a.result.conditioning.C_sd_m
     exact = RunCalibration(load_scenario("puma-calibration", ["simulation.camera=analytic"]))
     assert exact.result.reprojection_rms_px < 0.01
 
@@ -124,6 +132,7 @@ def test_calibrate_scenario_reports_truth_and_errors(vservo_json, tmp_path):
     assert set(data["errors"]) == {"camera_centre_m", "a_angle_deg",
                                    "true_camera_reprojection_rms_px"}
     assert data["errors"]["camera_centre_m"] < 0.05
+    assert data["warnings"] == [] and data["conditioning"]["C_sd_relative"] < CENTRE_SD_LIMIT
     np.testing.assert_allclose(data["truth"]["C"], [1.9, 0.6, 1.25])
     saved = tmp_path / "calibration.json"
     saved.write_text(json.dumps(data))
@@ -149,3 +158,63 @@ def test_calibrate_bad_csv_is_one_line(tmp_path, vservo, make, message):
     assert result.returncode == 1
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], result.stderr
+
+
+def issue_points(thickness_m=1e-5, sigma=0.5, seed=0):
+    """The issue's calibration points: 20 points with x = +-thickness_m, noisy pixels."""
+    truth = ch_parameters_from_camera(load_scenario("puma-calibration").camera)
+    rng = np.random.default_rng(seed)
+    P = np.column_stack([rng.choice([-thickness_m, thickness_m], 20),
+                         rng.uniform(-0.3, 0.3, 20), rng.uniform(0.2, 0.8, 20)])
+    return np.hstack([P, ch_project(P, truth).T + rng.normal(0.0, sigma, (20, 2))])
+
+
+def test_calibrate_refuses_nearly_coplanar_points_with_the_numbers(tmp_path, vservo):
+    # The issue: x = +-1e-5 m gave a camera centre 1.65 m off, 5.6 px RMS, exit 0.
+    path = write_csv(tmp_path / "flat.csv", issue_points())
+    result = vservo("calibrate", "--points", path)
+    assert result.returncode == 1 and not result.stdout, result.stdout
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith(f"vservo: error: {path}: the camera centre is not determined: "
+                           "its uncertainty is "), line
+    assert "(limit 5 %)" in line and "spread the points in depth" in line, line
+
+
+def calibrate_command(capsys, *args):
+    """Run ``vservo calibrate ARGS`` in this process: (exit code, stdout, stderr)."""
+    code = main(["calibrate", *map(str, args)])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_calibrate_reports_the_uncertainty(tmp_path, capsys):
+    rng = np.random.default_rng(3)
+    truth, P, IJ = camera_points(n=30, seed=3)
+    path = write_csv(tmp_path / "points.csv", np.hstack([P, IJ + rng.normal(0, 0.3, IJ.shape)]))
+    code, out, err = calibrate_command(capsys, "--points", path, "--json")
+    assert code == 0 and not err, err
+    data = json.loads(out)
+    c = data["conditioning"]
+    assert data["warnings"] == [] and 0.2 < c["noise_px"] < 0.4
+    assert 0 < c["C_sd_relative"] < CENTRE_SD_LIMIT / 2
+    assert np.linalg.norm(np.subtract(data["C"], truth.C)) < 4 * c["C_sd_m"]
+    code, out, err = calibrate_command(capsys, "--points", path)
+    assert code == 0 and not err, err
+    assert (f"uncertainty (1 sigma, from the {c['noise_px']:.2f} px of image noise the "
+            f"residual implies): camera centre {1e3 * c['C_sd_m']:.1f} mm, "
+            f"{100 * c['C_sd_relative']:.2g} % of its distance {c['distance_m']:.3g} m "
+            "(refused above 5 %)") in out, out
+    assert f"the noise explains {c['a_disagreement_sd_deg']:.3f} deg" in out, out
+
+
+def test_calibrate_warns_of_a_marginal_calibration(tmp_path, capsys):
+    rows = issue_points(thickness_m=0.05, sigma=0.5)  # a 10 cm slab: determined, barely
+    result = calibrate(rows[:, :3], rows[:, 3:])
+    assert CENTRE_SD_LIMIT / 2 < result.conditioning.C_sd_relative <= CENTRE_SD_LIMIT
+    assert result.warnings and result.warnings[0].startswith("marginal calibration")
+    path = write_csv(tmp_path / "marginal.csv", rows)
+    for json_output in ([], ["--json"]):
+        code, out, err = calibrate_command(capsys, "--points", path, *json_output)
+        assert code == 0, err
+        assert err.splitlines() == [f"vservo: warning: {w}" for w in result.warnings]
+    assert json.loads(out)["warnings"] == list(result.warnings)
