@@ -54,7 +54,7 @@ AXES = ("a_x", "a_y", "a_z")
 
 CENTRE_SD_LIMIT = 0.05
 """Largest uncertainty of the camera centre, 1 sigma over its distance from the points,
-that :func:`calibrate` accepts. Measured over 3000 noisy calibrations: below it the
+that :func:`calibrate` accepts. Measured over 3300 noisy calibrations: below it the
 actual error is what the covariance says (median ratio 0.8-1.4); above it the linear
 estimate's bias takes over (the error 1.8-2.2 times the stated uncertainty in the
 median, its 95th percentile 40-70 % of the distance). Above half of it a result carries
