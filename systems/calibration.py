@@ -391,8 +391,8 @@ def _unit_covariance(W: np.ndarray, g: np.ndarray) -> np.ndarray:
     An error e_m in the I (or J) of row m moves that row's residual by -g_m e_m, with
     g_m = P_m.a' - C'_a (the row of CH eq. 9 differentiated by I), so to first order
     x moves by W^+ diag(g) e and, for independent errors of 1 px,
-    Cov x = W^+ diag(g^2) W^+T. W^+ comes from the SVD of the column-scaled W (its
-    12 x 12 R, :func:`_right_svd`).
+    Cov x = W^+ diag(g^2) W^+T. W^+ comes from the SVD of the column-scaled W (of the
+    small R of its QR, :func:`_right_svd`).
     """
     scale = np.linalg.norm(W, axis=0)
     W = W / scale
@@ -429,7 +429,7 @@ def _single_system(W: np.ndarray, B: np.ndarray, P: np.ndarray, k: int, name: st
     warnings = () if not behind.size else (
         f"the {name} system alone (CH eq. 10-12) does not have "
         f"{_listed(behind, name_point, 'point')} of {len(P)} in front of its camera: the "
-        f"points do not determine a camera for it alone (too few independent points, or "
+        "points do not determine a camera for it alone (too few independent points, or "
         f"too much image noise), so a_from_{name} and the I/J comparison are rough; the "
         "estimate is the joint solve",)
     J_a = _direction_jacobian(a_prime, [3, 4], others, 7)

@@ -299,7 +299,7 @@ def flattened(thickness_m, n=20, seed=0, sigma=0.5):
 @pytest.mark.parametrize("seed", range(4))
 def test_nearly_coplanar_noisy_points_are_refused_with_the_numbers(thickness_m, seed):
     # The issue: x = +-1e-5 m and 0.5 px gave a camera centre 1.65 m off, exit 0. Even
-    # +-1 cm (a 2 cm slab seen almost face-on from 2 m) leaves the centre undetermined
+    # +-1 cm (a 2 cm slab seen from 2 m) leaves the centre undetermined
     # at this noise: the slab's depth moves the image by about a pixel.
     P, IJ = flattened(thickness_m, seed=seed)
     with pytest.raises(CalibrationError) as info:
@@ -328,6 +328,7 @@ def test_nearly_coplanar_exact_points_still_give_the_exact_camera():
     assert result.conditioning.C_sd_m < 1e-6 and not result.warnings
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("depth, flagged", [((1.5, 1.8), 0.1), ((1.0, 2.5), 0.0)])
 def test_well_spread_noisy_clouds_are_never_refused(depth, flagged):
     # 20 points filling the view, 0.5 px. 1.5-1.8 m deep is the stock calibration's
@@ -344,6 +345,7 @@ def test_well_spread_noisy_clouds_are_never_refused(depth, flagged):
     assert np.mean(np.array(relative) > CENTRE_SD_LIMIT / 2) <= flagged
 
 
+@pytest.mark.slow
 def test_the_reported_uncertainty_is_the_scatter_of_the_estimates():
     # One layout, 400 noise draws: the spread of C, of a and of the I/J angle over the
     # draws against what each result reports (first-order covariance of CH eq. 11 with
