@@ -20,4 +20,5 @@ __all__ = [
     "schema_docs",
     "servo_loop",
     "snapshot",
+    "yaml_input",
 ]

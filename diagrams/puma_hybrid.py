@@ -16,7 +16,6 @@ idealisation that ``vservo analyze`` linearises).
 """
 
 import dataclasses as dc
-import json
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +39,7 @@ from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import PumaHybridScenario
 from vservo.diagrams.scene import fault_plan, initial_positions, noise_seed, robot_parameters
 from vservo.diagrams.servo_loop import LoopSetting, export_loop_outputs
+from vservo.diagrams.yaml_input import read_yaml
 from vservo.systems.camera import CameraConfig
 from vservo.systems.ch_projection import (
     CHParameters,
@@ -78,18 +78,26 @@ FINAL_HOLD_S = 0.5
 
 
 def load_calibration(path) -> CHParameters:
-    """Read H, V, a, C_H, C_V, C_a from a JSON file written by ``vservo calibrate --json``."""
+    """Read H, V, a, C_H, C_V, C_a from a JSON file written by ``vservo calibrate --json``.
+
+    The JSON is read as the YAML it also is: a key given twice is an error naming both
+    lines, and every parameter must be finite.
+    """
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
-        return CHParameters(H=np.array(data["H"], float), V=np.array(data["V"], float),
-                            a=np.array(data["a"], float), C_H=float(data["C_H"]),
-                            C_V=float(data["C_V"]), C_a=float(data["C_a"]))
+        data = read_yaml(path.read_text())
+        params = CHParameters(H=np.array(data["H"], float), V=np.array(data["V"], float),
+                              a=np.array(data["a"], float), C_H=float(data["C_H"]),
+                              C_V=float(data["C_V"]), C_a=float(data["C_a"]))
     except FileNotFoundError:
         raise ValueError(f"{path}: no such calibration file") from None
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
+    except (KeyError, TypeError, ValueError) as e:  # a YamlInputError too
         raise ValueError(f"{path}: not a calibration (JSON with H, V, a, C_H, C_V, C_a): "
                          f"{e}") from None
+    for name, value in params.as_dict().items():
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"{path}: {name}: must be finite, got {value}")
+    return params
 
 
 @dc.dataclass
@@ -121,18 +129,14 @@ def plan_hybrid_task(scenario: PumaHybridScenario, camera: CHParameters,
     Raises
     ------
     ValueError
-        If the target pixel is outside the image, the distance puts it behind the camera,
-        or the tool cannot reach the target or the ray (outside the workspace).
+        If the scenario does not check (a ScenarioError naming the key: a target pixel
+        outside the image, a distance behind the camera), the camera is not finite, or
+        the tool cannot reach the target or the ray (outside the workspace).
 
     """
-    hybrid, cam = scenario.hybrid, scenario.camera
+    check_scenario(scenario, PumaHybridScenario)
+    hybrid = scenario.hybrid
     I, J = hybrid.target_px
-    if not (0 <= I <= cam.width - 1 and 0 <= J <= cam.height - 1):
-        raise ValueError(f"hybrid.target_px ({I:g}, {J:g}) is outside the "
-                         f"{cam.width} x {cam.height} image")
-    if not hybrid.distance_m > 0:
-        raise ValueError(f"hybrid.distance_m = {hybrid.distance_m:g} m puts the target "
-                         "behind the camera")
     model = model or puma_controller_model(scenario)
     frame = robot_parameters(scenario).tool_frame
     q0 = initial_positions(scenario)

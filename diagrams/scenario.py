@@ -1,27 +1,33 @@
 """Scenario loading: built-in or user YAML files, ``--set`` overrides, presets, checking.
 
-A scenario file is loaded untyped first, so that ``--set dotted.key=value`` overrides
-and camera presets can be merged into it; the merged data is then checked against the
-schema its ``kind`` names (every key known, every value of the right type, with the
-key and the file named in the message), handed to Drake's ``yaml_load_typed``, and
-finally checked for meaning by the schema's ``validate``. A scenario changed in Python
-is checked the same way, with the same messages, by :func:`check_scenario` (which every
-diagram factory calls) and by :func:`replace`.
+A scenario file is loaded untyped first (:mod:`vservo.diagrams.yaml_input`: a repeated
+key, an alias bomb, a value that contains itself are errors), so that ``--set
+dotted.key=value`` overrides and camera presets can be merged into it; the merged data
+is then checked against the schema its ``kind`` names (every key known, every value of
+the right type), handed to Drake's ``yaml_load_typed``, and finally checked for meaning
+by the schema's ``validate`` (every number finite and in its field's range, then the
+relations between fields). A message names the key, quotes at most a short excerpt of a
+value, and is blamed on what gave the value: ``--set camera.cx=.nan: camera.cx: ...``,
+or the file. A scenario changed in Python is checked the same way, with the same
+messages, by :func:`check_scenario` (which every diagram factory calls) and by
+:func:`replace`, which takes the keys of ``--set``.
 """
 
-import copy
+import collections.abc
 import dataclasses as dc
+import os
 import re
-import reprlib
 import types
 import typing
 from pathlib import Path
 
-import yaml
+import numpy as np
 from pydrake.common.yaml import yaml_dump, yaml_dump_typed, yaml_load, yaml_load_typed
 
 from vservo.diagrams.scenario_types import SCENARIO_KINDS, Scenario
+from vservo.diagrams.yaml_input import YamlInputError, read_yaml
 from vservo.models import MODELS_DIR
+from vservo.systems.fields import FieldError, excerpt
 
 __all__ = [
     "ScenarioError",
@@ -36,7 +42,9 @@ __all__ = [
     "dump_scenario",
     "schema_keys",
     "check_scenario",
+    "require_scenario",
     "replace",
+    "MAX_FILE_BYTES",
 ]
 
 SCENARIOS_DIR = MODELS_DIR / "scenarios"
@@ -44,6 +52,9 @@ SCENARIOS_DIR = MODELS_DIR / "scenarios"
 
 CAMERAS_DIR = MODELS_DIR / "cameras"
 """Folder of the built-in camera presets."""
+
+MAX_FILE_BYTES = 1_000_000
+"""The largest scenario file read (a built-in one is about 3 kB)."""
 
 
 class ScenarioError(ValueError):
@@ -54,8 +65,7 @@ def list_scenarios() -> list[tuple[str, str]]:
     """Return (name, description) of every built-in scenario, sorted by name."""
     out = []
     for path in sorted(SCENARIOS_DIR.glob("*.yaml")):
-        data = yaml_load(filename=str(path))
-        out.append((path.stem, str(data.get("description", ""))))
+        out.append((path.stem, str(_read_mapping(path).get("description", ""))))
     return out
 
 
@@ -64,18 +74,21 @@ def list_camera_presets() -> list[str]:
     return sorted(p.stem for p in CAMERAS_DIR.glob("*.yaml"))
 
 
-def _scenario_path(name_or_path: str) -> Path:
-    builtin = SCENARIOS_DIR / f"{name_or_path}.yaml"
-    if builtin.is_file():
-        return builtin
+def _scenario_path(name_or_path) -> Path:
+    if not isinstance(name_or_path, str | os.PathLike):
+        raise ScenarioError("a scenario is a built-in name or a path to a YAML file, got "
+                            f"{excerpt(name_or_path)}")
+    name_or_path = os.fspath(name_or_path)
+    builtin = {path.stem: path for path in SCENARIOS_DIR.glob("*.yaml")}
+    if name_or_path in builtin:
+        return builtin[name_or_path]
     path = Path(name_or_path)
     if path.suffix in (".yaml", ".yml") or "/" in name_or_path:
         if not path.is_file():
-            raise ScenarioError(f"{name_or_path}: no such scenario file")
+            raise ScenarioError(f"{_shown(name_or_path)}: no such scenario file")
         return path
-    names = ", ".join(n for n, _ in list_scenarios())
-    raise ScenarioError(f"unknown scenario '{name_or_path}' (built-in: {names}; "
-                        "or give a path to a .yaml file)")
+    raise ScenarioError(f"unknown scenario {excerpt(name_or_path)} (built-in: "
+                        f"{', '.join(sorted(builtin))}; or give a path to a .yaml file)")
 
 
 def load_scenario(name_or_path: str, overrides: typing.Sequence[str] = ()) -> Scenario:
@@ -107,57 +120,45 @@ def load_scenario(name_or_path: str, overrides: typing.Sequence[str] = ()) -> Sc
 
     """
     path = _scenario_path(name_or_path)
+    overrides = _override_texts(overrides)
     data = _read_mapping(path)
     if data.get("name", None) in (None, "") and path.parent == SCENARIOS_DIR:
         data["name"] = path.stem
-    return scenario_from_data(data, overrides, source=str(path))
+    return _build(data, overrides, str(path), blame_sets=True)
 
 
 def _read_mapping(path: Path) -> dict:
     """Return the mapping a YAML scenario file holds, or raise a one-line ScenarioError.
 
     The file is decoded as UTF-8 (a byte-order mark is allowed); YAML errors give the
-    line and column of the problem. Root keys starting with ``_`` are dropped, as Drake's
-    ``yaml_load`` does (YAML anchors and templates).
+    line and column of the problem, a repeated key both lines. Root keys starting with
+    ``_`` are dropped, as Drake's ``yaml_load`` does (YAML anchors and templates).
     """
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise ScenarioError(f"{path}: {size} bytes is too large for a scenario file (at "
+                            f"most {MAX_FILE_BYTES})")
     try:
         text = path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as e:
         raise ScenarioError(f"{path}: not a UTF-8 text file (byte {e.start} is "
                             f"{e.object[e.start]:#04x})") from None
     try:
-        data = yaml_load(data=text, private=True) if text.strip() else None
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"{path}: not valid YAML {_yaml_problem(e, text)}") from None
+        data = read_yaml(text)
+    except YamlInputError as e:
+        raise ScenarioError(f"{path}: {e}") from None
     if data is None:
         raise ScenarioError(f"{path}: empty scenario file (a scenario is a mapping of keys "
                             "to values, starting with kind:)")
     if not isinstance(data, dict):
-        what = "a list" if isinstance(data, list) else reprlib.repr(data)
+        what = "a list" if isinstance(data, list) else excerpt(data)
         raise ScenarioError(f"{path}: a scenario must be a mapping of keys to values, "
                             f"got {what}")
     for key in data:
         if not isinstance(key, str):
-            raise ScenarioError(f"{path}: {reprlib.repr(key)}: unknown key (a scenario's "
+            raise ScenarioError(f"{path}: {excerpt(key)}: unknown key (a scenario's "
                                 "keys are text)")
     return {k: v for k, v in data.items() if not k.startswith("_")}
-
-
-def _yaml_problem(error: yaml.YAMLError, text: str) -> str:
-    """'at line L, column C: problem (context at line L', column C')' of a PyYAML error."""
-    if isinstance(error, yaml.reader.ReaderError):  # a character YAML does not allow
-        start = text.rfind("\n", 0, error.position) + 1
-        line, column = text.count("\n", 0, start), error.position - start
-        problem, context = str(error).splitlines()[0], ""
-    elif isinstance(error, yaml.MarkedYAMLError) and error.problem_mark is not None:
-        line, column = error.problem_mark.line, error.problem_mark.column
-        problem, context, where = error.problem, "", error.context_mark
-        if error.context:
-            at = f" at line {where.line + 1}, column {where.column + 1}" if where else ""
-            context = f" ({error.context}{at})"
-    else:
-        return f": {str(error).splitlines()[0]}"
-    return f"at line {line + 1}, column {column + 1}: {' '.join(problem.split())}{context}"
 
 
 def scenario_from_data(data: dict, overrides: typing.Sequence[str] = (), *,
@@ -173,25 +174,48 @@ def scenario_from_data(data: dict, overrides: typing.Sequence[str] = (), *,
     source : str
         Where the data came from, for messages.
 
+    Raises
+    ------
+    ScenarioError
+        One line naming the key, blamed on ``source``.
+
     """
+    return _build(data, overrides, source, blame_sets=False)
+
+
+def _build(data, overrides, source: str, *, blame_sets: bool) -> Scenario:
+    """:func:`scenario_from_data`, and how its errors are blamed.
+
+    With ``blame_sets`` (the command's overrides) a value's error is blamed on the
+    ``--set`` that gave the value, else on ``source``.
+    """
+    overrides = _override_texts(overrides)
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: a scenario must be a mapping of keys to values")
-    data = yaml_load(data=yaml_dump(data)) if data else {}
+    try:
+        data = _plain(data)
+    except RecursionError:
+        raise ScenarioError(f"{source}: its values are nested too deeply") from None
     kind = data.get("kind")
     if not isinstance(kind, str) or kind not in SCENARIO_KINDS:
         known = ", ".join(SCENARIO_KINDS)
-        problem = "missing" if kind is None else f"unknown scenario kind {kind!r}"
+        problem = "missing" if kind is None else f"unknown scenario kind {excerpt(kind)}"
         raise ScenarioError(f"{source}: kind: {problem} (known: {known})")
     schema = SCENARIO_KINDS[kind]
-    for text in overrides:
-        _apply_override(data, schema, text, source)
-    _resolve_camera_preset(data, source)
-    checked = _check(data, schema, "", source)
-    scenario = yaml_load_typed(schema=schema, data=yaml_dump(checked))
+    given = [(_apply_override(data, schema, text), _set_label(text)) for text in overrides]
+    if not blame_sets:
+        given = []
     try:
+        if data.get("kind") != kind:
+            raise FieldError("kind", f"cannot be changed from {kind!r} (it selects the schema)")
+        _resolve_camera_preset(data)
+        checked = _check(data, schema, "")
+        scenario = yaml_load_typed(schema=schema, data=yaml_dump(checked))
         scenario.validate()
-    except ValueError as e:  # ScenarioValueError (names the key), or CameraConfig's own
-        raise ScenarioError(f"{source}: {e}") from None
+    except ScenarioError:  # a camera preset's file
+        raise
+    except ValueError as e:  # a FieldError names the key
+        raise ScenarioError(f"{_blamed(e, given, source)}: {e}") from None
     return scenario
 
 
@@ -207,8 +231,15 @@ def dump_scenario(scenario: Scenario) -> str:
 
 def apply_overrides(scenario: Scenario, overrides: typing.Sequence[str]) -> Scenario:
     """Return a copy of ``scenario`` with ``dotted.key=value`` overrides applied and checked."""
-    return scenario_from_data(scenario_to_data(scenario), overrides,
-                              source=f"scenario '{scenario.name}'")
+    require_scenario(scenario, "apply_overrides")
+    return scenario_from_data(_plain(scenario), overrides, source=_source(scenario))
+
+
+def require_scenario(value, caller: str) -> None:
+    """Raise ScenarioError, naming ``caller``, unless ``value`` is a scenario of some kind."""
+    if not isinstance(value, tuple(SCENARIO_KINDS.values())):
+        raise ScenarioError(f"{caller}: expected a scenario (load_scenario gives one), got "
+                            f"{excerpt(value)}")
 
 
 def check_scenario(scenario, kind: type | None = None) -> None:
@@ -225,18 +256,20 @@ def check_scenario(scenario, kind: type | None = None) -> None:
     ------
     ScenarioError
         One line naming the field: a wrong type (``controller.K: must be a list, got
-        120.0``) or a meaningless value (``timing.T_v: must be a whole multiple of T_c``).
+        120.0``), a number that is not finite or outside its range (``camera.cx: must be a
+        finite number, got nan``) or a meaningless value (``timing.T_v: must be a whole
+        multiple of T_c``).
 
     """
+    require_scenario(scenario, "check_scenario")
     if kind is not None and not isinstance(scenario, kind):
         raise ScenarioError(f"expected a {kind.__name__} (kind '{_kind_of(kind)}'), got "
                             f"{type(scenario).__name__}")
-    source = f"scenario '{getattr(scenario, 'name', '')}'"
-    _check_instance(scenario, type(scenario), "", source)
     try:
+        _check_instance(scenario, type(scenario), "")
         scenario.validate()
-    except ValueError as e:  # ScenarioValueError (names the key), or CameraConfig's own
-        raise ScenarioError(f"{source}: {e}") from None
+    except ValueError as e:  # a FieldError names the key
+        raise ScenarioError(f"{_source(scenario)}: {e}") from None
 
 
 def replace(scenario: Scenario, changes: typing.Mapping[str, object]) -> Scenario:
@@ -247,13 +280,15 @@ def replace(scenario: Scenario, changes: typing.Mapping[str, object]) -> Scenari
     scenario : Scenario
         The scenario (not modified).
     changes : mapping
-        ``{"timing.T_v": 0.005, "controller.K": [100.0, 100.0]}``: the keys of ``--set``,
-        the values as Python objects.
+        ``{"timing.T_v": 0.005, "controller.K[0]": 100.0}``: the keys of ``--set`` (list
+        items as ``key[i]``), the values as Python objects (numbers, lists, NumPy arrays,
+        whole sections such as a ``CameraConfig``).
 
     Raises
     ------
     ScenarioError
-        For an unknown key or a value the schema refuses, naming the key.
+        For an unknown key or a value the schema refuses, naming the key, with the
+        message ``--set`` gives.
 
     Examples
     --------
@@ -263,31 +298,97 @@ def replace(scenario: Scenario, changes: typing.Mapping[str, object]) -> Scenari
     0.005
 
     """
-    out = copy.deepcopy(scenario)
+    require_scenario(scenario, "replace")
+    wrong = "replace: changes must be a mapping of dotted keys to values, got"
+    if not isinstance(changes, collections.abc.Mapping):
+        raise ScenarioError(f"{wrong} {excerpt(changes)}")
+    for key in changes:
+        if not isinstance(key, str):
+            raise ScenarioError(f"{wrong} key {excerpt(key)}")
+    data, source = _plain(scenario), _source(scenario)
     for key, value in changes.items():
-        node, parts = out, key.split(".")
-        for i, part in enumerate(parts):
-            fields = _fields(type(node))
-            here = ".".join(parts[:i + 1])
-            if fields is None or part not in fields:
-                known = ", ".join(fields) if fields else "none"
-                raise ScenarioError(f"scenario '{scenario.name}': {here}: unknown key "
-                                    f"(known here: {known})")
-            if i == len(parts) - 1:
-                setattr(node, part, copy.deepcopy(value))
-            else:
-                node = getattr(node, part)
-    check_scenario(out)
-    return out
+        try:
+            _assign(data, type(scenario), key, _plain(value))
+        except ValueError as e:
+            raise ScenarioError(f"{source}: {e}") from None
+    return scenario_from_data(data, source=source)
+
+
+def _source(scenario) -> str:
+    return f"scenario {excerpt(getattr(scenario, 'name', ''))}"
 
 
 def _kind_of(schema: type) -> str:
     return next((k for k, v in SCENARIO_KINDS.items() if v is schema), schema.__name__)
 
 
-def _check_instance(value, typ, key: str, source: str) -> None:
-    """Raise ScenarioError unless ``value`` (a Python object) has the schema type ``typ``."""
-    where = f"{source}: {key or '<top level>'}"
+def _override_texts(overrides) -> list[str]:
+    """The ``key=value`` texts of ``overrides``, or ScenarioError (a text, not a list of them)."""
+    wrong = "overrides must be a list of 'key=value' texts, got"
+    if isinstance(overrides, str):
+        raise ScenarioError(f"{wrong} the text {excerpt(overrides)}")
+    if not isinstance(overrides, collections.abc.Iterable):
+        raise ScenarioError(f"{wrong} {excerpt(overrides)}")
+    texts = list(overrides)
+    for text in texts:
+        if not isinstance(text, str):
+            raise ScenarioError(f"{wrong} {excerpt(text)}")
+    return texts
+
+
+def _plain(value):
+    """A copy of ``value`` as plain data, as YAML would give it.
+
+    Sections (dataclasses, Drake-bound structs) become dicts, tuples and NumPy arrays
+    lists, NumPy scalars Python numbers.
+    """
+    if dc.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dc.fields(value)}
+    if hasattr(type(value), "__fields__"):
+        return {f.name: _plain(getattr(value, f.name)) for f in type(value).__fields__}
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray | np.generic):
+        return value.tolist()
+    return value
+
+
+def _shown(text: str) -> str:
+    """``text`` as a message shows it: at most 80 characters, quoted if not printable."""
+    if not text.isprintable():
+        return excerpt(text)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _set_label(text: str) -> str:
+    """``--set key=value`` as a message shows it, quoted if not printable.
+
+    At most 80 characters, but the key whole (up to 200).
+    """
+    if len(text) > 80:
+        key, sep, value = text.partition("=")
+        text = key[:200] + sep + value[:max(10, 77 - len(key))] + "..."
+    return f"--set {text if text.isprintable() else repr(text)}"
+
+
+def _blamed(error: ValueError, given: list, source: str) -> str:
+    """What gave the value ``error`` names, for its message.
+
+    The last ``--set`` of its key, or of a key it was held against; else ``source``.
+    """
+    keys = getattr(error, "keys", ())
+    for set_key, label in reversed(given):
+        if any(a == b or b.startswith((f"{a}.", f"{a}["))
+               for key in keys for a, b in ((set_key, key), (key, set_key))):
+            return label
+    return source
+
+
+def _check_instance(value, typ, key: str) -> None:
+    """Raise FieldError unless ``value`` (a Python object) has the schema type ``typ``."""
+    where = key or "<top level>"
     origin = typing.get_origin(typ)
     if origin in (typing.Union, types.UnionType):
         if value is None:
@@ -296,43 +397,42 @@ def _check_instance(value, typ, key: str, source: str) -> None:
         origin = typing.get_origin(typ)
     if dc.is_dataclass(typ):
         if not isinstance(value, typ):
-            raise ScenarioError(f"{where}: must be a {typ.__name__}, got {value!r}")
+            raise FieldError(where, f"must be a {typ.__name__}, got {excerpt(value)}")
         for name, hint in _fields(typ).items():
-            _check_instance(getattr(value, name), hint, f"{key}.{name}" if key else name,
-                            source)
+            _check_instance(getattr(value, name), hint, f"{key}.{name}" if key else name)
         return
     if _fields(typ) is not None:
         if not isinstance(value, typ):
-            raise ScenarioError(f"{where}: must be a {typ.__name__}, got {value!r}")
+            raise FieldError(where, f"must be a {typ.__name__}, got {excerpt(value)}")
         return
     if origin is list:
         if not isinstance(value, list):
-            raise ScenarioError(f"{where}: must be a list, got {value!r}")
+            raise FieldError(where, f"must be a list, got {excerpt(value)}")
         (element,) = typing.get_args(typ)
         for i, item in enumerate(value):
-            _check_instance(item, element, f"{key}[{i}]", source)
+            _check_instance(item, element, f"{key}[{i}]")
         return
     if origin is dict:
         if not isinstance(value, dict):
-            raise ScenarioError(f"{where}: must be a mapping, got {value!r}")
+            raise FieldError(where, f"must be a mapping, got {excerpt(value)}")
         return
     ok = {bool: lambda v: isinstance(v, bool),
           float: lambda v: isinstance(v, int | float) and not isinstance(v, bool),
           int: lambda v: isinstance(v, int) and not isinstance(v, bool),
           str: lambda v: isinstance(v, str)}
     if typ in ok and not ok[typ](value):
-        raise ScenarioError(f"{where}: must be {_type_name(typ)}, got {value!r}")
+        raise FieldError(where, f"must be {_type_name(typ)}, got {excerpt(value)}")
 
 
-def _resolve_camera_preset(data: dict, source: str) -> None:
+def _resolve_camera_preset(data: dict) -> None:
     camera = data.get("camera")
     if not isinstance(camera, dict) or not camera.get("preset"):
         return
     known = list_camera_presets()
     if camera["preset"] not in known:  # checked by name: no path is built from it
-        raise ScenarioError(f"{source}: camera.preset: unknown camera preset "
-                            f"{camera['preset']!r} (known: {', '.join(known)})")
-    merged = yaml_load(filename=str(CAMERAS_DIR / f"{camera['preset']}.yaml"))
+        raise FieldError("camera.preset", f"unknown camera preset {excerpt(camera['preset'])}"
+                                          f" (known: {', '.join(known)})")
+    merged = _read_mapping(CAMERAS_DIR / f"{camera['preset']}.yaml")
     merged.update(camera)
     data["camera"] = merged
 
@@ -340,49 +440,58 @@ def _resolve_camera_preset(data: dict, source: str) -> None:
 _KEY = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
 
 
-def _apply_override(data: dict, schema: type, text: str, source: str) -> None:
+def _apply_override(data: dict, schema: type, text: str) -> str:
+    """Apply one ``--set key=value`` to scenario data; return its key."""
+    label = _set_label(text)
     key, sep, value_text = text.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise ScenarioError(f"--set {text!r}: expected dotted.key=value")
+        raise ScenarioError(f"{label}: expected dotted.key=value")
     try:
-        value = yaml_load(data=f"value: {value_text}")["value"] if value_text.strip() else ""
-    except Exception:
-        raise ScenarioError(f"--set {text!r}: the value is not valid YAML") from None
+        value = read_yaml(value_text, key=_shown(key), inline=True) if value_text.strip() else ""
+        _assign(data, schema, key, value)
+    except ValueError as e:  # YamlInputError, FieldError
+        raise ScenarioError(f"{label}: {e}") from None
+    return key
+
+
+def _assign(data: dict, schema: type, key: str, value) -> None:
+    """Set the dotted ``key`` (list items as ``name[i]``) of scenario data to ``value``.
+
+    Raises ValueError (a FieldError naming the key) for a malformed or unknown key, or an
+    index out of range.
+    """
     parts = key.split(".")
     malformed = [part for part in parts if not _KEY.fullmatch(part)]
     if malformed:
-        raise ScenarioError(f"--set {text!r}: malformed key part {malformed[0]!r}")
-    node, typ = data, schema
+        raise FieldError(_shown(key), f"malformed key part {excerpt(malformed[0])}")
+    node, typ, here = data, schema, ""
     for i, part in enumerate(parts):
         name, index = _KEY.fullmatch(part).groups()
-        fields = _fields(typ)
-        here = ".".join(parts[:i] + [name])
+        fields, named = _fields(typ), ".".join(parts[:i] + [name])
         if fields is None or name not in fields:
             known = ", ".join(fields) if fields else "none"
-            raise ScenarioError(f"{source}: --set {key}: unknown key '{here}' "
-                                f"(known here: {known})")
-        typ = fields[name]
-        last = i == len(parts) - 1
+            raise ValueError(f"unknown key {excerpt(named)} (known here: {known})")
+        if not isinstance(node, dict):  # the data holds something else than its schema
+            raise FieldError(here, f"is not a mapping, got {excerpt(node)}")
+        here = named
+        typ, last = fields[name], i == len(parts) - 1
         if index is None:
             if last:
                 node[name] = value
             else:
                 node = node.setdefault(name, {})
-                if not isinstance(node, dict):
-                    raise ScenarioError(f"{source}: --set {key}: '{here}' is not a mapping")
             continue
-        items = node.get(name)
-        element = _list_element_type(typ)
+        items, element, i_item = node.get(name, []), _list_element_type(typ), int(index)
         if element is None or not isinstance(items, list):
-            raise ScenarioError(f"{source}: --set {key}: '{here}' is not a list")
-        if int(index) >= len(items):
-            raise ScenarioError(f"{source}: --set {key}: index {index} is out of range "
-                                f"('{here}' has {len(items)} items)")
+            raise FieldError(f"{here}[{index}]", f"{here} is not a list")
+        if i_item >= len(items):
+            raise FieldError(f"{here}[{index}]", f"index out of range ({here} has "
+                                                 f"{len(items)} items)")
         if last:
-            items[int(index)] = value
+            items[i_item] = value
         else:
-            node, typ = items[int(index)], element
+            node, typ, here = items[i_item], element, f"{here}[{index}]"
 
 
 def schema_keys(schema: type, prefix: str = "") -> list[str]:
@@ -422,39 +531,42 @@ def _type_name(typ) -> str:
     return "a mapping"
 
 
-def _check(value, typ, key: str, source: str):
-    """Return ``value`` checked against ``typ`` (numbers coerced), or raise ScenarioError."""
-    where = f"{source}: {key or '<top level>'}"
+def _check(value, typ, key: str):
+    """Return ``value`` checked against ``typ`` (numbers coerced), or raise FieldError.
+
+    A number given for a text (an expression target's ``u: 220``) is its text.
+    """
+    where = key or "<top level>"
     origin = typing.get_origin(typ)
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(typ) if a is not type(None)]
         if value is None:
             return None
-        return _check(value, args[0], key, source)
+        return _check(value, args[0], key)
     fields = _fields(typ)
     if fields is not None:
         if not isinstance(value, dict):
-            raise ScenarioError(f"{where}: must be a mapping, got {value!r}")
+            raise FieldError(where, f"must be a mapping, got {excerpt(value)}")
         unknown = [k for k in value if k not in fields]
         if unknown:
-            name = unknown[0] if str(unknown[0]).isidentifier() else repr(unknown[0])
+            name = unknown[0] if str(unknown[0]).isidentifier() else excerpt(unknown[0])
             path = f"{key}.{name}" if key else name
-            raise ScenarioError(f"{source}: {path}: unknown key (known: {', '.join(fields)})")
-        return {k: _check(v, fields[k], f"{key}.{k}" if key else k, source)
-                for k, v in value.items()}
+            raise FieldError(path, f"unknown key (known: {', '.join(fields)})")
+        return {k: _check(v, fields[k], f"{key}.{k}" if key else k) for k, v in value.items()}
     if origin is list:
         if not isinstance(value, list):
-            raise ScenarioError(f"{where}: must be a list, got {value!r}")
+            raise FieldError(where, f"must be a list, got {excerpt(value)}")
         (element,) = typing.get_args(typ)
-        return [_check(v, element, f"{key}[{i}]", source) for i, v in enumerate(value)]
+        return [_check(v, element, f"{key}[{i}]") for i, v in enumerate(value)]
     if origin is dict:
         if not isinstance(value, dict):
-            raise ScenarioError(f"{where}: must be a mapping, got {value!r}")
+            raise FieldError(where, f"must be a mapping, got {excerpt(value)}")
         _, element = typing.get_args(typ)
-        return {str(k): _check(v, element, f"{key}.{k}", source) for k, v in value.items()}
+        return {str(k): _check(v, element, f"{key}.{k}") for k, v in value.items()}
+    number = isinstance(value, int | float) and not isinstance(value, bool)
     if typ is bool:
         if not isinstance(value, bool):
-            raise ScenarioError(f"{where}: must be true or false, got {value!r}")
+            raise FieldError(where, f"must be true or false, got {excerpt(value)}")
         return value
     if typ is float:
         if isinstance(value, str):
@@ -462,17 +574,19 @@ def _check(value, typ, key: str, source: str):
                 return float(value)
             except ValueError:
                 pass
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ScenarioError(f"{where}: must be {_type_name(typ)}, got {value!r}")
+        if not number:
+            raise FieldError(where, f"must be {_type_name(typ)}, got {excerpt(value)}")
         return float(value)
     if typ is int:
         if isinstance(value, float) and value.is_integer():
             return int(value)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{where}: must be {_type_name(typ)}, got {value!r}")
+        if not number or isinstance(value, float):
+            raise FieldError(where, f"must be {_type_name(typ)}, got {excerpt(value)}")
         return value
     if typ is str:
+        if number:
+            return str(value)
         if not isinstance(value, str):
-            raise ScenarioError(f"{where}: must be {_type_name(typ)}, got {value!r}")
+            raise FieldError(where, f"must be {_type_name(typ)}, got {excerpt(value)}")
         return value
     raise TypeError(f"scenario schema type {typ!r} at {key} is not supported")

@@ -2,20 +2,35 @@
 
 A scenario names its ``kind`` -- ``kelly``, ``puma-calibration`` or ``puma-hybrid`` --
 which selects its schema. Every field has a one-line docstring; units are SI unless the
-name says otherwise (``_deg``, ``_px``). Each schema's ``validate`` checks what types
-alone cannot, and names the offending key.
+name says otherwise (``_deg``, ``_px``). Every number's field declares the values it may
+take (``within(POSITIVE, 0.05)``, :mod:`vservo.systems.fields`), and a scenario's
+``validate`` checks all of them at once, finite and in range, before the relations between
+fields; every message names the offending key.
 """
 
 import dataclasses as dc
 import math
 
-from pydrake.systems.analysis import SimulatorConfig
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from vservo.diagrams.schema_docs import documented_schema
 from vservo.systems.camera import CameraConfig
+from vservo.systems.fields import (
+    ANY,
+    FRACTION,
+    NON_NEGATIVE,
+    POSITIVE,
+    SEED,
+    FieldError,
+    Range,
+    check_fields,
+    excerpt,
+    within,
+)
 from vservo.systems.kelly_camera import kelly_parameters_from_camera
 from vservo.systems.rendered_camera import RENDER_ENGINES
-from vservo.systems.robots import load_parameters
+from vservo.systems.robots import MODEL_NAMES, list_presets, load_parameters
+from vservo.systems.target import parse_time_expression
 
 __all__ = [
     "RobotConfig",
@@ -40,26 +55,30 @@ __all__ = [
 ]
 
 
-class ScenarioValueError(ValueError):
-    """A scenario value that its type allows but the model does not; names the key."""
+def _require(condition: bool, key: str, problem: str, also=()) -> None:
+    """Raise FieldError(key, problem) unless ``condition``.
 
-    def __init__(self, key: str, problem: str):
-        super().__init__(f"{key}: {problem}")
-        self.key = key
-
-
-def _require(condition: bool, key: str, problem: str) -> None:
+    ``also``: the keys of the other values the condition holds ``key``'s against.
+    """
     if not condition:
-        raise ScenarioValueError(key, problem)
+        raise FieldError(key, problem, also)
 
 
 def _require_length(values, n: int, key: str) -> None:
     _require(len(values) == n, key, f"needs {n} values, got {len(values)}")
 
 
-def _require_positive(values, key: str) -> None:
-    _require(all(math.isfinite(x) and x > 0 for x in values), key,
-             "every value must be positive and finite")
+def _parameters(model: str, preset: str, model_key: str, preset_key: str):
+    """The parameter set ``preset`` (empty: the default) of ``model``.
+
+    Raises FieldError naming the key that is wrong.
+    """
+    _require(model in MODEL_NAMES, model_key,
+             f"unknown model {excerpt(model)} (known: {', '.join(MODEL_NAMES)})")
+    known = list_presets(model)
+    _require(not preset or preset in known, preset_key, f"unknown preset {excerpt(preset)} "
+             f"of model '{model}' (known: {', '.join(known)})")
+    return load_parameters(model, preset or None)
 
 
 @documented_schema
@@ -71,25 +90,22 @@ class RobotConfig:
     """Robot model name (``cicese``, ``puma560``)."""
     preset: str = ""
     """Parameter set of the model; empty for the model's default."""
-    q0_deg: list[float] = dc.field(default_factory=list)
+    q0_deg: list[float] = within(ANY, factory=list)
     """Initial joint positions (deg)."""
-    qdot0_deg: list[float] = dc.field(default_factory=list)
+    qdot0_deg: list[float] = within(ANY, factory=list)
     """Initial joint velocities (deg/s); empty for rest."""
     viscous_friction: bool = True
     """Keep the published viscous friction (joint damping)."""
     coulomb_friction: bool = True
     """Add the published Coulomb friction, smoothed as fc tanh(qdot / coulomb_velocity)."""
-    coulomb_velocity: float = 0.05
+    coulomb_velocity: float = within(POSITIVE, 0.05)
     """Velocity scale of the smoothed Coulomb friction (rad/s)."""
     torque_limits: bool = True
     """Saturate the actuators at the published torque limits."""
 
     def validate(self, key: str = "robot") -> None:
         """Check the values against the robot model they name."""
-        try:
-            params = load_parameters(self.model, self.preset or None)
-        except ValueError as e:
-            raise ScenarioValueError(f"{key}.model", str(e)) from None
+        params = _parameters(self.model, self.preset, f"{key}.model", f"{key}.preset")
         n = params.num_joints
         _require_length(self.q0_deg, n, f"{key}.q0_deg")
         if self.qdot0_deg:
@@ -98,8 +114,8 @@ class RobotConfig:
         for i, x in enumerate(self.q0_deg):
             _require(math.degrees(lower[i]) <= x <= math.degrees(upper[i]), f"{key}.q0_deg",
                      f"joint {i + 1} = {x} deg is outside its limits "
-                     f"[{math.degrees(lower[i]):.1f}, {math.degrees(upper[i]):.1f}] deg")
-        _require_positive([self.coulomb_velocity], f"{key}.coulomb_velocity")
+                     f"[{math.degrees(lower[i]):.1f}, {math.degrees(upper[i]):.1f}] deg",
+                     also=(f"{key}.model", f"{key}.preset"))
 
 
 @documented_schema
@@ -107,16 +123,15 @@ class RobotConfig:
 class InnerLoopGains:
     """Gains of the inverse-dynamics joint-velocity loop (Kelly eq. 8-9), diagonal."""
 
-    Kp: list[float] = dc.field(default_factory=list)
+    Kp: list[float] = within(POSITIVE, factory=list)
     """Integral gain on z = integral of the velocity error (1/s^2)."""
-    Kv: list[float] = dc.field(default_factory=list)
+    Kv: list[float] = within(POSITIVE, factory=list)
     """Proportional gain on the velocity error (1/s)."""
 
     def validate(self, n: int, key: str = "inner_loop") -> None:
-        """Check sizes and signs against a robot of ``n`` joints."""
+        """Check sizes against a robot of ``n`` joints."""
         for name in ("Kp", "Kv"):
             _require_length(getattr(self, name), n, f"{key}.{name}")
-            _require_positive(getattr(self, name), f"{key}.{name}")
 
 
 @documented_schema
@@ -124,11 +139,11 @@ class InnerLoopGains:
 class TimingConfig:
     """The two rates of the loop: control period T_c and vision period T_v."""
 
-    T_c: float = 0.0025
+    T_c: float = within(Range(1e-6, why="a loop faster than 1 MHz is not simulated"), 0.0025)
     """Control (inner-loop) period (s)."""
-    T_v: float = 0.05
+    T_v: float = within(POSITIVE, 0.05)
     """Vision period: images are sampled and held this often (s)."""
-    latency_steps: int = 0
+    latency_steps: int = within(NON_NEGATIVE, 0)
     """Delay from an image's exposure to its use, in whole control periods."""
 
     @property
@@ -138,13 +153,12 @@ class TimingConfig:
 
     def validate(self, key: str = "timing") -> None:
         """Check that the periods fit together."""
-        _require_positive([self.T_c], f"{key}.T_c")
-        _require_positive([self.T_v], f"{key}.T_v")
         n = self.T_v / self.T_c
         _require(n >= 1 and abs(n - round(n)) < 1e-9, f"{key}.T_v",
-                 f"must be a whole multiple of T_c = {self.T_c} s (got T_v/T_c = {n:.6g})")
-        _require(0 <= self.latency_steps < round(n), f"{key}.latency_steps",
-                 f"must be in [0, T_v/T_c) = [0, {round(n)})")
+                 f"must be a whole multiple of T_c = {self.T_c} s (got T_v/T_c = {n:.6g})",
+                 also=(f"{key}.T_c",))
+        _require(self.latency_steps < round(n), f"{key}.latency_steps",
+                 f"must be in [0, T_v/T_c) = [0, {round(n)})", also=(f"{key}.T_c", f"{key}.T_v"))
 
 
 @documented_schema
@@ -152,26 +166,16 @@ class TimingConfig:
 class HealthLimits:
     """When a run counts as diverged, blind or saturated: its status (``ok`` otherwise)."""
 
-    max_feature_error_px: float = 1000.0
+    max_feature_error_px: float = within(POSITIVE, 1000.0)
     """Diverged when the true image of the marker is this far from the target (px)."""
-    joint_limit_margin_deg: float = 10.0
+    joint_limit_margin_deg: float = within(NON_NEGATIVE, 10.0)
     """Diverged when a joint passes its limit by more than this (deg)."""
-    max_joint_speed: float = 30.0
+    max_joint_speed: float = within(POSITIVE, 30.0)
     """Diverged when a joint moves faster than this (rad/s)."""
-    marker_lost_fraction: float = 0.1
+    marker_lost_fraction: float = within(FRACTION, 0.1)
     """Status ``marker_lost`` when more than this fraction of the images lack the marker."""
-    saturated_fraction: float = 0.05
+    saturated_fraction: float = within(FRACTION, 0.05)
     """Status ``saturated`` when the torque limits clip this fraction of the time or more."""
-
-    def validate(self, key: str) -> None:
-        """Check the thresholds are positive."""
-        _require_positive([self.max_feature_error_px, self.max_joint_speed],
-                          f"{key}.max_feature_error_px/max_joint_speed")
-        _require(math.isfinite(self.joint_limit_margin_deg) and self.joint_limit_margin_deg >= 0,
-                 f"{key}.joint_limit_margin_deg", "must be >= 0")
-        for name in ("marker_lost_fraction", "saturated_fraction"):
-            value = getattr(self, name)
-            _require(0 <= value <= 1, f"{key}.{name}", f"must be in [0, 1], got {value}")
 
 
 @documented_schema
@@ -179,7 +183,7 @@ class HealthLimits:
 class GarbageFrame:
     """One image the camera gets wrong."""
 
-    time_s: float = 0.0
+    time_s: float = within(NON_NEGATIVE, 0.0)
     """When: the image sampled at the first vision instant at or after this time (s)."""
     kind: str = "dark"
     """``dark`` (all black), ``bright`` (all white) or ``nan`` (a NaN feature)."""
@@ -195,19 +199,19 @@ class FaultConfig:
     the arm (zero desired velocity) until a feature arrives again.
     """
 
-    occlusions: list[list[float]] = dc.field(default_factory=list)
+    occlusions: list[list[float]] = within(NON_NEGATIVE, factory=list)
     """Time windows [start, end] in which the marker is hidden (s)."""
-    dropped_frame_rate: float = 0.0
+    dropped_frame_rate: float = within(Range(0.0, 1.0, high_open=True), 0.0)
     """Probability that an image is lost (drawn per image from ``seed``)."""
-    latency_jitter_steps: int = 0
+    latency_jitter_steps: int = within(NON_NEGATIVE, 0)
     """Up to this many extra control periods of latency per image (uniform, seeded)."""
-    encoder_noise_rad: float = 0.0
+    encoder_noise_rad: float = within(NON_NEGATIVE, 0.0)
     """Standard deviation of Gaussian noise on the encoder positions (rad)."""
     garbage_frames: list[GarbageFrame] = dc.field(default_factory=list)
     """Images the camera gets wrong."""
-    feature_timeout_s: float = 0.5
+    feature_timeout_s: float = within(POSITIVE, 0.5)
     """Time without a feature after which the controllers stop the arm (s)."""
-    seed: int = 0
+    seed: int = within(SEED, 0)
     """Seed of the dropped frames, the jitter and the encoder noise."""
 
     @property
@@ -218,21 +222,20 @@ class FaultConfig:
                     self.garbage_frames)
 
     def validate(self, key: str, timing: "TimingConfig") -> None:
-        """Check the windows, the rate, the jitter and the timeout."""
+        """Check the windows, the jitter against the timing, and the garbage frames' kinds."""
         for i, window in enumerate(self.occlusions):
             _require(len(window) == 2 and window[0] <= window[1], f"{key}.occlusions[{i}]",
-                     f"needs [start, end] with start <= end, got {window}")
-        _require(0 <= self.dropped_frame_rate < 1, f"{key}.dropped_frame_rate",
-                 f"must be in [0, 1), got {self.dropped_frame_rate}")
-        _require(self.latency_jitter_steps >= 0, f"{key}.latency_jitter_steps", "must be >= 0")
+                     f"needs [start, end] with start <= end, got {excerpt(window)}")
         _require(timing.latency_steps + self.latency_jitter_steps < timing.steps_per_image,
                  f"{key}.latency_jitter_steps", "latency plus jitter must stay below T_v/T_c = "
-                 f"{timing.steps_per_image}")
-        _require(self.encoder_noise_rad >= 0, f"{key}.encoder_noise_rad", "must be >= 0")
+                 f"{timing.steps_per_image}", also=("timing",))
         for i, frame in enumerate(self.garbage_frames):
             _require(frame.kind in ("dark", "bright", "nan"), f"{key}.garbage_frames[{i}].kind",
-                     f"must be 'dark', 'bright' or 'nan', got '{frame.kind}'")
-        _require_positive([self.feature_timeout_s], f"{key}.feature_timeout_s")
+                     f"must be 'dark', 'bright' or 'nan', got {excerpt(frame.kind)}")
+
+
+MAX_LOG_SAMPLES = 1e6
+"""The most samples a run logs (about 250 MB)."""
 
 
 @documented_schema
@@ -240,7 +243,7 @@ class FaultConfig:
 class SimulationConfig:
     """How a scenario is simulated and logged."""
 
-    duration: float = 10.0
+    duration: float = within(NON_NEGATIVE, 10.0)
     """Simulated time (s)."""
     camera: str = "rendered"
     """``rendered`` (RgbdSensor and the feature extractor) or ``analytic`` (projection)."""
@@ -249,7 +252,7 @@ class SimulationConfig:
     renderer: str = "auto"
     """Engine of the rendered camera: ``gl`` (RenderEngineGl, needs an X display or Xvfb),
     ``vtk`` (RenderEngineVtk), or ``auto`` (GL when it can run, else VTK)."""
-    log_period: float = 0.005
+    log_period: float = within(POSITIVE, 0.005)
     """Period of the logged signals (s)."""
     form: str = "fast"
     """``fast``: the loop's controller in one block per rate, for runs and sweeps;
@@ -259,27 +262,35 @@ class SimulationConfig:
     otherwise a run uses the reference form and says why."""
     health: HealthLimits = dc.field(default_factory=HealthLimits)
     """When the run's status is ``diverged``, ``marker_lost`` or ``saturated``."""
-    simulator: SimulatorConfig = dc.field(default_factory=lambda: SimulatorConfig(
-        integration_scheme="runge_kutta3", max_step_size=0.0025, use_error_control=False))
+    simulator: SimulatorConfig = within(
+        {"max_step_size": Range(1e-6, why="smaller fixed steps would run for hours"),
+         "accuracy": Range(0.0, 1.0, low_open=True),
+         "start_time": Range(0.0, 0.0, why="a scenario's times count from 0"),
+         "target_realtime_rate": NON_NEGATIVE},
+        factory=lambda: SimulatorConfig(integration_scheme="runge_kutta3",
+                                        max_step_size=0.0025, use_error_control=False))
     """Drake's integrator settings. The default, third-order Runge-Kutta at a fixed step of
     2.5 ms (the control period, over which the torque is constant), stays within 0.004 px
     of an error-controlled run at 1e-8 over 10 s of kelly-circle."""
 
     def validate(self, key: str = "simulation") -> None:
-        """Check the choices and the periods."""
-        _require(self.duration >= 0 and math.isfinite(self.duration), f"{key}.duration",
-                 "must be a finite number of seconds >= 0")
+        """Check the choices."""
         _require(self.camera in ("rendered", "analytic"), f"{key}.camera",
-                 f"must be 'rendered' or 'analytic', got '{self.camera}'")
+                 f"must be 'rendered' or 'analytic', got {excerpt(self.camera)}")
         _require(self.sampling in ("multirate", "continuous"), f"{key}.sampling",
-                 f"must be 'multirate' or 'continuous', got '{self.sampling}'")
+                 f"must be 'multirate' or 'continuous', got {excerpt(self.sampling)}")
         _require(self.renderer in RENDER_ENGINES, f"{key}.renderer",
-                 f"must be one of {', '.join(RENDER_ENGINES)}, got '{self.renderer}'")
-        _require_positive([self.log_period], f"{key}.log_period")
+                 f"must be one of {', '.join(RENDER_ENGINES)}, got {excerpt(self.renderer)}")
         _require(self.form in ("fast", "reference"), f"{key}.form",
-                 f"must be 'fast' or 'reference', got '{self.form}'")
-        self.health.validate(f"{key}.health")
-        _require_positive([self.simulator.max_step_size], f"{key}.simulator.max_step_size")
+                 f"must be 'fast' or 'reference', got {excerpt(self.form)}")
+        _require(self.duration <= MAX_LOG_SAMPLES * self.log_period, f"{key}.log_period",
+                 f"{self.log_period:g} s logs {self.duration / self.log_period:.3g} samples "
+                 f"in {self.duration:g} s (at most {MAX_LOG_SAMPLES:g})",
+                 also=(f"{key}.duration",))
+        schemes = GetIntegrationSchemes()
+        _require(self.simulator.integration_scheme in schemes,
+                 f"{key}.simulator.integration_scheme", f"must be one of {', '.join(schemes)}; "
+                 f"got {excerpt(self.simulator.integration_scheme)}")
 
 
 @documented_schema
@@ -287,17 +298,12 @@ class SimulationConfig:
 class CameraModelError:
     """How the controller's camera model differs from the true camera (Kelly eq. 5)."""
 
-    theta_deg: float = 0.0
+    theta_deg: float = within(ANY, 0.0)
     """Error of the camera rotation theta about the optical axis (deg)."""
-    alpha_scale: float = 1.0
+    alpha_scale: float = within(POSITIVE, 1.0)
     """Factor on the scale factors alpha_u, alpha_v."""
-    depth_scale: float = 1.0
+    depth_scale: float = within(POSITIVE, 1.0)
     """Factor on the camera distance o_C3."""
-
-    def validate(self, key: str) -> None:
-        """Check the factors are positive."""
-        _require_positive([self.alpha_scale], f"{key}.alpha_scale")
-        _require_positive([self.depth_scale], f"{key}.depth_scale")
 
 
 @documented_schema
@@ -307,9 +313,9 @@ class KellyController:
 
     law: str = "tanh"
     """``tanh`` (Kelly eq. 14-15) or ``linear`` (Kelly eq. 11-12)."""
-    K: list[float] = dc.field(default_factory=list)
+    K: list[float] = within(POSITIVE, factory=list)
     """Outer gain, diagonal: px/s for the tanh law, 1/s for the linear law."""
-    Gamma: list[float] = dc.field(default_factory=list)
+    Gamma: list[float] = within(POSITIVE, factory=list)
     """Slope of the tanh law, diagonal (1/px); unused by the linear law."""
     outer_loop: str = "held-feature"
     """``held-feature``: the law runs every T_c on the held image feature;
@@ -322,15 +328,12 @@ class KellyController:
     def validate(self, key: str = "controller") -> None:
         """Check the law, the gains and the discretisation."""
         _require(self.law in ("tanh", "linear"), f"{key}.law",
-                 f"must be 'tanh' or 'linear', got '{self.law}'")
+                 f"must be 'tanh' or 'linear', got {excerpt(self.law)}")
         _require_length(self.K, 2, f"{key}.K")
-        _require_positive(self.K, f"{key}.K")
         if self.law == "tanh":
             _require_length(self.Gamma, 2, f"{key}.Gamma")
-            _require_positive(self.Gamma, f"{key}.Gamma")
         _require(self.outer_loop in ("held-feature", "held-velocity"), f"{key}.outer_loop",
-                 f"must be 'held-feature' or 'held-velocity', got '{self.outer_loop}'")
-        self.camera_error.validate(f"{key}.camera_error")
+                 f"must be 'held-feature' or 'held-velocity', got {excerpt(self.outer_loop)}")
 
 
 @documented_schema
@@ -341,11 +344,11 @@ class TargetConfig:
     kind: str = "circle"
     """``circle``: centre + radius (sin t, cos t); ``static``: the point ``center_px``;
     ``expression``: the functions of t in ``u`` and ``v``."""
-    center_px: list[float] = dc.field(default_factory=lambda: [220.0, 220.0])
+    center_px: list[float] = within(ANY, factory=lambda: [220.0, 220.0])
     """Centre of the circle, or the static point (px)."""
-    radius_px: float = 55.0
+    radius_px: float = within(NON_NEGATIVE, 55.0)
     """Radius of the circle (px)."""
-    omega: float = 1.0
+    omega: float = within(ANY, 1.0)
     """Angular rate of the circle (rad/s)."""
     u: str = ""
     """u_d as an expression of t, e.g. ``220 + 55*sin(t)`` (kind ``expression``)."""
@@ -355,7 +358,8 @@ class TargetConfig:
     def validate_in_image(self, camera, key: str = "target") -> None:
         """Check that a static or circular target stays inside the image.
 
-        An expression's values are not checked (they are functions of time).
+        An expression's values are not checked (they are functions of time; at load
+        they are checked for being defined and finite at t = 0).
         """
         if self.kind == "expression":
             return
@@ -364,16 +368,22 @@ class TargetConfig:
         _require(reach <= u <= camera.width - 1 - reach and
                  reach <= v <= camera.height - 1 - reach, f"{key}.center_px",
                  f"the target ({u:g}, {v:g}) px" + (f" with radius {reach:g} px" if reach else "")
-                 + f" leaves the {camera.width} x {camera.height} image")
+                 + f" leaves the {camera.width} x {camera.height} image",
+                 also=(f"{key}.radius_px", f"{key}.kind", "camera"))
 
     def validate(self, key: str = "target") -> None:
         """Check the kind and its values."""
         _require(self.kind in ("circle", "static", "expression"), f"{key}.kind",
-                 f"must be 'circle', 'static' or 'expression', got '{self.kind}'")
+                 f"must be 'circle', 'static' or 'expression', got {excerpt(self.kind)}")
         _require_length(self.center_px, 2, f"{key}.center_px")
         if self.kind == "expression":
-            _require(bool(self.u.strip()), f"{key}.u", "needs an expression of t")
-            _require(bool(self.v.strip()), f"{key}.v", "needs an expression of t")
+            for axis in ("u", "v"):
+                text = getattr(self, axis)
+                _require(bool(text.strip()), f"{key}.{axis}", "needs an expression of t")
+                try:
+                    parse_time_expression(text)
+                except ValueError as e:
+                    raise FieldError(f"{key}.{axis}", str(e)) from None
 
 
 @documented_schema
@@ -411,15 +421,14 @@ class KellyScenario:
         return depth, depth
 
     def validate(self) -> None:
-        """Check every section."""
+        """Check every number, then every section."""
+        check_fields(self)
         self.robot.validate()
         _require(self.robot.model == "cicese", "robot.model",
                  "the Kelly scheme is for the planar arm 'cicese'")
         if self.controller.model_preset:
-            try:
-                load_parameters(self.robot.model, self.controller.model_preset)
-            except ValueError as e:
-                raise ScenarioValueError("controller.model_preset", str(e)) from None
+            _parameters(self.robot.model, self.controller.model_preset, "robot.model",
+                        "controller.model_preset")
         self.camera.validate()
         self.inner_loop.validate(2)
         self.controller.validate()
@@ -427,6 +436,7 @@ class KellyScenario:
         self.target.validate_in_image(self.camera)
         self.timing.validate()
         self.simulation.validate()
+        _validate_start_speed(self)
         self.faults.validate("faults", self.timing)
 
 
@@ -442,29 +452,25 @@ class KinematicError:
     counts.
     """
 
-    dh_length_sd_m: float = 0.0
+    dh_length_sd_m: float = within(NON_NEGATIVE, 0.0)
     """Standard deviation of the error of every DH length a and offset d of the true
     robot (m); 0 for the published table."""
-    dh_angle_sd_deg: float = 0.0
+    dh_angle_sd_deg: float = within(NON_NEGATIVE, 0.0)
     """Standard deviation of the error of every DH twist alpha and joint zero of the
     true robot (deg)."""
-    dh_seed: int = 0
+    dh_seed: int = within(SEED, 0)
     """Seed of the true robot's DH errors."""
-    encoder_count_scale: float = 0.0
+    encoder_count_scale: float = within(NON_NEGATIVE, 0.0)
     """Encoder resolution: one count is this many PUMA 560 counts (1: the Unimate
     controller's 1000/800/500 counts per motor revolution); 0 reads exact angles."""
-    joint_offsets_deg: list[float] = dc.field(default_factory=list)
+    joint_offsets_deg: list[float] = within(ANY, factory=list)
     """The controller's encoder offsets: its model sees q + offset (deg); empty for none."""
-    joint_origin_offsets_m: list[list[float]] = dc.field(default_factory=list)
+    joint_origin_offsets_m: list[list[float]] = within(ANY, factory=list)
     """Per joint, the error [dx, dy, dz] of its origin in its parent link's frame in the
     controller's model (m), i.e. link-length errors; empty for none."""
 
     def validate(self, n: int, key: str = "kinematic_error") -> None:
-        """Check sizes against a robot of ``n`` joints, and the error sizes."""
-        for name in ("dh_length_sd_m", "dh_angle_sd_deg", "encoder_count_scale"):
-            value = getattr(self, name)
-            _require(math.isfinite(value) and value >= 0, f"{key}.{name}",
-                     f"must be a number >= 0, got {value}")
+        """Check sizes against a robot of ``n`` joints."""
         if self.joint_offsets_deg:
             _require_length(self.joint_offsets_deg, n, f"{key}.joint_offsets_deg")
         if self.joint_origin_offsets_m:
@@ -481,30 +487,22 @@ class CalibrationMotion:
     The tool keeps the orientation it starts in (``robot.q0_deg``) throughout.
     """
 
-    points: int = 20
+    points: int = within(Range(7, why="CH eq. 10 has 7 unknowns"), 20)
     """Number of tool positions (at least 7)."""
-    distance_m: float = 1.65
+    distance_m: float = within(POSITIVE, 1.65)
     """Distance from the optical centre, along the axis, of the middle of the volume."""
-    depth_range_m: float = 0.3
+    depth_range_m: float = within(POSITIVE, 0.3)
     """Spread of the positions along the optical axis (m)."""
-    image_margin_px: float = 40.0
+    image_margin_px: float = within(NON_NEGATIVE, 40.0)
     """Keep every position's image this far inside the image border (px)."""
-    move_s: float = 1.0
+    move_s: float = within(POSITIVE, 1.0)
     """Duration of each move between positions (s)."""
-    dwell_s: float = 0.4
+    dwell_s: float = within(POSITIVE, 0.4)
     """Duration of the dwell at each position, during which images are recorded (s)."""
-    noise_px: float = 0.0
+    noise_px: float = within(NON_NEGATIVE, 0.0)
     """Standard deviation of Gaussian noise added to each measured image coordinate (px)."""
-    seed: int = 0
+    seed: int = within(SEED, 0)
     """Seed of the position layout and of the noise."""
-
-    def validate(self, key: str = "calibration") -> None:
-        """Check counts, durations and the noise level."""
-        _require(self.points >= 7, f"{key}.points",
-                 f"needs at least 7 positions (CH eq. 10 has 7 unknowns), got {self.points}")
-        _require_positive([self.distance_m, self.depth_range_m, self.move_s, self.dwell_s],
-                          key + ".distance_m/depth_range_m/move_s/dwell_s")
-        _require(self.noise_px >= 0, f"{key}.noise_px", "must be >= 0")
 
 
 @documented_schema
@@ -558,9 +556,9 @@ class CalibrationError:
     (x along I, y along J, z along the optical axis).
     """
 
-    rotation_deg: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    rotation_deg: list[float] = within(ANY, factory=lambda: [0.0, 0.0, 0.0])
     """Rotation vector (deg)."""
-    translation_m: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    translation_m: list[float] = within(ANY, factory=lambda: [0.0, 0.0, 0.0])
     """Displacement of the optical centre (m)."""
 
     def validate(self, key: str) -> None:
@@ -574,27 +572,28 @@ class CalibrationError:
 class HybridControl:
     """The hybrid vision/position loop of CH §5 and its task."""
 
-    target_px: list[float] = dc.field(default_factory=lambda: [256.0, 240.0])
+    target_px: list[float] = within(ANY, factory=lambda: [256.0, 240.0])
     """Target pixel (I*, J*) of the tool centre."""
-    distance_m: float = 1.65
+    distance_m: float = within(Range(0.0, low_open=True,
+                                     why="0 or less puts the target behind the camera"), 1.65)
     """Target distance d_I* of the tool centre from the optical centre, along the axis."""
-    gain: float = 4.0
+    gain: float = within(POSITIVE, 4.0)
     """Gain of the resolved-rate loop on [I, J, d] (1/s)."""
-    orientation_gain: float = 4.0
+    orientation_gain: float = within(POSITIVE, 4.0)
     """Gain of the loop that holds the tool orientation (1/s)."""
-    tolerance_px: float = 0.5
+    tolerance_px: float = within(POSITIVE, 0.5)
     """Image error at which the loop counts as converged (px)."""
-    tolerance_m: float = 0.001
+    tolerance_m: float = within(POSITIVE, 0.001)
     """Depth error at which the loop counts as converged (m)."""
-    open_loop_s: float = 2.0
+    open_loop_s: float = within(POSITIVE, 2.0)
     """Duration of the open-loop move (s)."""
-    settle_s: float = 3.0
+    settle_s: float = within(POSITIVE, 3.0)
     """Time given to the closed loop before the ray motion (s)."""
-    ray_travel_m: float = 0.25
+    ray_travel_m: float = within(NON_NEGATIVE, 0.25)
     """Distance travelled along the projection ray, out and back (m)."""
-    ray_duration_s: float = 6.0
+    ray_duration_s: float = within(POSITIVE, 6.0)
     """Duration of the out-and-back motion along the ray (s)."""
-    damping: float = 0.02
+    damping: float = within(NON_NEGATIVE, 0.02)
     """Largest damping of the damped least-squares joint-velocity solution."""
     calibration_file: str = ""
     """Saved calibration (JSON of ``vservo calibrate --json``); empty: run the calibration."""
@@ -602,18 +601,16 @@ class HybridControl:
     """Deliberate error added to the calibration before the controller uses it."""
 
     def validate(self, key: str = "hybrid") -> None:
-        """Check the target, gains and durations."""
+        """Check the sizes of the target and of the calibration error."""
         _require_length(self.target_px, 2, f"{key}.target_px")
-        _require(self.distance_m > 0, f"{key}.distance_m",
-                 f"{self.distance_m:g} m puts the target behind the camera (must be > 0)")
-        _require_positive([self.gain, self.orientation_gain], f"{key}.gain/orientation_gain")
-        _require_positive([self.tolerance_px, self.tolerance_m],
-                          f"{key}.tolerance_px/tolerance_m")
-        _require_positive([self.open_loop_s, self.settle_s, self.ray_duration_s],
-                          f"{key}.open_loop_s/settle_s/ray_duration_s")
-        _require(self.ray_travel_m >= 0, f"{key}.ray_travel_m", "must be >= 0")
-        _require(self.damping >= 0, f"{key}.damping", "must be >= 0")
         self.calibration_error.validate(f"{key}.calibration_error")
+
+    def validate_in_image(self, camera, key: str = "hybrid") -> None:
+        """Check that the target pixel is inside the image."""
+        I, J = self.target_px
+        _require(0 <= I <= camera.width - 1 and 0 <= J <= camera.height - 1,
+                 f"{key}.target_px", f"({I:g}, {J:g}) px is outside the {camera.width} x "
+                 f"{camera.height} image", also=("camera",))
 
 
 @documented_schema
@@ -640,10 +637,12 @@ class PumaHybridScenario(PumaCalibrationScenario):
         """Check every section."""
         _validate_puma(self)
         self.hybrid.validate()
+        self.hybrid.validate_in_image(self.camera)
 
 
 def _validate_puma(scenario) -> None:
-    """Check the sections the two PUMA scenarios share."""
+    """Check every number, then the sections the two PUMA scenarios share."""
+    check_fields(scenario)
     scenario.robot.validate()
     _require(scenario.robot.model == "puma560", "robot.model",
              "the Castano-Hutchinson scenarios are for 'puma560'")
@@ -651,9 +650,19 @@ def _validate_puma(scenario) -> None:
     scenario.inner_loop.validate(6)
     scenario.timing.validate()
     scenario.simulation.validate()
-    scenario.calibration.validate()
+    _validate_start_speed(scenario)
     scenario.kinematic_error.validate(6)
     scenario.faults.validate("faults", scenario.timing)
+
+
+def _validate_start_speed(scenario) -> None:
+    """Check that no joint starts faster than the speed at which the run is diverged."""
+    limit = scenario.simulation.health.max_joint_speed
+    for i, x in enumerate(scenario.robot.qdot0_deg):
+        _require(abs(math.radians(x)) <= limit, "robot.qdot0_deg",
+                 f"joint {i + 1} = {x:g} deg/s is faster than simulation.health."
+                 f"max_joint_speed = {limit:g} rad/s: the run would diverge at once",
+                 also=("simulation.health.max_joint_speed",))
 
 
 documented_schema(CameraConfig)

@@ -92,6 +92,9 @@ def explain_scenario(scenario) -> list[dict]:
     'Vision period: images are sampled and held this often (s).'
 
     """
+    from vservo.diagrams.scenario import require_scenario  # it imports this module
+
+    require_scenario(scenario, "explain_scenario")
     return list(_explain(scenario, ""))
 
 

@@ -16,6 +16,7 @@ __all__ = [
     "encoders",
     "faults",
     "feature_extractor",
+    "fields",
     "friction",
     "hybrid_control",
     "hybrid_fast_loop",

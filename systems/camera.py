@@ -17,12 +17,26 @@ import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.sensors import CameraInfo
 
+from vservo.systems.fields import (
+    ANY,
+    NON_NEGATIVE,
+    POSITIVE,
+    FieldError,
+    Range,
+    check_fields,
+    within,
+)
+
 __all__ = [
     "CameraConfig",
     "camera_rotation",
     "pinhole_project",
     "drake_camera_info",
 ]
+
+
+IMAGE_SIZE = Range(1, 16384)
+"""Image width and height (pixels): at most 16384 (an RGBA image 16384 square is 1 GiB)."""
 
 
 @dc.dataclass
@@ -35,28 +49,28 @@ class CameraConfig:
     """One line saying what the camera is."""
     assumed: list[str] = dc.field(default_factory=list)
     """Every number that is chosen or derived rather than published, and why."""
-    width: int = 640
+    width: int = within(IMAGE_SIZE, 640)
     """Image width (pixels)."""
-    height: int = 480
+    height: int = within(IMAGE_SIZE, 480)
     """Image height (pixels)."""
-    fx: float = 800.0
+    fx: float = within(POSITIVE, 800.0)
     """Focal length along u (pixels)."""
-    fy: float = 800.0
+    fy: float = within(POSITIVE, 800.0)
     """Focal length along v (pixels)."""
-    cx: float = 319.5
+    cx: float = within(ANY, 319.5)
     """Principal point u0 (pixels, pixel-centre convention)."""
-    cy: float = 239.5
+    cy: float = within(ANY, 239.5)
     """Principal point v0 (pixels, pixel-centre convention)."""
-    position: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 1.0])
+    position: list[float] = within(ANY, factory=lambda: [0.0, 0.0, 1.0])
     """Optical centre C in the world frame (m)."""
-    look_at: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    look_at: list[float] = within(ANY, factory=lambda: [0.0, 0.0, 0.0])
     """A world point on the optical axis (m)."""
-    up: list[float] = dc.field(default_factory=lambda: [0.0, 1.0, 0.0])
+    up: list[float] = within(ANY, factory=lambda: [0.0, 1.0, 0.0])
     """A world direction that appears upwards (towards -v) in the image."""
-    distortion: list[float] = dc.field(default_factory=list)
+    distortion: list[float] = within(ANY, factory=list)
     """Lens distortion (k1, k2, p1, p2, k3), OpenCV's Brown-Conrady coefficients; empty
     for a pin-hole lens."""
-    feature_noise_px: float = 0.0
+    feature_noise_px: float = within(NON_NEGATIVE, 0.0)
     """Standard deviation of Gaussian noise on each measured image coordinate (px), a
     fresh draw per image."""
     centroid_bias: bool = False
@@ -64,27 +78,26 @@ class CameraConfig:
     perspective moves off its centre's image, as the rendered camera's extractor
     sees it) instead of the projection of its centre."""
 
-    def validate(self) -> None:
-        """Raise ValueError naming the first field that makes no camera."""
-        if self.width <= 0 or self.height <= 0:
-            raise ValueError("camera width and height must be positive")
-        if not (self.fx > 0 and self.fy > 0):
-            raise ValueError("camera fx and fy must be positive")
+    def validate(self, key: str = "camera") -> None:
+        """Raise FieldError (a ValueError) naming the first field that makes no camera.
+
+        ``key`` is the camera's own dotted key, prefixed to its fields' names.
+        """
+        check_fields(self, key)
         for name in ("position", "look_at", "up"):
-            value = getattr(self, name)
-            if len(value) != 3 or not np.all(np.isfinite(value)):
-                raise ValueError(f"camera {name} must be 3 finite numbers")
+            if len(getattr(self, name)) != 3:
+                raise FieldError(f"{key}.{name}", "must be 3 numbers, got "
+                                 f"{len(getattr(self, name))}")
         axis = np.subtract(self.look_at, self.position)
         if np.linalg.norm(axis) < 1e-9:
-            raise ValueError("camera look_at must differ from its position")
+            raise FieldError(f"{key}.look_at", "must differ from the camera's position",
+                             also=(f"{key}.position",))
         if np.linalg.norm(np.cross(axis, self.up)) < 1e-9 * np.linalg.norm(axis):
-            raise ValueError("camera up must not be parallel to the optical axis")
-        if self.distortion and (len(self.distortion) != 5
-                                or not np.all(np.isfinite(self.distortion))):
-            raise ValueError("camera distortion must be 5 finite numbers (k1, k2, p1, p2, "
-                             f"k3), or empty for none; got {list(self.distortion)}")
-        if not (np.isfinite(self.feature_noise_px) and self.feature_noise_px >= 0):
-            raise ValueError(f"camera feature_noise_px must be >= 0, got {self.feature_noise_px}")
+            raise FieldError(f"{key}.up", "must not be parallel to the optical axis",
+                             also=(f"{key}.position", f"{key}.look_at"))
+        if self.distortion and len(self.distortion) != 5:
+            raise FieldError(f"{key}.distortion", "must be 5 numbers (k1, k2, p1, p2, k3), "
+                             f"or empty for none; got {len(self.distortion)}")
 
     @property
     def has_distortion(self) -> bool:

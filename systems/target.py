@@ -4,7 +4,13 @@ The paper's circle (u_d = 220 + 55 sin t, v_d = 220 + 55 cos t) and a static poi
 have their derivatives in closed form; a user's own function of time is given as two
 expressions, which Drake's symbolic engine differentiates exactly. Expressions are
 written in a small safe language:
-numbers, ``t``, ``pi``, + - * / ** and sin, cos, tan, exp, log, sqrt, tanh, abs, min, max.
+numbers, ``t``, ``pi``, + - * / ** and sin, cos, tan, exp, log, sqrt, tanh, abs, min, max
+(min and max of two arguments), at most 500 characters. An expression must be defined,
+with its first two derivatives, at t = 0; where it is singular later is found as it runs.
+abs(x) of a function of t is written exp(log(x**2) / 2), and min and max through it,
+which Drake differentiates twice: its own abs, min and max put a NaN (the kink) in their
+first derivative, which it cannot differentiate again. Their derivatives are not defined
+at the kink.
 """
 
 import ast
@@ -15,6 +21,7 @@ from pydrake import symbolic
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from vservo.systems.fields import excerpt
 from vservo.systems.scalars import documented_template, to_float
 
 __all__ = [
@@ -29,14 +36,38 @@ __all__ = [
 ]
 
 _T = symbolic.Variable("t")
+
+
+def _abs(x):
+    """|x|, twice differentiable by Drake away from 0 (see the module's docstring)."""
+    if x.GetVariables().empty():
+        return symbolic.abs(x)
+    return symbolic.exp(symbolic.log(x * x) / 2)
+
+
 _FUNCTIONS = {
     "sin": symbolic.sin, "cos": symbolic.cos, "tan": symbolic.tan, "exp": symbolic.exp,
-    "log": symbolic.log, "sqrt": symbolic.sqrt, "tanh": symbolic.tanh, "abs": symbolic.abs,
-    "min": symbolic.min, "max": symbolic.max,
+    "log": symbolic.log, "sqrt": symbolic.sqrt, "tanh": symbolic.tanh, "abs": _abs,
+    "min": lambda a, b: (a + b - _abs(a - b)) / 2, "max": lambda a, b: (a + b + _abs(a - b)) / 2,
 }
+_ARITY = {name: 2 if name in ("min", "max") else 1 for name in _FUNCTIONS}
+MAX_LENGTH = 500
+"""The longest expression accepted (characters)."""
 _BINARY = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
            ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
            ast.Pow: lambda a, b: a**b}
+
+
+class _UndefinedError(Exception):
+    """Drake could not fold or differentiate a part of an expression (pow(-1, 0.5), 1 / 0)."""
+
+
+def _drake(operation, *args):
+    """``operation(*args)`` on Drake expressions; _UndefinedError where Drake finds no value."""
+    try:
+        return operation(*args)
+    except (RuntimeError, ValueError, ArithmeticError):
+        raise _UndefinedError from None
 
 
 def parse_time_expression(text: str) -> symbolic.Expression:
@@ -45,40 +76,61 @@ def parse_time_expression(text: str) -> symbolic.Expression:
     Raises
     ------
     ValueError
-        Naming what in ``text`` is not allowed.
+        Naming what in ``text`` is not allowed: a name or construct outside the
+        language, a function given the wrong number of arguments, or a value or one of
+        its first two derivatives that is not finite (or not defined) at t = 0.
 
     """
+    quoted = excerpt(text)
+    if len(text) > MAX_LENGTH:
+        raise ValueError(f"{quoted} is longer than {MAX_LENGTH} characters")
     try:
         tree = ast.parse(text.strip(), mode="eval")
-    except SyntaxError:
-        raise ValueError(f"'{text}' is not an expression of t") from None
+    except (SyntaxError, ValueError, RecursionError, MemoryError):
+        raise ValueError(f"{quoted} is not an expression of t") from None
 
     def build(node):
         if isinstance(node, ast.Expression):
             return build(node.body)
-        if isinstance(node, ast.Constant) and isinstance(node.value, int | float):
+        if (isinstance(node, ast.Constant) and isinstance(node.value, int | float)
+                and not isinstance(node.value, bool)):
             return symbolic.Expression(float(node.value))
         if isinstance(node, ast.Name):
             if node.id == "t":
                 return symbolic.Expression(_T)
             if node.id == "pi":
                 return symbolic.Expression(math.pi)
-            raise ValueError(f"'{text}': unknown name '{node.id}' (use t and pi)")
+            raise ValueError(f"{quoted}: unknown name {excerpt(node.id)} (use t and pi)")
         if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
-            return _BINARY[type(node.op)](build(node.left), build(node.right))
+            return _drake(_BINARY[type(node.op)], build(node.left), build(node.right))
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
             value = build(node.operand)
             return -value if isinstance(node.op, ast.USub) else value
         if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
                 and node.func.id in _FUNCTIONS and not node.keywords):
-            return _FUNCTIONS[node.func.id](*[build(a) for a in node.args])
-        raise ValueError(f"'{text}': '{ast.unparse(node)}' is not allowed in a target "
+            name, arity = node.func.id, _ARITY[node.func.id]
+            if len(node.args) != arity:
+                raise ValueError(f"{quoted}: {name} takes {arity} argument"
+                                 f"{'s' if arity > 1 else ''}, got {len(node.args)}")
+            return _drake(_FUNCTIONS[name], *[build(a) for a in node.args])
+        raise ValueError(f"{quoted}: {excerpt(ast.unparse(node))} is not allowed in a target "
                          f"(allowed: numbers, t, pi, + - * / **, {', '.join(_FUNCTIONS)})")
 
-    expression = build(tree)
-    value = expression.Evaluate({_T: 0.0})
-    if not math.isfinite(value):
-        raise ValueError(f"'{text}' is not finite at t = 0")
+    try:
+        expression = build(tree)
+    except RecursionError:
+        raise ValueError(f"{quoted} is nested too deeply") from None
+    except _UndefinedError:
+        raise ValueError(f"{quoted} is not finite at t = 0") from None
+    derivative = expression
+    for what in ("", ": its first derivative", ": its second derivative"):
+        try:
+            finite = math.isfinite(_drake(derivative.Evaluate, {_T: 0.0}))
+            derivative = _drake(derivative.Differentiate, _T)
+        except _UndefinedError:
+            finite = False
+        if not finite:
+            raise ValueError(f"{quoted}{what} is not finite at t = 0")
     return expression
 
 

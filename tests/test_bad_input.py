@@ -133,12 +133,14 @@ def test_scenario_file_errors_are_one_line_naming_the_file(tmp_path, content, ne
 
 @pytest.mark.parametrize("overrides, needle", [
     # Found by tests/test_properties.py.
-    (["camera.width=0"], "kelly-circle.yaml: camera width and height must be positive"),
-    (["camera.position=[]"], "kelly-circle.yaml: camera position must be 3 finite numbers"),
-    (["timing.T_v\nx=1"], r"--set 'timing.T_v\nx=1': malformed key part 'T_v\nx'"),
-    (["timing\n.T_v=0.05"], r"--set 'timing\n.T_v=0.05': malformed key part 'timing\n'"),
+    (["camera.width=0"], "--set camera.width=0: camera.width: must be in [1, 16384], got 0"),
+    (["camera.position=[]"], "--set camera.position=[]: camera.position: must be 3 numbers"),
+    (["timing.T_v\nx=1"], r"--set 'timing.T_v\nx=1': 'timing.T_v\nx': malformed key part "
+                          r"'T_v\nx'"),
+    (["timing\n.T_v=0.05"], r"--set 'timing\n.T_v=0.05': 'timing\n.T_v': malformed key part "
+                            r"'timing\n'"),
     (["kind\n"], r"--set 'kind\n': expected dotted.key=value"),
-    (["x\n=["], r"--set 'x\n=[': the value is not valid YAML"),
+    (["x\n=["], r"--set 'x\n=[': not valid YAML at line 1, column 2"),
     (["camera.preset=" + "long" * 100], "camera.preset: unknown camera preset 'longlong"),
     (["camera.preset=../cicese/pelican"], "camera.preset: unknown camera preset '../cicese"),
 ])
@@ -450,3 +452,4 @@ def test_version(vservo):
     result = vservo("--version")
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == f"vservo {importlib.metadata.version('vservo')}"
+

@@ -1,5 +1,7 @@
 """CH §5: hybrid vision/position control of the PUMA, its phases and its error dynamics."""
 
+import re
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -80,19 +82,21 @@ def test_error_dynamics_are_minus_gain_J_true_J_est_inverse(calibration_error):
     assert np.linalg.norm(e[-1]) < 0.05 * np.linalg.norm(e[start]), "it decays"
 
 
-@pytest.mark.parametrize("overrides, message", [
-    (["hybrid.target_px=[600, 100]"], "outside the 512 x 480 image"),
-    (["hybrid.distance_m=3.0"], "outside the workspace"),
-])
-def test_unreachable_targets_fail_before_simulating(overrides, message):
-    s = load_scenario("puma-hybrid", overrides)
-    with pytest.raises(ValueError, match=message):
+def test_unreachable_targets_fail_before_simulating():
+    s = load_scenario("puma-hybrid", ["hybrid.distance_m=3.0"])
+    with pytest.raises(ValueError, match="outside the workspace"):
         plan_hybrid_task(s, ch_parameters_from_camera(s.camera), puma_controller_model(s))
 
 
-def test_target_behind_the_camera_is_refused():
-    with pytest.raises(ValueError, match="puts the target behind the camera"):
-        load_scenario("puma-hybrid", ["hybrid.distance_m=-1.0"])
+@pytest.mark.parametrize("overrides, message", [
+    (["hybrid.target_px=[600, 100]"], "hybrid.target_px: (600, 100) px is outside the 512 x "
+                                      "480 image"),
+    (["hybrid.distance_m=-1.0"], "puts the target behind the camera"),
+])
+def test_a_target_outside_the_image_or_behind_the_camera_is_refused_at_load(overrides,
+                                                                             message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        load_scenario("puma-hybrid", overrides)
 
 
 @pytest.mark.slow

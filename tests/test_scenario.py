@@ -69,7 +69,7 @@ def test_user_file_with_defaults(tmp_path):
 
 
 @pytest.mark.parametrize("overrides, message", [
-    (["gains.K=1"], r"--set gains.K: unknown key 'gains' \(known here: kind, name"),
+    (["gains.K=1"], r"--set gains.K=1: unknown key 'gains' \(known here: kind, name"),
     (["controller.Kx=1"], r"unknown key 'controller.Kx' \(known here: law, K, Gamma"),
     (["timing.T_v=abc"], r"timing.T_v: must be a number, got 'abc'"),
     (["robot.torque_limits=maybe"], r"robot.torque_limits: must be true or false"),
@@ -77,19 +77,20 @@ def test_user_file_with_defaults(tmp_path):
     (["timing.latency_steps=1.5"], r"timing.latency_steps: must be a whole number"),
     (["timing.T_v=0.051"], r"timing.T_v: must be a whole multiple of T_c"),
     (["timing.latency_steps=20"], r"timing.latency_steps: must be in \[0, T_v/T_c\)"),
-    (["controller.K[5]=1"], r"index 5 is out of range \('controller.K' has 2 items\)"),
+    (["controller.K[5]=1"], r"controller.K\[5\]: index out of range \(controller.K has 2 items\)"),
     (["robot.q0_deg=[1]"], r"robot.q0_deg: needs 2 values, got 1"),
     (["robot.q0_deg=[10, 190]"], r"joint 2 = 190.0 deg is outside its limits"),
     (["camera.preset=nope"], r"camera.preset: unknown camera preset 'nope'"),
     (["robot.model=ur5"], r"robot.model: unknown model 'ur5'"),
     (["controller.law=quad"], r"controller.law: must be 'tanh' or 'linear', got 'quad'"),
-    (["x"], r"--set 'x': expected dotted.key=value"),
+    (["kind=puma-hybrid"], r"kind: cannot be changed from 'kelly'"),
+    (["x"], r"--set x: expected dotted.key=value"),
 ])
-def test_override_errors_name_the_key_and_the_file(overrides, message):
+def test_override_errors_name_the_key_and_the_set(overrides, message):
     with pytest.raises(ScenarioError, match=message) as info:
         load_scenario("kelly-circle", overrides)
-    if "--set 'x'" not in message:
-        assert "kelly-circle.yaml" in str(info.value)
+    assert str(info.value).startswith(f"--set {overrides[0]}: "), str(info.value)
+    assert "kelly-circle.yaml" not in str(info.value)
 
 
 @pytest.mark.parametrize("text, message", [
