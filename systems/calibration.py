@@ -49,6 +49,10 @@ _FLAT_TOL = 1e-9
 _RANK_TOL = 1e-10
 """Inverse condition number (after column scaling) below which a system is singular."""
 
+_LARGEST = 1e6
+"""Largest magnitude of a coordinate (m or px): a point a thousand kilometres away, or a
+pixel a million columns out, is no calibration point (and squares of 1e154 overflow)."""
+
 
 class CalibrationError(ValueError):
     """The calibration data cannot determine a camera; the message says why."""
@@ -131,6 +135,10 @@ def _as_array(value, name: str, columns: int, name_point=None) -> np.ndarray:
     bad = np.flatnonzero(~np.all(np.isfinite(array), axis=1))
     if bad.size:
         raise CalibrationError(f"{name} has non-finite values at "
+                               f"{_listed(bad, name_point, 'row')}")
+    bad = np.flatnonzero(np.any(np.abs(array) > _LARGEST, axis=1))
+    if bad.size:
+        raise CalibrationError(f"{name} has values beyond {_LARGEST:g} in magnitude at "
                                f"{_listed(bad, name_point, 'row')}")
     return array
 
