@@ -11,7 +11,7 @@ import os
 import signal
 import sys
 
-__all__ = ["main", "entry", "build_parser", "COMMANDS"]
+__all__ = ["main", "entry", "build_parser", "error_line", "COMMANDS", "MAX_ERROR_LENGTH"]
 
 COMMANDS = {
     "scenarios": ("scenario_cmds", "list the built-in scenarios"),
@@ -115,8 +115,7 @@ def _run(argv) -> tuple[int, bool]:
         if not ctrl_c.seen:   # else a compiled call made the Ctrl-C its own error
             if not isinstance(e, ValueError | OSError | RuntimeError):
                 raise
-            message = " ".join(str(e).split()) or type(e).__name__
-            print(f"vservo: error: {message}", file=sys.stderr)
+            print(f"vservo: error: {error_line(e)}", file=sys.stderr)
             return 1, False
     finally:
         if handled and signal.getsignal(signal.SIGINT) is ctrl_c:
@@ -125,6 +124,20 @@ def _run(argv) -> tuple[int, bool]:
         print("vservo: interrupted", file=sys.stderr)
         return 130, True
     return code, False
+
+
+MAX_ERROR_LENGTH = 500
+"""The longest error line (characters): a message that quoted a whole value is cut."""
+
+
+def error_line(error: Exception) -> str:
+    """``error`` as one line of at most MAX_ERROR_LENGTH characters, its middle cut."""
+    message = " ".join(str(error).split()) or type(error).__name__
+    if len(message) <= MAX_ERROR_LENGTH:
+        return message
+    cut = " [...] "
+    head = (MAX_ERROR_LENGTH - len(cut)) * 4 // 5
+    return message[:head] + cut + message[len(message) - (MAX_ERROR_LENGTH - len(cut) - head):]
 
 
 def entry() -> None:

@@ -453,3 +453,23 @@ def test_version(vservo):
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == f"vservo {importlib.metadata.version('vservo')}"
 
+
+# --------------------------------------------------------- 8. the last guard on an error line
+
+
+def test_an_error_line_is_cut_to_its_longest(monkeypatch, capsys):
+    # Issue 21: a message that quoted a whole value was 52 MB on one line. Messages are
+    # short at their source; the command cuts whatever still is not, keeping both ends.
+    from vservo.cli import scenario_cmds
+    from vservo.cli.main import MAX_ERROR_LENGTH, main
+
+    def long_error(args):
+        raise ValueError("camera.fx: must be a number, got " + "[1, " * 100_000 + "] (the end)")
+
+    monkeypatch.setattr(scenario_cmds, "_show", long_error)
+    assert main(["show", "kelly-circle"]) == 1
+    (line,) = capsys.readouterr().err.splitlines()
+    message = line.removeprefix("vservo: error: ")
+    assert len(message) == MAX_ERROR_LENGTH
+    assert message.startswith("camera.fx: must be a number, got [1, [1, ")
+    assert " [...] " in message and message.endswith("] (the end)")
