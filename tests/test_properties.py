@@ -16,13 +16,21 @@ from hypothesis import strategies as st
 
 from vservo.cli.calibrate_cmd import COLUMNS, read_points_csv
 from vservo.cli.main import build_parser
-from vservo.diagrams.scenario import ScenarioError, load_scenario, scenario_to_data, schema_keys
+from vservo.diagrams.scenario import (
+    ScenarioError,
+    check_scenario,
+    load_scenario,
+    scenario_to_data,
+    schema_keys,
+)
 from vservo.diagrams.scenario_types import KellyScenario, Scenario
 from vservo.systems.calibration import MIN_POINTS, CalibrationError, calibrate
 from vservo.systems.camera import CameraConfig
 from vservo.systems.ch_projection import ch_parameters_from_camera, ch_project
 from vservo.systems.feature_extractor import DiscSearch, find_dark_discs
+from vservo.systems.open_loop import ch_open_loop_point as open_loop_point
 from vservo.systems.robots import load_parameters, parse_configuration
+from vservo.systems.target import expression_target
 
 EPS = np.finfo(float).eps
 FAST = settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow])
@@ -392,3 +400,66 @@ def test_feature_extractor_finds_the_one_disc(example):
     discs = find_dark_discs(image, SEARCH).discs
     assert len(discs) == 1
     assert math.hypot(discs[0].u - u, discs[0].v - v) <= 0.75
+
+
+# ------------------------------------------- hostile values, expressions, API arguments
+
+
+HOSTILE_NUMBERS = st.one_of(
+    st.floats(), st.integers(-10**30, 10**30),
+    st.sampled_from([0, -0.0, 5e-324, 1e-300, 1e300, -1e300, 2**31, 2**32, 2**63, 2**64]))
+hostile_texts = st.one_of(
+    HOSTILE_NUMBERS.map(repr), yaml_values,
+    st.sampled_from([".nan", ".inf", "-.inf", "{a: 1, a: 2}", "&a [*a]", "[" * 300,
+                     "[" + ", ".join(["x"] * 500) + "]", "min(t)", "1/t", "sqrt(t)",
+                     "sin(t) + 220", "x" * 2000]))
+
+
+@FAST
+@given(st.sampled_from(sorted(BUILTINS)), st.data(), hostile_texts)
+def test_a_hostile_set_of_any_key_gives_a_checked_scenario_or_one_short_line(name, data,
+                                                                             value):
+    key = data.draw(st.sampled_from(schema_keys(type(BUILTINS[name]))))
+    text = f"{key}={value}"
+    try:
+        scenario = load_scenario(name, [text])
+    except ScenarioError as e:
+        message = str(e)
+        assert one_line(message) and len(message) <= 400, message
+        assert message.startswith(("--set ", f"{BUILTINS[name].name}")) or key in message \
+            or "/" in message.partition(":")[0], message
+        return
+    check_scenario(scenario)  # what loads is what Python would accept
+
+
+@FAST
+@given(st.recursive(st.one_of(st.sampled_from(["t", "pi", "0", "1", "2.5", "-1", "1e308",
+                                                "x", "True", "''"])),
+                    lambda inner: st.one_of(
+                        st.tuples(inner, st.sampled_from(["+", "-", "*", "/", "**", "%"]),
+                                  inner).map(lambda t: f"({t[0]} {t[1]} {t[2]})"),
+                        st.tuples(st.sampled_from(["sin", "cos", "tan", "exp", "log", "sqrt",
+                                                   "tanh", "abs", "min", "max", "print"]),
+                                  st.lists(inner, max_size=3)).map(
+                            lambda t: f"{t[0]}({', '.join(t[1])})")),
+                    max_leaves=8))
+def test_a_target_expression_is_a_target_finite_at_zero_or_one_line(text):
+    try:
+        target = expression_target(text, "220 + 0*t")
+    except ValueError as e:
+        assert one_line(str(e)) and len(str(e)) <= 400, str(e)
+        return
+    assert np.all(np.isfinite(target(0.0)))
+
+
+@FAST
+@given(st.one_of(HOSTILE_NUMBERS, st.text(max_size=3), st.none()),
+       st.one_of(HOSTILE_NUMBERS, st.none()), st.one_of(HOSTILE_NUMBERS, st.text(max_size=3)))
+def test_open_loop_point_is_a_finite_point_or_one_line(I, J, d):
+    camera = ch_parameters_from_camera(CameraConfig(position=[0, 0, 2], look_at=[0, 0, 0]))
+    try:
+        point = open_loop_point(I, J, d, camera)
+    except ValueError as e:
+        assert one_line(str(e)) and len(str(e)) <= 400, str(e)
+        return
+    assert np.all(np.isfinite(point))
