@@ -430,6 +430,16 @@ def test_a_hostile_set_of_any_key_gives_a_checked_scenario_or_one_short_line(nam
             or "/" in message.partition(":")[0], message
         return
     check_scenario(scenario)  # what loads is what Python would accept
+    assert all(math.isfinite(x) for x in numbers_in(scenario_to_data(scenario)))
+
+
+def numbers_in(data):
+    """Every number in plain data."""
+    if isinstance(data, dict):
+        return [x for v in data.values() for x in numbers_in(v)]
+    if isinstance(data, list):
+        return [x for v in data for x in numbers_in(v)]
+    return [data] if isinstance(data, int | float) and not isinstance(data, bool) else []
 
 
 @FAST

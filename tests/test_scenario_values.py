@@ -8,6 +8,7 @@ import json
 import math
 import typing
 
+import numpy as np
 import pytest
 
 from vservo.diagrams import scenario as scenario_module
@@ -20,6 +21,7 @@ from vservo.diagrams.scenario import (
 )
 from vservo.diagrams.scenario_types import SCENARIO_KINDS, TargetConfig
 from vservo.systems.fields import ANY
+from vservo.systems.target import expression_target
 
 BUILTIN = {"kelly": "kelly-circle", "puma-calibration": "puma-calibration",
            "puma-hybrid": "puma-hybrid"}
@@ -330,7 +332,10 @@ def test_an_expression_error_names_its_axis(axis):
 @pytest.mark.parametrize("u", ["220 + 1/(t - 0.5)", "220 + min(t, 1)", "220 + 55*sin(t)",
                                "220 + abs(t - 1)", "200 + 20*exp(-t)"])
 def test_an_expression_singular_after_t0_is_accepted_at_load(u):
-    assert load_scenario("kelly-circle", expression(u)).target.u == u
+    scenario = load_scenario("kelly-circle", expression(u))
+    assert scenario.target.u == u
+    target = expression_target(scenario.target.u, scenario.target.v)  # Drake differentiates
+    assert np.all(np.isfinite(target(0.0))) and np.all(np.isfinite(target(0.25)))
 
 
 def test_a_number_is_an_expression():
