@@ -9,7 +9,7 @@ import numpy as np
 
 from vservo.cli.output import print_json, print_table
 from vservo.diagrams.puma import RunCalibration
-from vservo.diagrams.scenario import load_scenario
+from vservo.diagrams.scenario import load_scenario, option_override
 from vservo.diagrams.scenario_types import PumaCalibrationScenario, PumaHybridScenario
 from vservo.systems.calibration import calibrate
 
@@ -158,12 +158,11 @@ def _calibrate(args) -> int:
     if not args.scenario:
         raise ValueError("give a SCENARIO (e.g. puma-calibration) or --points FILE.csv")
     overrides = list(args.overrides)
-    if args.noise_px is not None:
-        overrides.append(f"calibration.noise_px={args.noise_px}")
-    if args.seed is not None:
-        overrides.append(f"calibration.seed={args.seed}")
-    if args.camera:
-        overrides.append(f"simulation.camera={args.camera}")
+    for option, key, value in (("--noise-px", "calibration.noise_px", args.noise_px),
+                               ("--seed", "calibration.seed", args.seed),
+                               ("--camera", "simulation.camera", args.camera)):
+        if value is not None:
+            overrides.append(option_override(option, key, value))
     scenario = load_scenario(args.scenario, overrides)
     if not isinstance(scenario, PumaCalibrationScenario | PumaHybridScenario):
         raise ValueError(f"scenario '{scenario.name}' has no calibration motion "

@@ -5,9 +5,11 @@ import re
 import numpy as np
 
 from vservo.cli.output import print_json, print_table
+from vservo.systems.fields import excerpt
 from vservo.systems.robots import (
     MODEL_NAMES,
     check_joint_limits,
+    list_presets,
     load_parameters,
     make_robot_plant,
     parse_configuration,
@@ -49,7 +51,7 @@ def model_report(name: str, preset: str = "", q_text: str | None = None) -> dict
 
     The planar arm's tip is its flange; its tool is the marker's centre.
     """
-    params = load_parameters(name, preset or None)
+    params = _parameters(name, preset)
     report = {"model": params.model, "preset": params.preset, "q": None,
               "flange_position_m": None, "tool_position_m": None,
               "mass_matrix": None, "gravity_torque": None}
@@ -72,12 +74,22 @@ def model_report(name: str, preset: str = "", q_text: str | None = None) -> dict
     return report
 
 
+def _parameters(name: str, preset: str):
+    """The parameter set of ``vservo model NAME --preset P``, or one line naming what is wrong."""
+    if name not in MODEL_NAMES:
+        raise ValueError(f"unknown model {excerpt(name)} (known: {', '.join(MODEL_NAMES)})")
+    if preset and preset not in list_presets(name):  # a name, never a path
+        raise ValueError(f"--preset: unknown preset {excerpt(preset)} of model '{name}' "
+                         f"(known: {', '.join(list_presets(name))})")
+    return load_parameters(name, preset or None)
+
+
 def _model(args) -> int:
     report = model_report(args.name, args.preset, args.q)
     if args.json:
         print_json(report)
         return 0
-    params = load_parameters(args.name, args.preset or None)
+    params = _parameters(args.name, args.preset)
     print(f"{params.model} / {params.preset}: {params.description}")
     print(f"source: {' '.join(params.source.split())}")
     head, rows = params.table()

@@ -44,6 +44,7 @@ __all__ = [
     "check_scenario",
     "require_scenario",
     "replace",
+    "option_override",
     "MAX_FILE_BYTES",
 ]
 
@@ -362,11 +363,49 @@ def _shown(text: str) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
+class _OptionOverride(str):
+    """A ``key=value`` override that a command-line option gave, and how to name it."""
+
+    label: str
+
+
+def option_override(option: str, key: str, value) -> str:
+    """The override ``key=value`` of a command's ``option``: its messages name the option.
+
+    Parameters
+    ----------
+    option : str
+        The option, e.g. ``--seed``.
+    key : str
+        The scenario key it sets.
+    value : object
+        The option's value, as given.
+
+    Returns
+    -------
+    str
+        ``key=value``, for :func:`load_scenario`'s overrides; an error in its value reads
+        ``--seed -1: calibration.seed: must be in [0, 4294967295], got -1``.
+
+    Examples
+    --------
+    >>> option_override("--seed", "calibration.seed", 3)
+    'calibration.seed=3'
+
+    """
+    override = _OptionOverride(f"{key}={value}")
+    override.label = f"{option} {_shown(str(value))}"
+    return override
+
+
 def _set_label(text: str) -> str:
     """``--set key=value`` as a message shows it, quoted if not printable.
 
-    At most 80 characters, but the key whole (up to 200).
+    At most 80 characters, but the key whole (up to 200); an option's override is named
+    by its option (:func:`option_override`).
     """
+    if isinstance(text, _OptionOverride):
+        return text.label
     if len(text) > 80:
         key, sep, value = text.partition("=")
         text = key[:200] + sep + value[:max(10, 77 - len(key))] + "..."

@@ -225,6 +225,19 @@ def test_malformed_configuration_names_the_item(text, needle):
     assert "or a name (kelly, zero)" in message
 
 
+@pytest.mark.parametrize("preset, needle", [
+    # Issue 21: a path was read as a preset, and Drake's schema error reached the user.
+    ("../puma560/toolbox", "--preset: unknown preset '../puma560/toolbox' of model 'cicese' "
+                           "(known: pelican, reyes-kelly)"),
+    ("p" * 5000, "--preset: unknown preset 'pppppppppppppppppppppppppp"),
+])
+def test_model_presets_are_names(preset, needle):
+    args = build_parser().parse_args(["model", "cicese", "--preset", preset])
+    with pytest.raises(ValueError) as info:
+        args.func(args)
+    assert str(info.value).startswith(needle) and len(str(info.value)) < 200, str(info.value)
+
+
 def test_malformed_configuration_at_the_command_line(vservo):
     one_line_error(vservo("model", "cicese", "--q", "0.1,x"),
                    "malformed configuration '0.1,x': item 2 'x' is not a number")

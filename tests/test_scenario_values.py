@@ -17,6 +17,7 @@ from vservo.diagrams.scenario import (
     SCENARIOS_DIR,
     ScenarioError,
     load_scenario,
+    option_override,
     scenario_to_data,
 )
 from vservo.diagrams.scenario_types import SCENARIO_KINDS, TargetConfig
@@ -429,3 +430,20 @@ def test_a_huge_file_is_refused_before_it_is_read(tmp_path):
 def test_a_long_set_is_quoted_short():
     message = refused("kelly-circle", ["name=[" + "1, " * 10000 + "]"])
     assert message.startswith("--set name=[1, 1, 1, ") and "name: must be text" in message
+
+
+@pytest.mark.parametrize("option, key, value, needle", [
+    ("--noise-px", "calibration.noise_px", "nan", "--noise-px nan: calibration.noise_px: must "
+                                                  "be a finite number, got nan"),
+    ("--seed", "calibration.seed", -1, "--seed -1: calibration.seed: must be in [0, "
+                                       "4294967295], got -1"),
+])
+def test_an_option_error_is_blamed_on_the_option(option, key, value, needle):
+    assert refused("puma-calibration", [option_override(option, key, value)]) == needle
+
+
+def test_calibrate_names_its_option(vservo):
+    result = vservo("calibrate", "puma-calibration", "--noise-px", "nan")
+    assert result.returncode == 1
+    assert result.stderr.strip() == ("vservo: error: --noise-px nan: calibration.noise_px: must "
+                                     "be a finite number, got nan")
