@@ -22,4 +22,5 @@ __all__ = [
     "schema_docs",
     "servo_loop",
     "snapshot",
+    "yaml_input",
 ]

@@ -18,6 +18,7 @@ __all__ = [
     "encoders",
     "faults",
     "feature_extractor",
+    "fields",
     "friction",
     "fused_loop",
     "hybrid_control",

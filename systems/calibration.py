@@ -63,14 +63,15 @@ a "marginal calibration" warning."""
 _FLAT_TOL = 1e-9
 """Smallest/largest singular value of the centred point cloud below which it is flat."""
 
-_LARGEST = 1e50
-"""Largest coordinate magnitude (m or px): the solver multiplies and squares them."""
-
 _SMALLEST_EXTENT = 1e-50
 """Smallest extent of the point cloud (m) the solver can square."""
 
 _RANK_TOL = 1e-10
 """Inverse condition number (after column scaling) below which a system is singular."""
+
+_LARGEST = 1e6
+"""Largest magnitude of a coordinate (m or px): a point a thousand kilometres away, or a
+pixel a million columns out, is no calibration point (and squares of 1e154 overflow)."""
 
 
 class CalibrationError(ValueError):

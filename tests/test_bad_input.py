@@ -133,12 +133,14 @@ def test_scenario_file_errors_are_one_line_naming_the_file(tmp_path, content, ne
 
 @pytest.mark.parametrize("overrides, needle", [
     # Found by tests/test_properties.py.
-    (["camera.width=0"], "kelly-circle.yaml: camera width and height must be positive"),
-    (["camera.position=[]"], "kelly-circle.yaml: camera position must be 3 finite numbers"),
-    (["timing.T_v\nx=1"], r"--set 'timing.T_v\nx=1': malformed key part 'T_v\nx'"),
-    (["timing\n.T_v=0.05"], r"--set 'timing\n.T_v=0.05': malformed key part 'timing\n'"),
+    (["camera.width=0"], "--set camera.width=0: camera.width: must be in [1, 16384], got 0"),
+    (["camera.position=[]"], "--set camera.position=[]: camera.position: must be 3 numbers"),
+    (["timing.T_v\nx=1"], r"--set 'timing.T_v\nx=1': 'timing.T_v\nx': malformed key part "
+                          r"'T_v\nx'"),
+    (["timing\n.T_v=0.05"], r"--set 'timing\n.T_v=0.05': 'timing\n.T_v': malformed key part "
+                            r"'timing\n'"),
     (["kind\n"], r"--set 'kind\n': expected dotted.key=value"),
-    (["x\n=["], r"--set 'x\n=[': the value is not valid YAML"),
+    (["x\n=["], r"--set 'x\n=[': not valid YAML at line 1, column 2"),
     (["camera.preset=" + "long" * 100], "camera.preset: unknown camera preset 'longlong"),
     (["camera.preset=../cicese/pelican"], "camera.preset: unknown camera preset '../cicese"),
 ])
@@ -221,6 +223,19 @@ def test_malformed_configuration_names_the_item(text, needle):
     assert "\n" not in message and needle in message, message
     assert message.startswith(f"malformed configuration {text!r}")
     assert "or a name (kelly, zero)" in message
+
+
+@pytest.mark.parametrize("preset, needle", [
+    # Issue 21: a path was read as a preset, and Drake's schema error reached the user.
+    ("../puma560/toolbox", "--preset: unknown preset '../puma560/toolbox' of model 'cicese' "
+                           "(known: pelican, reyes-kelly)"),
+    ("p" * 5000, "--preset: unknown preset 'pppppppppppppppppppppppppp"),
+])
+def test_model_presets_are_names(preset, needle):
+    args = build_parser().parse_args(["model", "cicese", "--preset", preset])
+    with pytest.raises(ValueError) as info:
+        args.func(args)
+    assert str(info.value).startswith(needle) and len(str(info.value)) < 200, str(info.value)
 
 
 def test_malformed_configuration_at_the_command_line(vservo):
@@ -450,3 +465,24 @@ def test_version(vservo):
     result = vservo("--version")
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == f"vservo {importlib.metadata.version('vservo')}"
+
+
+# --------------------------------------------------------- 8. the last guard on an error line
+
+
+def test_an_error_line_is_cut_to_its_longest(monkeypatch, capsys):
+    # Issue 21: a message that quoted a whole value was 52 MB on one line. Messages are
+    # short at their source; the command cuts whatever still is not, keeping both ends.
+    from vservo.cli import scenario_cmds
+    from vservo.cli.main import MAX_ERROR_LENGTH, main
+
+    def long_error(args):
+        raise ValueError("camera.fx: must be a number, got " + "[1, " * 100_000 + "] (the end)")
+
+    monkeypatch.setattr(scenario_cmds, "_show", long_error)
+    assert main(["show", "kelly-circle"]) == 1
+    (line,) = capsys.readouterr().err.splitlines()
+    message = line.removeprefix("vservo: error: ")
+    assert len(message) == MAX_ERROR_LENGTH
+    assert message.startswith("camera.fx: must be a number, got [1, [1, ")
+    assert " [...] " in message and message.endswith("] (the end)")
