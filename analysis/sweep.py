@@ -36,15 +36,18 @@ from tqdm import tqdm
 from vservo.analysis.schemes import SCHEMES
 from vservo.analysis.sweep_spec import SweepSpec, check_keys, overrides_for
 from vservo.analysis.sweep_worker import run_overrides, run_sample
-from vservo.diagrams.files import atomic_output, check_writable
+from vservo.diagrams.files import atomic_output, check_output_file, claim_file
 from vservo.diagrams.scenario import scenario_to_data
 from vservo.diagrams.scenario_types import Scenario
 
 __all__ = ["SweepResult", "run_sweep", "read_rows", "worst_row", "rerun_command",
-           "METADATA_KEY", "STOP_SIGNALS"]
+           "METADATA_KEY", "SWEEP_FILE", "STOP_SIGNALS"]
 
 METADATA_KEY = b"vservo_sweep"
 """Parquet schema metadata: the sweep's fingerprint and description."""
+
+SWEEP_FILE = {"suffixes": (".parquet",), "kind": "a sweep is a Parquet file"}
+"""What a sweep's file is (:func:`vservo.diagrams.files.check_output_file`)."""
 
 
 @dc.dataclass
@@ -77,6 +80,18 @@ def read_rows(path) -> tuple[list[dict], dict]:
     meta = table.schema.metadata or {}
     info = json.loads(meta[METADATA_KEY]) if METADATA_KEY in meta else {}
     return table.to_pylist(), info
+
+
+def _earlier_rows(out: Path) -> tuple[list[dict], dict]:
+    """The rows and metadata of a sweep's file, to resume; refuses a file that is not one."""
+    try:
+        rows, info = read_rows(out)
+    except ValueError:   # not Parquet
+        rows, info = [], {}
+    if out.exists() and not info:
+        raise ValueError(f"--out {out}: the file exists and is not a vservo sweep file (a "
+                         "sweep resumes its file); give another --out, or remove it")
+    return rows, info
 
 
 def _write(path: Path, rows: list[dict], info: dict) -> None:
@@ -250,17 +265,17 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
         finished by then is in the file.
 
     """
-    out = Path(out)
-    check_writable(out.parent)
+    out = check_output_file(out, "--out", **SWEEP_FILE)
+    rows, old = _earlier_rows(out)
     check_keys(scenario, spec)
     fingerprint = spec.fingerprint(scenario, options)
     info = {"fingerprint": fingerprint, "scenario": scenario_ref, "kind": scenario.kind,
             "options": options, "grid": [p.key for p in spec.grid],
             "random": [r.key for r in spec.randoms]}
-    rows, old = read_rows(out)
     if rows and old.get("fingerprint") != fingerprint:
         raise ValueError(f"{out} holds the rows of a different sweep; give another --out "
                          "or remove it")
+    claim_file(out, "sweep")
     done = {row["sample_id"] for row in rows}
     samples = [s for s in spec.samples_list() if s.index not in done]
     total = len(done) + len(samples)

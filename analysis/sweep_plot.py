@@ -1,15 +1,17 @@
 """The heat map of a sweep's metric over two swept parameters, with the lifted boundary."""
 
-from pathlib import Path
-
 import numpy as np
 from matplotlib.figure import Figure
 
 from vservo.analysis.run_figures import save_figure
 from vservo.analysis.run_summary import TAIL_S
 from vservo.analysis.sweep import read_rows
+from vservo.diagrams.files import check_output_file
 
-__all__ = ["plot_sweep", "METRICS", "metric_columns", "metrics_help"]
+__all__ = ["plot_sweep", "METRICS", "metric_columns", "metrics_help", "MAP_FILE"]
+
+MAP_FILE = {"suffixes": (".png",), "kind": "the map is a PNG file"}
+"""What the map's file is (:func:`vservo.diagrams.files.check_output_file`)."""
 
 METRICS = {
     "kelly": {
@@ -90,12 +92,13 @@ def plot_sweep(path, x: str, y: str, metric: str, out) -> dict:
     ------
     ValueError
         For a missing file, an ``x`` or ``y`` that is not swept, a ``metric`` the file
-        does not hold (the message lists those it does), or a sweep that is not a grid
-        over x and y.
+        does not hold (the message lists those it does), a sweep that is not a grid
+        over x and y, or an ``out`` that is not a PNG file's name (checked first).
+    OSError
+        For an ``out`` that cannot be written (checked first).
 
     """
-    if Path(out).suffix.lower() != ".png":
-        raise ValueError(f"--out {out}: the map is a PNG file (name it .png)")
+    out = check_output_file(out, "--out", **MAP_FILE)
     rows, info = read_rows(path)
     if not rows:
         raise ValueError(f"{path}: no such sweep file, or no rows in it")

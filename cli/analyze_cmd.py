@@ -7,6 +7,7 @@ from vservo.analysis.analyze import analysis_json, analyze
 from vservo.analysis.report import write_report
 from vservo.cli.output import print_json, print_table
 from vservo.cli.scenario_cmds import add_scenario_arguments
+from vservo.diagrams.files import check_output_folder, output_folder
 from vservo.diagrams.scenario import load_scenario
 
 __all__ = ["register"]
@@ -20,35 +21,45 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--report", metavar="DIR", default=None,
                    help="write the report to DIR: report.md with its figures (the block "
-                        "diagram, eigenvalues, maps) and report.html, the same as one page")
+                        "diagram, eigenvalues, maps) and report.html, the same as one page; "
+                        "DIR is new, empty, or holds vservo's earlier results")
     p.set_defaults(func=_analyze)
 
 
-def _write_report(result, out: Path) -> list[str]:
-    """report.md with its figures and the block diagram, and report.html; their paths."""
+def _write_report(result, folder: Path, out: Path) -> list[str]:
+    """report.md with its figures and the block diagram, and report.html, into ``folder``.
+
+    ``folder`` becomes (is moved to) ``out``: a run's replay already in ``out`` is linked
+    from the page. Returns the names written.
+    """
     from vservo.analysis.diagram_picture import render_diagram
     from vservo.analysis.html_report import html_report
 
-    out.mkdir(parents=True, exist_ok=True)
     handle = result.setup.build("multirate")
     extra = {}
     try:
-        render_diagram(handle.diagram, out / "diagram.svg", max_depth=1)
+        render_diagram(handle.diagram, folder / "diagram.svg", max_depth=1)
         extra["Block diagram (the multirate loop analysed)"] = "diagram.svg"
     except RuntimeError as e:  # Graphviz missing: the report says so instead
         extra_note = f"(no block diagram: {e})"
         print(f"vservo: {extra_note}", file=sys.stderr)
-    written = write_report(result, out, extra_figures=extra)
-    replay = out / "replay.html"
-    page = html_report(out / "report.md", replay=replay if replay.is_file() else None)
-    return written + ([str(out / "diagram.svg")] if extra else []) + [str(page)]
+    written = write_report(result, folder, extra_figures=extra)
+    replay = folder / "replay.html" if (out / "replay.html").is_file() else None
+    page = html_report(folder / "report.md", replay=replay)
+    return [Path(p).name for p in written] + (["diagram.svg"] if extra else []) + [page.name]
 
 
 def _analyze(args) -> int:
     scenario = load_scenario(args.scenario, args.overrides)
+    out = check_output_folder(args.report, "--report") if args.report else None
     result = analyze(scenario)
     data = analysis_json(result)
-    written = _write_report(result, Path(args.report)) if args.report else []
+    written = []
+    if out is not None:
+        with output_folder(out, "analyze", "--report") as report:
+            names = _write_report(result, report.folder, out)
+            report.complete = True
+        written = [str(report.final / name) for name in names]
     if args.json:
         print_json({**data, "outputs": written})
         return 0

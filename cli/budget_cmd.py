@@ -5,7 +5,7 @@ from pathlib import Path
 
 from vservo.analysis.budget import budget_table, error_budget, write_budget
 from vservo.cli.output import print_json
-from vservo.diagrams.files import check_writable
+from vservo.diagrams.files import check_output_folder, output_folder
 from vservo.diagrams.scenario import load_scenario
 
 __all__ = ["register"]
@@ -36,7 +36,8 @@ def register(sub) -> None:
     group.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                        help="use an existing Dask cluster instead")
     p.add_argument("--out", default=None, metavar="DIR",
-                   help="folder of the results (default out/<scenario>-budget)")
+                   help="folder of the results (default out/<scenario>-budget): new, empty, "
+                        "or holding vservo's earlier results")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_budget)
 
@@ -47,12 +48,14 @@ def _budget(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValueError("--workers must be at least 1")
     scenario = load_scenario(args.scenario, args.overrides)
-    out = Path(args.out or Path("out") / f"{scenario.name}-budget")
-    check_writable(out)
+    out = check_output_folder(args.out or Path("out") / f"{scenario.name}-budget", "--out")
     budget = error_budget(scenario, out, samples=args.samples, seed=args.seed,
                           camera=args.camera, workers=args.workers, scheduler=args.scheduler,
                           progress=not args.json, scenario_ref=args.scenario)
-    written = write_budget(budget, out)
+    with output_folder(out, "budget", "--out") as result:
+        names = [path.name for path in write_budget(budget, result.folder)]
+        result.complete = not budget.interrupted
+    written = [result.final / name for name in names]
     if args.json:
         print_json({**budget.as_dict(), "outputs": [str(p) for p in written]})
     else:

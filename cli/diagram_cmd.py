@@ -1,8 +1,7 @@
 """``vservo diagram SCENARIO``: the scenario's block diagram as a picture (Graphviz)."""
 
-from pathlib import Path
-
 from vservo.cli.scenario_cmds import add_scenario_arguments
+from vservo.diagrams.files import output_file
 
 __all__ = ["register"]
 
@@ -21,12 +20,16 @@ def register(sub) -> None:
 
 
 def _diagram(args) -> int:
-    from vservo.analysis.diagram_picture import render_diagram
+    from vservo.analysis.diagram_picture import FORMATS, render_diagram
     from vservo.analysis.schemes import scheme_for
     from vservo.diagrams.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario, args.overrides)
-    handle = scheme_for(scenario).picture(scenario, camera=args.camera, sampling=args.sampling)
-    path = render_diagram(handle.diagram, Path(args.out), max_depth=1)
-    print(f"wrote {path}")
+    picture = {"suffixes": tuple(f".{f}" for f in FORMATS),
+               "kind": f"the diagram is a picture ({', '.join(FORMATS)})"}
+    with output_file(args.out, "diagram", "--out", **picture) as partial:
+        scenario = load_scenario(args.scenario, args.overrides)
+        handle = scheme_for(scenario).picture(scenario, camera=args.camera,
+                                              sampling=args.sampling)
+        render_diagram(handle.diagram, partial, max_depth=1)
+    print(f"wrote {args.out}")
     return 0

@@ -10,7 +10,7 @@ from vservo.analysis.run_media import save_camera_video, save_replay
 from vservo.analysis.schemes import scheme_for
 from vservo.cli.output import print_json, print_table, to_plain
 from vservo.cli.scenario_cmds import add_scenario_arguments
-from vservo.diagrams.files import atomic_output, check_writable, output_folder
+from vservo.diagrams.files import atomic_output, check_output_folder, output_folder
 from vservo.diagrams.health import EXIT_CODES
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import analytic_camera, initial_positions
@@ -33,7 +33,8 @@ def add_run_arguments(p) -> None:
                    help="the rendered camera's engine: gl (RenderEngineGl, on a private "
                         "Xvfb if there is no display), vtk, or auto (gl where it runs)")
     p.add_argument("--out", default=None, metavar="DIR",
-                   help="output folder (default: out/SCENARIO/)")
+                   help="output folder (default: out/SCENARIO/): new, empty, or holding "
+                        "vservo's earlier results; a folder of other files is refused")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     p.add_argument("--html", action="store_true",
@@ -68,7 +69,6 @@ def scenario_for_run(args):
 
 def _run(args) -> int:
     scenario = scenario_for_run(args)
-    out = Path(args.out or Path("out") / scenario.name)
     scheme = scheme_for(scenario)
     if args.duration == 0:
         snap = initial_feature(scenario)
@@ -81,13 +81,13 @@ def _run(args) -> int:
     if args.duration is not None and scheme.kind != "kelly":
         raise ValueError(f"the duration of '{scenario.name}' follows from its phases; "
                          "--duration takes only 0 (the initial feature) for it")
-    check_writable(out)
+    out = check_output_folder(args.out or Path("out") / scenario.name, "--out")
     meshcat = _meshcat(args)
     run = scheme.run(scenario, progress=not (args.json or args.quiet), meshcat=meshcat,
                      record_images=args.video and scenario.simulation.camera == "rendered",
                      realtime_rate=1.0 if args.meshcat else 0.0)
     summary = scheme.summarise(run)
-    with output_folder(out) as result:
+    with output_folder(out, "run", "--out") as result:
         names = _write_results(scheme, run, result.folder)
         if args.html and run.log.signals["time"].size > 1:
             names.append(Path(save_replay(scheme, run, meshcat,
@@ -96,7 +96,7 @@ def _run(args) -> int:
             names.append(save_camera_video(scheme, run, result.folder / "camera.webm").path.name)
         result.complete = run.stop_reason is None
     summary["outputs"] = [str(result.final / name) for name in names]
-    return _report(summary, args, run)
+    return _report(summary, args, run, kept=out if result.final != out else None)
 
 
 def _meshcat(args):
@@ -154,11 +154,12 @@ def _save_json(data: dict, path) -> str:
     return str(path)
 
 
-def _report(summary: dict, args, run) -> int:
+def _report(summary: dict, args, run, kept: Path | None = None) -> int:
     """Print the summary; the exit status says whether the run can be trusted.
 
     0 for ``ok``; 3 diverged, 4 marker lost, 5 saturated, 130 interrupted
-    (:data:`vservo.diagrams.health.EXIT_CODES`); what the run had is written either way.
+    (:data:`vservo.diagrams.health.EXIT_CODES`); what the run had is written either way,
+    beside the complete earlier result in ``kept`` if there is one.
     """
     if args.json:
         print_json(summary)
@@ -170,8 +171,9 @@ def _report(summary: dict, args, run) -> int:
     if status != "ok":
         where = Path(summary["outputs"][0]).parent
         why = run.stop_reason or f"{status}: {_health_reason(status, run.log.health)}"
+        beside = f" (the complete earlier result in {kept} is kept)" if kept else ""
         print(f"vservo: {'' if status == 'interrupted' else 'error: '}run {why}; "
-              f"wrote what it had to {where}", file=sys.stderr)
+              f"wrote what it had to {where}{beside}", file=sys.stderr)
     return EXIT_CODES[status]
 
 

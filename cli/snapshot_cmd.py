@@ -1,18 +1,20 @@
 """``vservo snapshot SCENARIO``: the camera's view at a configuration, feature marked."""
 
-from pathlib import Path
-
 import cv2
 
 from vservo.cli.model_cmd import add_configuration_option
 from vservo.cli.output import print_json
 from vservo.cli.scenario_cmds import add_scenario_arguments
+from vservo.diagrams.files import output_file
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import initial_positions, robot_parameters
 from vservo.diagrams.snapshot import annotate, take_snapshot
 from vservo.systems.robots import check_joint_limits, parse_configuration
 
 __all__ = ["register"]
+
+SNAPSHOT_FILE = {"suffixes": (".png",), "kind": "the snapshot is a PNG file"}
+"""What the snapshot's file is (:func:`vservo.diagrams.files.check_output_file`)."""
 
 
 def register(sub) -> None:
@@ -29,27 +31,23 @@ def register(sub) -> None:
 
 
 def _snapshot(args) -> int:
-    scenario = load_scenario(args.scenario, args.overrides)
-    if args.q is None:
-        q = initial_positions(scenario)
-    else:
-        params = robot_parameters(scenario)
-        q = parse_configuration(args.q, params)
-        check_joint_limits(q, params)
-    out = Path(args.out)
-    if out.suffix.lower() != ".png":
-        raise ValueError(f"--out {out}: the snapshot is a PNG file (name it .png)")
-    snap = take_snapshot(scenario, q)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.with_name(out.name + ".partial.png")
-    if not cv2.imwrite(str(partial), annotate(snap)):
-        raise OSError(f"could not write {out}")
-    partial.replace(out)
+    with output_file(args.out, "snapshot", "--out", **SNAPSHOT_FILE) as partial:
+        scenario = load_scenario(args.scenario, args.overrides)
+        if args.q is None:
+            q = initial_positions(scenario)
+        else:
+            params = robot_parameters(scenario)
+            q = parse_configuration(args.q, params)
+            check_joint_limits(q, params)
+        snap = take_snapshot(scenario, q)
+        if not cv2.imwrite(str(partial), annotate(snap)):
+            raise OSError(f"--out {args.out}: OpenCV could not write the image")
     detected = None if snap.detected is None else snap.detected.tolist()
     if args.json:
         print_json({"feature_detected_px": detected,
                     "feature_analytic_px": snap.analytic.tolist(),
                     "visible": snap.detected is not None})
     else:
-        print(f"wrote {out}: detected {detected}, analytic {snap.analytic.round(3).tolist()}")
+        print(f"wrote {args.out}: detected {detected}, analytic "
+              f"{snap.analytic.round(3).tolist()}")
     return 0

@@ -3,12 +3,12 @@
 import argparse
 import signal
 import sys
-from pathlib import Path
 
-from vservo.analysis.sweep import rerun_command, run_sweep, worst_row
-from vservo.analysis.sweep_plot import metrics_help, plot_sweep
+from vservo.analysis.sweep import SWEEP_FILE, rerun_command, run_sweep, worst_row
+from vservo.analysis.sweep_plot import MAP_FILE, metrics_help, plot_sweep
 from vservo.analysis.sweep_spec import SweepSpec, parse_param, parse_random
 from vservo.cli.output import print_json
+from vservo.diagrams.files import check_output_file, output_file
 from vservo.diagrams.scenario import load_scenario
 
 __all__ = ["register"]
@@ -76,8 +76,7 @@ def _sweep(args) -> int:
         raise ValueError("a key is swept or drawn twice")
     if not keys:
         raise ValueError("nothing to sweep: give at least one --param or --random")
-    if not Path(args.out).suffix == ".parquet":
-        raise ValueError(f"--out {args.out}: the sweep writes a .parquet file")
+    check_output_file(args.out, "--out", **SWEEP_FILE)
     scenario = load_scenario(args.scenario, args.overrides)
     spec = SweepSpec(grid=grid, randoms=randoms, samples=args.samples if randoms else 1,
                      seed=args.seed)
@@ -111,7 +110,8 @@ def _sweep(args) -> int:
 
 
 def _plot(args) -> int:
-    result = plot_sweep(args.file, args.x, args.y, args.metric, args.out)
-    print(f"wrote {result['out']}" + (" with the lifted stability boundary"
-                                      if result["boundary"] else ""))
+    with output_file(args.out, "sweep-plot", "--out", **MAP_FILE) as partial:
+        result = plot_sweep(args.file, args.x, args.y, args.metric, partial)
+    print(f"wrote {args.out}" + (" with the lifted stability boundary"
+                                 if result["boundary"] else ""))
     return 0

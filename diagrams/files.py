@@ -1,17 +1,71 @@
-"""Writing results so that an interrupted run never leaves half a file or half a folder.
+"""Where results go: checked before the work, written whole, and never over the user's files.
 
-Every file is written under a temporary name in the same folder and renamed into place,
-which is atomic on POSIX file systems; a run's whole output folder is written under a
-temporary name beside it and renamed into place when the run is done
-(:func:`output_folder`).
+Every file is written under a temporary name in its own folder and renamed into place,
+which is atomic on POSIX file systems (:func:`atomic_output`, :func:`atomic_path`).
+
+An output folder (``run --out``, ``analyze --report``, ``budget --out``) is new, empty,
+or one that holds vservo's own results: a manifest, ``.vservo-outputs.json``, lists each
+file vservo wrote there and the command that wrote it. A folder that holds anything
+else is refused before any work is done (:func:`check_output_folder`), naming what it
+holds: vservo never deletes or replaces what it did not write. A command's result
+(:func:`output_folder`) is written into a temporary folder inside the output folder and
+moved into place file by file when it is done; it replaces that command's earlier
+result there (files the new result does not have are removed) and leaves the other
+commands' files alone. An incomplete result (a run that diverged or was interrupted)
+never replaces a complete one: it goes to the subfolder ``partial`` instead.
+
+A named output file (``sweep --out FILE.parquet``, ``diagram --out FILE.svg``, ...) is
+checked for its suffix and its folder before the work (:func:`check_output_file`); the
+file the user named is replaced, nothing beside it is touched, and it is listed in its
+folder's manifest (:func:`output_file`, :func:`claim_file`) so that the folder can later
+take a vservo result.
 """
 
 import contextlib
+import fcntl
+import json
 import os
 import shutil
+import socket
 from pathlib import Path
 
-__all__ = ["atomic_output", "check_writable", "output_folder"]
+__all__ = ["MANIFEST", "PARTIAL", "atomic_output", "atomic_path", "check_output_folder",
+           "check_output_file", "output_folder", "output_file", "claim_file",
+           "FolderResult"]
+
+MANIFEST = ".vservo-outputs.json"
+"""The file in an output folder that lists what vservo wrote there."""
+
+PARTIAL = "partial"
+"""The subfolder of an output folder that takes an incomplete result beside a complete one."""
+
+_PARTIAL_OWNER = "(partial results)"
+"""The manifest's owner of :data:`PARTIAL`."""
+
+_TEMPORARY = (".vservo-tmp~", ".vservo-writing~")
+"""Prefixes of vservo's temporary files and folders, ``PREFIX<host>~<pid>~...``."""
+
+
+def _temporary_name(prefix: str, name: str = "") -> str:
+    """A temporary name of this process: it says which host and process made it."""
+    return f"{prefix}{socket.gethostname()}~{os.getpid()}~{name}"
+
+
+@contextlib.contextmanager
+def atomic_path(path):
+    """A temporary path beside ``path`` (same suffix); on success it is renamed to ``path``.
+
+    If the block raises (or is interrupted), the temporary file is removed and ``path``
+    is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(_temporary_name(_TEMPORARY[0], path.name))
+    try:
+        yield partial
+        os.replace(partial, path)
+    finally:
+        partial.unlink(missing_ok=True)
 
 
 @contextlib.contextmanager
@@ -21,77 +75,334 @@ def atomic_output(path, mode: str = "wb"):
     If the block raises (or is interrupted), the temporary file is removed and ``path``
     is left as it was.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.name}.partial")
-    try:
-        with open(partial, mode) as handle:
-            yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(partial, path)
-    finally:
-        if partial.exists():
-            partial.unlink()
+    with atomic_path(path) as partial, open(partial, mode) as handle:
+        yield handle
+        handle.flush()
+        os.fsync(handle.fileno())
 
 
-def check_writable(folder) -> None:
-    """Raise OSError naming ``folder`` unless results can be written there.
+# ----------------------------------------------------------------------------- checks
 
-    Checked before any work is done, so that a long run is not lost at its end.
+
+def check_output_folder(path, option: str) -> Path:
+    """The output folder ``path`` (``~`` expanded), if vservo may write its results there.
+
+    Nothing is created or changed. Called before any work, so that a long run is not
+    lost at its end.
+
+    Raises
+    ------
+    ValueError
+        Naming ``option``: ``path`` is a file, or a folder holding files vservo did not
+        write (some of them named).
+    OSError
+        Naming ``option``: the folder cannot be written or created.
+
     """
-    folder = Path(folder)
+    folder = Path(path).expanduser()
+    where = f"{option} {path}"
+    if not folder.is_dir():
+        if folder.exists():
+            raise ValueError(f"{where}: is a file, not a folder")
+        _check_creatable(folder, where)
+        return folder
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OSError(f"{where}: cannot write there (the folder is read-only)")
+    try:
+        foreign = _foreign(folder)
+    except OSError as e:
+        raise OSError(f"{where}: cannot read the folder ({e.strerror or e})") from None
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3
+                                          else "")
+        raise ValueError(f"{where}: holds what vservo did not write ({shown}); vservo writes "
+                         "only into a new or empty folder or one of its own results: move "
+                         f"them, or give another {option}")
+    return folder
+
+
+def check_output_file(path, option: str, suffixes: tuple[str, ...], kind: str) -> Path:
+    """The output file ``path`` (``~`` expanded), if vservo may write it.
+
+    Nothing is created or changed. The file the user named is replaced if it exists;
+    nothing else in its folder is touched.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to write.
+    option : str
+        The option that named it (for messages).
+    suffixes : tuple of str
+        The suffixes it may have (lower case, with the dot).
+    kind : str
+        What the file is, for the message on a wrong suffix ("the map is a PNG file").
+
+    Raises
+    ------
+    ValueError
+        Naming ``option``: a wrong suffix, or a folder.
+    OSError
+        Naming ``option``: its folder cannot be written or created.
+
+    """
+    file = Path(path).expanduser()
+    where = f"{option} {path}"
+    if file.suffix.lower() not in suffixes:
+        raise ValueError(f"{where}: {kind} (name it {' or '.join(suffixes)})")
+    if file.is_dir():
+        raise ValueError(f"{where}: is a folder, not a file ({kind})")
+    if file.parent.is_dir():
+        if not os.access(file.parent, os.W_OK | os.X_OK):
+            raise OSError(f"{where}: cannot write there ({file.parent} is read-only)")
+    else:
+        _check_creatable(file.parent, where)
+    return file
+
+
+def _check_creatable(folder: Path, where: str) -> None:
+    """Raise OSError unless ``folder`` (absent) can be created."""
     parent = next((p for p in (folder, *folder.parents) if p.exists()), Path("."))
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise OSError(f"{folder}: cannot write there ({parent} is not a writable folder)")
+    if not parent.is_dir():
+        raise OSError(f"{where}: cannot write there ({parent} is not a folder)")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OSError(f"{where}: cannot write there ({parent} is read-only)")
+
+
+def _foreign(folder: Path, prefix: str = "") -> list[str]:
+    """What ``folder`` holds that vservo did not write (folders with a ``/``), sorted."""
+    listed = _read_manifest(folder)["files"]
+    out = []
+    for entry in sorted(os.scandir(folder), key=lambda e: e.name):
+        if entry.name == MANIFEST or entry.name.startswith(_TEMPORARY):
+            continue
+        if entry.name not in listed:
+            out.append(prefix + entry.name + ("/" if entry.is_dir() else ""))
+        elif entry.is_dir(follow_symlinks=False):
+            out += _foreign(Path(entry.path), f"{prefix}{entry.name}/")
+    return out
+
+
+# --------------------------------------------------------------------------- manifest
+
+
+def _read_manifest(folder: Path) -> dict:
+    """The manifest of ``folder``: ``files`` (name -> command), ``complete`` (command -> bool)."""
+    try:
+        data = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        data = {}
+    except (OSError, ValueError) as e:
+        raise OSError(f"{folder / MANIFEST}: unreadable ({e}); vservo lists its results "
+                      "there") from None
+    return {"files": dict(data.get("files", {})), "complete": dict(data.get("complete", {}))}
+
+
+def _write_manifest(folder: Path, manifest: dict) -> None:
+    """Write the manifest of ``folder`` (removed when it lists nothing)."""
+    if not manifest["files"]:
+        (folder / MANIFEST).unlink(missing_ok=True)
+        return
+    data = {"about": "the files vservo wrote in this folder, and the command that wrote "
+                     "each; vservo replaces only these",
+            "files": dict(sorted(manifest["files"].items())),
+            "complete": manifest["complete"]}
+    with atomic_output(folder / MANIFEST, "w") as handle:
+        json.dump(data, handle, indent=1)
 
 
 @contextlib.contextmanager
-def output_folder(out):
-    """A fresh folder for a run's results; it becomes ``out`` (or ``out.partial``) at the end.
-
-    Yields a :class:`FolderResult` whose ``folder`` is where to write and whose
-    ``complete`` the caller sets when the results are whole. On leaving: a complete
-    result replaces ``out``; an incomplete one (a run that diverged or was interrupted,
-    or an error while writing) goes to ``out`` only if there is no earlier result there,
-    and otherwise beside it as ``out.partial``, the earlier result kept. ``final`` says
-    where the results went.
-    """
-    out = Path(out)
-    check_writable(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    work = out.with_name(f".{out.name}.writing-{os.getpid()}")
-    shutil.rmtree(work, ignore_errors=True)
-    work.mkdir()
-    result = FolderResult(folder=work)
+def _locked(folder: Path):
+    """Hold ``folder``'s lock (a lock on the folder itself) while its manifest changes."""
+    fd = os.open(folder, os.O_RDONLY)
     try:
-        yield result
+        with contextlib.suppress(OSError):  # a file system without locks: no lock
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
     finally:
-        result.final = _settle(work, out, result.complete)
+        os.close(fd)
+
+
+def claim_file(path, command: str) -> None:
+    """List ``path`` in its folder's manifest as written by ``command``.
+
+    For a file written in place and rewritten as it grows (a sweep's rows): listed
+    before it is first written, it is known as vservo's even if the process is killed.
+    A folder whose manifest cannot be written (another user's shared folder) is left
+    without it.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with contextlib.suppress(PermissionError), _locked(path.parent):
+        manifest = _read_manifest(path.parent)
+        if manifest["files"].get(path.name) != command:
+            manifest["files"][path.name] = command
+            _write_manifest(path.parent, manifest)
+
+
+@contextlib.contextmanager
+def output_file(path, command: str, option: str, suffixes: tuple[str, ...], kind: str):
+    """Check the output file ``path``; yield a temporary path to write; put it in place.
+
+    The file is listed in its folder's manifest as written by ``command``. Folders
+    created for it are removed again if the block raises.
+    """
+    file = check_output_file(path, option, suffixes, kind)
+    created = [p for p in (file.parent, *file.parent.parents) if not p.exists()]
+    try:
+        with atomic_path(file) as partial:
+            yield partial
+            claim_file(file, command)
+    except BaseException:
+        for folder in created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
+
+
+# ---------------------------------------------------------------------- output folders
 
 
 class FolderResult:
     """Where :func:`output_folder` writes, and whether the results are whole."""
 
-    def __init__(self, folder: Path):
+    def __init__(self, folder: Path, out: Path):
         self.folder = folder
         """The temporary folder to write into."""
         self.complete = False
         """Set by the caller when the results are whole."""
-        self.final: Path | None = None
+        self.final: Path = out
         """Where the results went (after the block)."""
 
 
-def _settle(work: Path, out: Path, complete: bool) -> Path:
-    """Move the written folder into place; return where it went."""
-    target = out if complete or not out.exists() else out.with_name(out.name + ".partial")
-    if target.exists():
-        old = target.with_name(f".{target.name}.old-{os.getpid()}")
-        os.replace(target, old)
-        os.replace(work, target)
-        shutil.rmtree(old, ignore_errors=True)
+@contextlib.contextmanager
+def output_folder(out, command: str, option: str = "--out"):
+    """A temporary folder for ``command``'s result; moved into ``out`` when the block ends.
+
+    Yields a :class:`FolderResult` whose ``folder`` is where to write and whose
+    ``complete`` the caller sets when the results are whole. On leaving, the files
+    written replace ``command``'s earlier result in ``out`` (its files the new result
+    lacks are removed; files of other commands stay), unless the new result is
+    incomplete (the run diverged or was interrupted, or an error came while writing)
+    and ``out`` holds a complete one: then it goes to ``out/partial``, the complete one
+    kept. ``final`` says where the results went.
+
+    Raises
+    ------
+    ValueError, OSError
+        Before the block, as :func:`check_output_folder`; after it, an OSError if a
+        file of the user's took one of the result's names while it was written (the
+        result is then kept in the temporary folder the message names).
+
+    """
+    out = check_output_folder(out, option)
+    out.mkdir(parents=True, exist_ok=True)
+    _remove_leftovers(out)
+    work = out / _temporary_name(_TEMPORARY[1])
+    work.mkdir()
+    result = FolderResult(folder=work, out=out)
+    try:
+        yield result
+    except BaseException:
+        result.complete = False
+        raise
+    finally:
+        if any(work.iterdir()):
+            result.final = _settle(work, out, command, result.complete)
+        else:
+            work.rmdir()
+
+
+def _settle(work: Path, out: Path, command: str, complete: bool) -> Path:
+    """Move the written files into place; return the folder they went to."""
+    with _locked(out):
+        manifest = _read_manifest(out)
+        earlier = manifest["complete"].get(command) and any(
+            (out / name).exists() for name, owner in manifest["files"].items()
+            if owner == command)
+        if not complete and earlier:
+            manifest["files"][PARTIAL] = _PARTIAL_OWNER
+            _write_manifest(out, manifest)
+            (out / PARTIAL).mkdir(exist_ok=True)
+            with _locked(out / PARTIAL):
+                _place(work, out / PARTIAL, command, complete)
+            return out / PARTIAL
+        _place(work, out, command, complete)
+        if complete and (out / PARTIAL).is_dir() and PARTIAL in manifest["files"]:
+            _drop(out / PARTIAL, command)
+            if not (out / PARTIAL).exists():
+                manifest = _read_manifest(out)
+                manifest["files"].pop(PARTIAL, None)
+                _write_manifest(out, manifest)
+    return out
+
+
+def _place(work: Path, folder: Path, command: str, complete: bool) -> None:
+    """Move every file of ``work`` into ``folder`` as ``command``'s result; remove ``work``."""
+    manifest = _read_manifest(folder)
+    names = sorted(p.name for p in work.iterdir())
+    taken = [n for n in names if n not in manifest["files"] and os.path.lexists(folder / n)]
+    if taken:
+        raise OSError(f"{folder / taken[0]} appeared while vservo wrote its results and is "
+                      f"not vservo's: it is kept, and the results are in {work}")
+    earlier = {n for n, owner in manifest["files"].items() if owner == command}
+    manifest["files"].update(dict.fromkeys(names, command))
+    manifest["complete"][command] = False   # while the files move
+    _write_manifest(folder, manifest)
+    for name in names:
+        os.replace(work / name, folder / name)
+    for name in sorted(earlier - set(names)):
+        _remove(folder / name)
+        del manifest["files"][name]
+    manifest["complete"][command] = complete
+    _write_manifest(folder, manifest)
+    work.rmdir()
+
+
+def _drop(folder: Path, command: str) -> None:
+    """Remove ``command``'s files from ``folder`` (and the folder, once it is empty)."""
+    with _locked(folder):
+        manifest = _read_manifest(folder)
+        for name in [n for n, owner in manifest["files"].items() if owner == command]:
+            _remove(folder / name)
+            del manifest["files"][name]
+        manifest["complete"].pop(command, None)
+        _write_manifest(folder, manifest)
+    with contextlib.suppress(OSError):
+        folder.rmdir()
+
+
+def _remove(path: Path) -> None:
+    """Remove a file vservo wrote (or a folder of them, what vservo wrote in it only)."""
+    if path.is_dir() and not path.is_symlink():
+        for command in set(_read_manifest(path)["files"].values()):
+            _drop(path, command)
     else:
-        os.replace(work, target)
-    if complete:
-        shutil.rmtree(out.with_name(out.name + ".partial"), ignore_errors=True)
-    return target
+        path.unlink(missing_ok=True)
+
+
+def _remove_leftovers(folder: Path) -> None:
+    """Remove the temporary files of this host's processes that are gone (killed)."""
+    host = socket.gethostname()
+    for entry in os.scandir(folder):
+        prefix = next((p for p in _TEMPORARY if entry.name.startswith(p)), None)
+        if prefix is None:
+            continue
+        owner, _, rest = entry.name[len(prefix):].partition("~")
+        pid = rest.partition("~")[0]
+        if owner == host and pid.isdigit() and not _alive(int(pid)):
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(entry.path, ignore_errors=True)
+            else:
+                Path(entry.path).unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` exists."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

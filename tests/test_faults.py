@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import vservo
+from vservo.diagrams.files import MANIFEST, PARTIAL
 from vservo.diagrams.health import EXIT_CODES
 from vservo.diagrams.scenario import ScenarioError, load_scenario
 from vservo.diagrams.scene import analytic_camera, robot_parameters
@@ -210,9 +211,10 @@ def test_an_earlier_complete_result_is_kept_beside_a_partial_one(vservo, tmp_pat
                  "--out", out)
     assert bad.returncode == EXIT_CODES["diverged"]
     assert (out / "log.npz").read_bytes() == before
-    partial = np.load(tmp_path / "run.partial" / "log.npz")
+    partial = np.load(out / PARTIAL / "log.npz")
     assert str(partial["status"]) == "diverged"
-    assert not list(tmp_path.glob(".run.writing-*"))
+    assert f"wrote what it had to {out / PARTIAL}" in bad.stderr
+    assert not [p.name for p in out.rglob(".vservo-*") if p.name != MANIFEST]
 
 
 @pytest.mark.slow
