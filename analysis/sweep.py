@@ -20,6 +20,7 @@ import dataclasses as dc
 import json
 import logging
 import os
+import shlex
 import signal
 import threading
 import time
@@ -34,14 +35,15 @@ from distributed.utils import silence_logging_cmgr
 from tqdm import tqdm
 
 from vservo.analysis.schemes import SCHEMES
-from vservo.analysis.sweep_spec import SweepSpec, check_keys, overrides_for
+from vservo.analysis.sweep_spec import SweepSpec, check_keys, overrides_between, overrides_for
 from vservo.analysis.sweep_worker import run_overrides, run_sample
 from vservo.diagrams.files import atomic_output, check_output_file, claim_file
-from vservo.diagrams.scenario import scenario_to_data
+from vservo.diagrams.health import STATUSES
+from vservo.diagrams.scenario import load_scenario, scenario_to_data
 from vservo.diagrams.scenario_types import Scenario
 
 __all__ = ["SweepResult", "run_sweep", "read_rows", "worst_row", "rerun_command",
-           "METADATA_KEY", "SWEEP_FILE", "STOP_SIGNALS"]
+           "status_counts", "not_ok", "METADATA_KEY", "SWEEP_FILE", "STOP_SIGNALS"]
 
 METADATA_KEY = b"vservo_sweep"
 """Parquet schema metadata: the sweep's fingerprint and description."""
@@ -332,10 +334,28 @@ def worst_row(rows: list[dict], kind: str) -> dict | None:
     return max(rows, key=badness)
 
 
+def status_counts(rows: list[dict]) -> dict[str, int]:
+    """How many rows have each status (``error``: the run could not be made), worst last."""
+    names = [("error" if row.get("error") else row.get("status")) or "error" for row in rows]
+    order = [*STATUSES, "error"]
+    return {name: names.count(name) for name in sorted(set(names), key=order.index)}
+
+
+def not_ok(rows: list[dict]) -> int:
+    """How many rows are not ``ok``: failed, diverged, unhealthy or interrupted."""
+    return sum(count for name, count in status_counts(rows).items() if name != "ok")
+
+
 def rerun_command(row: dict, scenario: Scenario, info: dict) -> str:
-    """The ``vservo run`` command that re-runs one row on its own."""
+    """The ``vservo run`` command that re-runs one row on its own, exactly.
+
+    Its ``--set`` are every value in which the sweep's scenario differs from the one it
+    names (the sweep's own ``--set``, or changes made in Python), then the row's swept
+    values and the sweep's run options (camera, sampling, duration); quoted for a shell.
+    """
+    named = scenario_to_data(load_scenario(info["scenario"]))
     values = {key: row[key] for key in info["grid"] + info["random"]}
-    parts = ["vservo", "run", info["scenario"]]
-    for text in overrides_for(scenario, values) + run_overrides(info["options"]):
-        parts += ["--set", f"'{text}'" if " " in text else text]
-    return " ".join(parts)
+    sets = (overrides_between(named, scenario_to_data(scenario))
+            + overrides_for(scenario, values) + run_overrides(info["options"]))
+    return shlex.join(["vservo", "run", info["scenario"],
+                       *(word for text in sets for word in ("--set", text))])

@@ -13,15 +13,19 @@ import dataclasses as dc
 import hashlib
 import itertools
 import json
+import math
 import re
 
 import numpy as np
+import yaml
+from pydrake.common.yaml import yaml_load
 
 from vservo.diagrams.scenario import ScenarioError, scenario_from_data, scenario_to_data
 from vservo.diagrams.scenario_types import Scenario
 
 __all__ = ["GridParameter", "RandomParameter", "Sample", "SweepSpec", "parse_param",
-           "parse_random", "SweepSpecError", "overrides_for", "check_keys"]
+           "parse_random", "SweepSpecError", "overrides_for", "overrides_between",
+           "check_keys", "MAX_SAMPLES"]
 
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _PARAM = re.compile(rf"^(?P<key>[A-Za-z_][\w.\[\]]*)=(?P<log>log:)?(?P<start>{_NUMBER}):"
@@ -30,6 +34,12 @@ _RANDOM = re.compile(rf"^(?P<key>[A-Za-z_][\w.\[\]]*)=(?P<dist>\w+)\(\s*(?P<a>{_
                      rf"\s*(?P<b>{_NUMBER})\s*\)$")
 DISTRIBUTIONS = ("normal", "uniform", "loguniform", "integers")
 """The distributions ``--random`` knows."""
+
+MAX_SAMPLES = 1_000_000
+"""The most samples one sweep may have (every row is held, and the file rewritten, whole)."""
+
+_INT64 = 2**63
+"""``integers`` draws 64-bit whole numbers: bounds within [-2**63, 2**63]."""
 
 
 class SweepSpecError(ValueError):
@@ -93,6 +103,10 @@ def parse_param(text: str) -> GridParameter:
                       n=int(match["n"]), log=bool(match["log"]))
     if p.n < 1:
         raise SweepSpecError(f"--param '{text}': N must be at least 1")
+    if not (math.isfinite(p.start) and math.isfinite(p.stop)
+            and math.isfinite(p.stop - p.start)):
+        raise SweepSpecError(f"--param '{text}': START, STOP and their difference must be "
+                             "finite numbers")
     if p.log and not (p.start > 0 and p.stop > 0):
         raise SweepSpecError(f"--param '{text}': log spacing needs positive START and STOP")
     return p
@@ -106,12 +120,19 @@ def parse_random(text: str) -> RandomParameter:
                              f"one of {', '.join(DISTRIBUTIONS)}")
     p = RandomParameter(key=match["key"], distribution=match["dist"], a=float(match["a"]),
                         b=float(match["b"]))
+    if not (math.isfinite(p.a) and math.isfinite(p.b)
+            and (p.distribution == "normal" or math.isfinite(p.b - p.a))):
+        raise SweepSpecError(f"--random '{text}': the numbers and the width of the range "
+                             "must be finite")
     if p.distribution == "normal" and p.b < 0:
         raise SweepSpecError(f"--random '{text}': the standard deviation must be >= 0")
     if p.distribution != "normal" and not p.a < p.b:
         raise SweepSpecError(f"--random '{text}': the bounds must be low < high")
     if p.distribution == "integers" and not (p.a.is_integer() and p.b.is_integer()):
         raise SweepSpecError(f"--random '{text}': integers needs whole bounds")
+    if p.distribution == "integers" and not -_INT64 <= p.a < p.b <= _INT64:
+        raise SweepSpecError(f"--random '{text}': integers draws 64-bit (int64) numbers: "
+                             "the bounds must lie within -2**63 and 2**63")
     if p.distribution == "loguniform" and p.a <= 0:
         raise SweepSpecError(f"--random '{text}': loguniform needs positive bounds")
     return p
@@ -142,8 +163,24 @@ class SweepSpec:
     seed: int
     """Seed of the whole sweep."""
 
+    @property
+    def size(self) -> int:
+        """The number of samples."""
+        return math.prod(p.n for p in self.grid) * self.samples
+
     def samples_list(self) -> list[Sample]:
-        """Every sample, in a fixed order."""
+        """Every sample, in a fixed order.
+
+        Raises
+        ------
+        SweepSpecError
+            For a sweep of more than :data:`MAX_SAMPLES` samples.
+
+        """
+        if self.size > MAX_SAMPLES:
+            raise SweepSpecError(f"the sweep has {self.size} samples (the N of every "
+                                 f"--param times --samples); at most {MAX_SAMPLES} in one "
+                                 "sweep")
         points = list(itertools.product(*(p.values for p in self.grid))) or [()]
         out = []
         for point, _ in itertools.product(points, range(self.samples)):
@@ -173,11 +210,56 @@ def overrides_for(scenario: Scenario | dict, values: dict) -> list[str]:
     out = []
     for key, value in values.items():
         current = _lookup(data, key)
-        if isinstance(current, list):
-            out.append(f"{key}=[{', '.join(repr(value) for _ in current)}]")
-        else:
-            out.append(f"{key}={value!r}")
+        items = [value] * len(current) if isinstance(current, list) else value
+        out.append(f"{key}={yaml_value(items)}")
     return out
+
+
+def overrides_between(base: dict, data: dict, prefix: str = "") -> list[str]:
+    """``--set`` strings that turn the scenario data ``base`` into ``data``.
+
+    Mappings with the same keys are compared key by key; any other value that differs
+    (a list, a mapping with other keys) is set whole.
+    """
+    out = []
+    for key, value in data.items():
+        old = base.get(key)
+        if isinstance(value, dict) and isinstance(old, dict) and value.keys() == old.keys():
+            out += overrides_between(old, value, f"{prefix}{key}.")
+        elif value != old:
+            out.append(f"{prefix}{key}={yaml_value(value)}")
+    return out
+
+
+def yaml_value(value, *, inside: bool = False) -> str:
+    """``value`` as the YAML text of a ``--set`` that reads back the same value."""
+    if isinstance(value, bool | np.bool_):
+        return "true" if value else "false"
+    if value is None:
+        return "null"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        if not math.isfinite(value):
+            return ".nan" if math.isnan(value) else (".inf" if value > 0 else "-.inf")
+        return repr(float(value))
+    if isinstance(value, list):
+        return "[" + ", ".join(yaml_value(v, inside=True) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{json.dumps(str(k))}: {yaml_value(v, inside=True)}"
+                               for k, v in value.items()) + "}"
+    text = str(value)
+    if not inside and _reads_back(text):
+        return text
+    return json.dumps(text)
+
+
+def _reads_back(text: str) -> bool:
+    """Whether ``text``, given to ``--set key=``, is read as that very string."""
+    try:
+        return yaml_load(data=f"value: {text}")["value"] == text
+    except yaml.YAMLError:
+        return False
 
 
 def _lookup(data, key: str):

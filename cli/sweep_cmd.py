@@ -4,7 +4,14 @@ import argparse
 import signal
 import sys
 
-from vservo.analysis.sweep import SWEEP_FILE, rerun_command, run_sweep, worst_row
+from vservo.analysis.sweep import (
+    SWEEP_FILE,
+    not_ok,
+    rerun_command,
+    run_sweep,
+    status_counts,
+    worst_row,
+)
 from vservo.analysis.sweep_plot import MAP_FILE, metrics_help, plot_sweep
 from vservo.analysis.sweep_spec import SweepSpec, parse_param, parse_random
 from vservo.cli.output import print_json
@@ -89,17 +96,20 @@ def _sweep(args) -> int:
             "options": options, "scenario": args.scenario}
     worst = worst_row(result.rows, scenario.kind)
     command = rerun_command(worst, scenario, info) if worst else None
-    failed = sum(1 for r in result.rows if r.get("error") or r.get("stop_reason"))
+    statuses = status_counts(result.rows)
+    unhealthy = not_ok(result.rows)
     summary = {"out": str(result.path), "samples": result.total, "rows": len(result.rows),
                "skipped": result.skipped, "new": len(result.rows) - result.skipped,
-               "failed_or_diverged": failed, "interrupted": result.interrupted,
+               "not_ok": unhealthy, "statuses": statuses, "interrupted": result.interrupted,
                "worst_sample_id": worst["sample_id"] if worst else None,
                "rerun_worst": command}
     if args.json:
         print_json(summary)
     elif not result.interrupted:
+        counts = ", ".join(f"{name} {n}" for name, n in statuses.items() if name != "ok")
         print(f"{result.path}: {len(result.rows)} of {result.total} samples "
-              f"({result.skipped} from an earlier run), {failed} failed or diverged")
+              f"({result.skipped} from an earlier run), {unhealthy} not ok"
+              + (f": {counts}" if counts else ""))
         if command:
             print(f"worst row (sample {worst['sample_id']}): {command}")
     if result.interrupted:

@@ -2,8 +2,10 @@
 
 import _thread
 import contextlib
+import dataclasses as dc
 import json
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -16,11 +18,20 @@ import pyarrow.parquet as pq
 import pytest
 from dask.distributed import Client, LocalCluster
 
-from vservo.analysis import sweep
-from vservo.analysis.sweep import read_rows, run_sweep
-from vservo.analysis.sweep_spec import SweepSpec, parse_param, parse_random
+from vservo.analysis import sweep, sweep_spec
+from vservo.analysis.sweep import read_rows, rerun_command, run_sweep, worst_row
+from vservo.analysis.sweep_spec import (
+    SweepSpec,
+    SweepSpecError,
+    check_keys,
+    parse_param,
+    parse_random,
+)
 from vservo.analysis.sweep_worker import run_sample
-from vservo.diagrams.scenario import load_scenario, scenario_to_data
+from vservo.cli.main import build_parser
+from vservo.cli.run_cmd import scenario_for_run
+from vservo.diagrams.health import EXIT_CODES
+from vservo.diagrams.scenario import dump_scenario, load_scenario, scenario_to_data
 
 TIMING = {"wall_time_s", "realtime_factor", "sample_wall_time_s"}
 SMALL = ["--param", "controller.K=log:80:240:4",
@@ -38,7 +49,7 @@ def rows_without_timing(path):
 def test_small_sweep_is_deterministic(vservo_json, tmp_path):
     a = vservo_json("sweep", "kelly-static", *SMALL, "--out", tmp_path / "a.parquet")
     b = vservo_json("sweep", "kelly-static", *SMALL, "--out", tmp_path / "b.parquet")
-    assert a["rows"] == b["rows"] == 12 and a["failed_or_diverged"] == 0
+    assert a["rows"] == b["rows"] == 12 and a["not_ok"] == 0 and a["statuses"] == {"ok": 12}
     first, second = rows_without_timing(tmp_path / "a.parquet"), rows_without_timing(
         tmp_path / "b.parquet")
     assert first == second
@@ -305,3 +316,123 @@ def test_a_refused_draw_is_a_row_whose_error_names_the_scenario_and_key():
                      {"camera": "analytic", "duration": 0.1})
     assert row["sample_id"] == 7 and row["timing.T_v"] == 0.021
     assert row["error"].startswith(f"scenario '{scenario.name}': timing.T_v: "), row["error"]
+
+
+def test_the_summary_counts_every_status_that_is_not_ok():
+    rows = [{"status": "ok", "error": None}, {"status": "marker_lost", "error": None},
+            {"status": "marker_lost", "error": None}, {"status": "saturated", "error": None},
+            {"status": None, "error": "scenario 'x': timing.T_v: must be positive"}]
+    assert sweep.status_counts(rows) == {"ok": 1, "marker_lost": 2, "saturated": 1,
+                                         "error": 1}
+    assert sweep.not_ok(rows) == 4
+
+
+OCCLUDED = ["faults.occlusions=[[0.05, 0.3]]"]
+OCCLUDED_GRID = "faults.feature_timeout_s=0.1:0.2:2"
+
+
+def sweep_rows(scenario, spec, options):
+    """Every row of a sweep, run here one after the other (no cluster)."""
+    data = scenario_to_data(scenario)
+    return [run_sample(data, dc.asdict(s), options) for s in spec.samples_list()]
+
+
+def rerun(command):
+    """The scenario that the printed ``vservo run`` command runs, parsed as vservo does."""
+    words = shlex.split(command)
+    assert words[:2] == ["vservo", "run"], command
+    return scenario_for_run(build_parser("run", lazy=True).parse_args(words[1:]))
+
+
+def assert_same_row(rerun_row, row, keys):
+    """The re-run gives the row: the same status and every metric (1e-9 relative)."""
+    assert rerun_row["error"] == row["error"]
+    for key in row:
+        if key in TIMING or key in keys or key in ("sample_id", "seed"):
+            continue
+        if isinstance(row[key], float):
+            assert rerun_row[key] == pytest.approx(row[key], rel=1e-9, abs=1e-12), key
+        else:
+            assert rerun_row[key] == row[key], key
+
+
+@pytest.mark.parametrize("ref, overrides, params, randoms, options", [
+    ("kelly-circle", OCCLUDED, [OCCLUDED_GRID], [],   # issue 21: the --set was dropped
+     {"camera": "analytic", "sampling": None, "duration": 0.3, "analysis": False}),
+    ("{file}", ["controller.K=[90, 120]", "simulation.log_period=0.01"],
+     ["controller.K[0]=80:100:2"], ["controller.camera_error.theta_deg=normal(0, 10)"],
+     {"camera": "analytic", "sampling": "continuous", "duration": 0.2, "analysis": False}),
+])
+def test_the_printed_rerun_command_reproduces_the_worst_row(tmp_path, ref, overrides, params,
+                                                             randoms, options):
+    if ref == "{file}":   # a scenario file of the user's, in a folder whose name has a space
+        folder = tmp_path / "my scenarios"
+        folder.mkdir()
+        ref = str(folder / "circle.yaml")
+        Path(ref).write_text(dump_scenario(load_scenario("kelly-circle")))
+    scenario = load_scenario(ref, overrides)
+    spec = SweepSpec(grid=[parse_param(p) for p in params],
+                     randoms=[parse_random(r) for r in randoms], samples=1, seed=5)
+    rows = sweep_rows(scenario, spec, options)
+    info = {"grid": [p.key for p in spec.grid], "random": [r.key for r in spec.randoms],
+            "options": options, "scenario": ref}
+    worst = worst_row(rows, scenario.kind)
+    again = rerun(rerun_command(worst, scenario, info))
+    row = run_sample(scenario_to_data(again), {"index": 0, "seed": 0, "values": {}}, {})
+    assert_same_row(row, worst, info["grid"] + info["random"])
+
+
+@pytest.mark.slow
+def test_a_sweep_of_unhealthy_rows_says_so_and_its_rerun_is_the_row(vservo, tmp_path):
+    # issue 21: "0 failed or diverged" while both rows were marker_lost
+    out = tmp_path / "s.parquet"
+    result = vservo("sweep", "kelly-circle", "--set", OCCLUDED[0], "--param", OCCLUDED_GRID,
+                    "--duration", "0.3", "--workers", "1", "--out", out)
+    assert result.returncode == 0, result.stderr
+    rows = read_rows(out)[0]
+    assert [r["status"] for r in rows] == ["marker_lost", "marker_lost"]
+    summary, worst = result.stdout.strip().splitlines()
+    assert summary.endswith("2 of 2 samples (0 from an earlier run), 2 not ok: "
+                            "marker_lost 2"), summary
+    command = worst.split(": ", 1)[1]
+    again = vservo(*shlex.split(command)[1:], "--out", tmp_path / "again", "--json")
+    assert again.returncode == EXIT_CODES["marker_lost"], again.stderr
+    data = json.loads(again.stdout)
+    row = next(r for r in rows if f"(sample {r['sample_id']})" in worst)
+    assert data["final_feature_error_px"] == pytest.approx(row["final_feature_error_px"],
+                                                           rel=1e-9)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("simulation.seed=integers(0, 1e30)", "int64"),
+    ("simulation.seed=integers(-1e19, 0)", "int64"),
+    ("controller.K=uniform(-1e308, 1e308)", "finite"),
+    ("controller.K=uniform(0, 1e999)", "finite"),
+    ("controller.K=loguniform(1, 1e999)", "finite"),
+    ("controller.K=normal(0, 1e999)", "finite"),
+    ("controller.K=normal(1e999, 1)", "finite"),
+])
+def test_a_draw_numpy_cannot_make_is_one_line_naming_the_option(text, message):
+    with pytest.raises(SweepSpecError) as info:
+        parse_random(text)
+    assert str(info.value).startswith(f"--random '{text}': ") and message in str(info.value)
+
+
+@pytest.mark.parametrize("text", ["controller.K=0:1e999:3", "controller.K=-1e308:1e308:3",
+                                  "controller.K=log:1:1e999:3"])
+def test_a_grid_numpy_cannot_space_is_one_line_naming_the_option(text):
+    with pytest.raises(SweepSpecError) as info:
+        parse_param(text)
+    assert str(info.value).startswith(f"--param '{text}': ") and "finite" in str(info.value)
+
+
+def test_a_sweep_too_large_to_list_is_refused_before_anything_runs(monkeypatch):
+    huge = SweepSpec(grid=[parse_param("controller.K=1:2:100000"),
+                           parse_param("timing.T_v=0.01:0.05:100000")], randoms=[],
+                     samples=3, seed=0)
+    assert huge.size == 3 * 10**10   # counted, not listed
+    monkeypatch.setattr(sweep_spec, "MAX_SAMPLES", 10)  # listing 3e10 samples would not end
+    spec = SweepSpec(grid=[parse_param("controller.K=1:2:4"),
+                           parse_param("timing.T_v=0.01:0.05:3")], randoms=[], samples=1, seed=0)
+    with pytest.raises(SweepSpecError, match="the sweep has 12 samples .* at most 10"):
+        check_keys(load_scenario("kelly-static"), spec)
