@@ -56,7 +56,7 @@ def _analyze(args) -> int:
     data = analysis_json(result)
     written = []
     if out is not None:
-        with output_folder(out, "analyze", "--report") as report:
+        with output_folder(out, "analyze") as report:
             names = _write_report(result, report.folder, out)
             report.complete = True
         written = [str(report.final / name) for name in names]

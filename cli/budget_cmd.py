@@ -52,7 +52,7 @@ def _budget(args) -> int:
     budget = error_budget(scenario, out, samples=args.samples, seed=args.seed,
                           camera=args.camera, workers=args.workers, scheduler=args.scheduler,
                           progress=not args.json, scenario_ref=args.scenario)
-    with output_folder(out, "budget", "--out") as result:
+    with output_folder(out, "budget") as result:
         names = [path.name for path in write_budget(budget, result.folder)]
         result.complete = not budget.interrupted
     written = [result.final / name for name in names]

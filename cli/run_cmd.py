@@ -87,7 +87,7 @@ def _run(args) -> int:
                      record_images=args.video and scenario.simulation.camera == "rendered",
                      realtime_rate=1.0 if args.meshcat else 0.0)
     summary = scheme.summarise(run)
-    with output_folder(out, "run", "--out") as result:
+    with output_folder(out, "run") as result:
         names = _write_results(scheme, run, result.folder)
         if args.html and run.log.signals["time"].size > 1:
             names.append(Path(save_replay(scheme, run, meshcat,

@@ -115,9 +115,10 @@ def check_output_folder(path, option: str) -> Path:
     if foreign:
         shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3
                                           else "")
-        raise ValueError(f"{where}: holds what vservo did not write ({shown}); vservo writes "
-                         "only into a new or empty folder or one of its own results: move "
-                         f"them, or give another {option}")
+        raise ValueError(f"{where}: holds files that are not vservo's results ({shown}; "
+                         f"vservo lists its own in {MANIFEST}); vservo writes only into a new "
+                         f"or empty folder or one of its own results: move them, or give "
+                         f"another {option}")
     return folder
 
 
@@ -191,11 +192,15 @@ def _read_manifest(folder: Path) -> dict:
     try:
         data = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
     except FileNotFoundError:
-        data = {}
+        return {"files": {}, "complete": {}}
     except (OSError, ValueError) as e:
         raise OSError(f"{folder / MANIFEST}: unreadable ({e}); vservo lists its results "
                       "there") from None
-    return {"files": dict(data.get("files", {})), "complete": dict(data.get("complete", {}))}
+    manifest = {"files": data.get("files") if isinstance(data, dict) else None,
+                "complete": data.get("complete", {}) if isinstance(data, dict) else None}
+    if not all(isinstance(v, dict) for v in manifest.values()):
+        raise OSError(f"{folder / MANIFEST}: not the list of vservo's results it should be")
+    return manifest
 
 
 def _write_manifest(folder: Path, manifest: dict) -> None:
@@ -276,26 +281,27 @@ class FolderResult:
 
 
 @contextlib.contextmanager
-def output_folder(out, command: str, option: str = "--out"):
+def output_folder(out, command: str):
     """A temporary folder for ``command``'s result; moved into ``out`` when the block ends.
 
-    Yields a :class:`FolderResult` whose ``folder`` is where to write and whose
-    ``complete`` the caller sets when the results are whole. On leaving, the files
-    written replace ``command``'s earlier result in ``out`` (its files the new result
-    lacks are removed; files of other commands stay), unless the new result is
-    incomplete (the run diverged or was interrupted, or an error came while writing)
-    and ``out`` holds a complete one: then it goes to ``out/partial``, the complete one
-    kept. ``final`` says where the results went.
+    ``out`` is to be checked with :func:`check_output_folder` before the work; files
+    that appear in it later are left alone. Yields a :class:`FolderResult` whose
+    ``folder`` is where to write and whose ``complete`` the caller sets when the results
+    are whole. On leaving, the files written replace ``command``'s earlier result in
+    ``out`` (its files the new result lacks are removed; files of other commands stay),
+    unless the new result is incomplete (the run diverged or was interrupted, or an
+    error came while writing) and ``out`` holds a complete one: then it goes to
+    ``out/partial``, the complete one kept. ``final`` says where the results went.
 
     Raises
     ------
-    ValueError, OSError
-        Before the block, as :func:`check_output_folder`; after it, an OSError if a
-        file of the user's took one of the result's names while it was written (the
-        result is then kept in the temporary folder the message names).
+    OSError
+        If a file that is not vservo's took one of the result's names while it was
+        written: the file is left alone, and the result is kept in a folder beside it
+        that the message names.
 
     """
-    out = check_output_folder(out, option)
+    out = Path(out).expanduser()
     out.mkdir(parents=True, exist_ok=True)
     _remove_leftovers(out)
     work = out / _temporary_name(_TEMPORARY[1])
@@ -343,8 +349,10 @@ def _place(work: Path, folder: Path, command: str, complete: bool) -> None:
     names = sorted(p.name for p in work.iterdir())
     taken = [n for n in names if n not in manifest["files"] and os.path.lexists(folder / n)]
     if taken:
+        kept = folder / f"vservo-results-{os.getpid()}"
+        os.replace(work, kept)
         raise OSError(f"{folder / taken[0]} appeared while vservo wrote its results and is "
-                      f"not vservo's: it is kept, and the results are in {work}")
+                      f"not vservo's: it is left alone, and the results are in {kept}")
     earlier = {n for n, owner in manifest["files"].items() if owner == command}
     manifest["files"].update(dict.fromkeys(names, command))
     manifest["complete"][command] = False   # while the files move

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import vservo
-from vservo.diagrams.files import MANIFEST, PARTIAL
+from vservo.diagrams.files import PARTIAL
 from vservo.diagrams.health import EXIT_CODES
 from vservo.diagrams.scenario import ScenarioError, load_scenario
 from vservo.diagrams.scene import analytic_camera, robot_parameters
@@ -214,7 +214,7 @@ def test_an_earlier_complete_result_is_kept_beside_a_partial_one(vservo, tmp_pat
     partial = np.load(out / PARTIAL / "log.npz")
     assert str(partial["status"]) == "diverged"
     assert f"wrote what it had to {out / PARTIAL}" in bad.stderr
-    assert not [p.name for p in out.rglob(".vservo-*") if p.name != MANIFEST]
+    assert not list(out.rglob(".vservo-[tw]*")), "temporary files left behind"
 
 
 @pytest.mark.slow

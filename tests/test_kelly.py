@@ -233,7 +233,7 @@ def test_run_command_json_and_files(tmp_path, vservo):
         assert (tmp_path / "run" / path.split("/")[-1]).is_file()
     log = np.load(tmp_path / "run" / "log.npz")
     assert {"time", "plant_state", "torque", "feature", "target", "visible"} <= set(log.files)
-    assert not list((tmp_path / "run").glob(".*partial"))
+    assert not list((tmp_path / "run").glob(".vservo-[tw]*")), "temporary files left behind"
 
 
 @pytest.mark.rendering

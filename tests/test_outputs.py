@@ -9,12 +9,16 @@ its suffix and its folder before the work starts.
 
 import json
 import os
+import socket
+import subprocess
+from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
 from vservo.analysis import sweep, sweep_plot
+from vservo.analysis.budget import CAUSES
 from vservo.analysis.schemes import SCHEMES
 from vservo.analysis.sweep import METADATA_KEY
 from vservo.cli import analyze_cmd, budget_cmd, snapshot_cmd
@@ -174,8 +178,7 @@ def test_a_run_into_an_empty_current_folder_works(tmp_path, monkeypatch, capsys)
     monkeypatch.chdir(tmp_path)
     assert main([*RUN, "--out", "."]) == 0, capsys.readouterr().err
     assert {"log.npz", MANIFEST} <= {p.name for p in tmp_path.iterdir()}
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".vservo-") and
-                p.name != MANIFEST], "temporary files left behind"
+    assert not list(tmp_path.glob(".vservo-[tw]*")), "temporary files left behind"
 
 
 def test_a_run_into_the_current_folder_of_the_users_files_is_refused(
@@ -207,7 +210,7 @@ def test_a_run_replaces_its_own_earlier_result_and_keeps_other_commands_files(
     out = tmp_path / "d"
     assert main([*RUN, "--out", str(out)]) == 0, capsys.readouterr().err
     first = tree(out)
-    with output_folder(out, "analyze", "--report") as result:  # another command's file
+    with output_folder(out, "analyze") as result:  # another command's file
         (result.folder / "report.md").write_text("# report")
         result.complete = True
     assert main([*RUN, "--set", "controller.K=[150, 150]", "--out", str(out)]) == 0
@@ -219,7 +222,7 @@ def test_a_run_replaces_its_own_earlier_result_and_keeps_other_commands_files(
 
 def write_result(out, command, files: dict, complete: bool = True):
     """Write ``files`` (name -> text) as ``command``'s result in ``out``; where it went."""
-    with output_folder(out, command, "--out") as result:
+    with output_folder(out, command) as result:
         for name, text in files.items():
             (result.folder / name).write_text(text)
         result.complete = complete
@@ -253,12 +256,44 @@ def test_a_partial_result_never_replaces_a_complete_one(tmp_path):
 def test_a_file_that_appears_while_a_result_is_written_is_kept(tmp_path):
     out = tmp_path / "d"
     write_result(out, "run", {"log.npz": "1"})
-    with pytest.raises(OSError, match="torques.png"), output_folder(out, "run") as result:
+    with output_folder(out, "run") as result:   # a file of another name: left beside
+        (result.folder / "log.npz").write_text("2")
+        (out / "notes.txt").write_text("the user's")
+        result.complete = True
+    assert (out / "log.npz").read_text() == "2" and (out / "notes.txt").exists()
+    with pytest.raises(OSError, match="torques.png") as info, \
+            output_folder(out, "run") as result:  # a file of the result's name: kept
         (result.folder / "torques.png").write_text("new")
         (out / "torques.png").write_text("the user's")
         result.complete = True
     assert (out / "torques.png").read_text() == "the user's"
-    assert (out / "log.npz").read_text() == "1"
+    assert (out / "log.npz").read_text() == "2"
+    kept = Path(str(info.value).rsplit("the results are in ", 1)[1])
+    assert kept.parent == out and (kept / "torques.png").read_text() == "new"
+
+
+def test_what_a_killed_vservo_left_is_cleared_and_a_living_ones_is_not(tmp_path):
+    out = tmp_path / "d"
+    write_result(out, "run", {"log.npz": "1"})
+    gone = subprocess.Popen(["true"])
+    gone.wait()
+    host = socket.gethostname()
+    left = [out / f".vservo-writing~{host}~{gone.pid}~", out / f".vservo-tmp~{host}~{gone.pid}~x"]
+    left[0].mkdir()
+    (left[0] / "log.npz").write_text("half")
+    left[1].write_text("half")
+    living = out / f".vservo-tmp~{host}~{os.getppid()}~y"
+    living.write_text("being written")
+    write_result(out, "run", {"log.npz": "2"})
+    assert not any(p.exists() for p in left) and living.exists()
+
+
+def test_a_manifest_that_is_not_one_is_one_line(tmp_path, capsys, no_work):
+    out = tmp_path / "d"
+    write_result(out, "run", {"log.npz": "1"})
+    (out / MANIFEST).write_text("[1, 2]")
+    message = the_error(capsys, main([*RUN, "--out", str(out)]))
+    assert f"--out {out}: " in message and MANIFEST in message
 
 
 def test_a_diagram_replaces_only_its_own_file(tmp_path, capsys):
@@ -269,3 +304,35 @@ def test_a_diagram_replaces_only_its_own_file(tmp_path, capsys):
     assert (folder / "loop.svg").read_text().lstrip().startswith("<?xml")
     assert {k: v for k, v in tree(folder).items() if k not in ("loop.svg", MANIFEST)} == before
     assert main([*RUN, "--out", str(folder)]) == 1, "the folder still holds the user's files"
+
+
+@pytest.mark.slow
+def test_a_budget_keeps_its_rows_and_replaces_its_own_summary(vservo, tmp_path):
+    only_the_lens = [o for cause in CAUSES if cause.name != "lens" for o in cause.off]
+    args = ["budget", "puma-hybrid", "--samples", "1", "--workers", "1", "--json",
+            "--out", tmp_path / "d", "--set", "calibration.points=12",
+            "--set", "hybrid.settle_s=2.0", *(w for o in only_the_lens for w in ("--set", o))]
+    first = vservo(*args)
+    assert first.returncode == 0, first.stderr
+    written = {"budget.json", "budget.md", "budget.png", "none.parquet", "lens.parquet"}
+    assert {p.name for p in (tmp_path / "d").iterdir()} == written | {MANIFEST}
+    again = vservo(*args)
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)["statistics"] == json.loads(first.stdout)["statistics"]
+    assert {p.name for p in (tmp_path / "d").iterdir()} == written | {MANIFEST}
+    (tmp_path / "d" / "notes.txt").write_text("mine")
+    refused = vservo(*args)
+    assert refused.returncode == 1 and "notes.txt" in refused.stderr
+    assert (tmp_path / "d" / "notes.txt").read_text() == "mine"
+
+
+@pytest.mark.slow
+def test_a_report_beside_a_run_links_its_replay_and_keeps_its_files(tmp_path, capsys):
+    out = tmp_path / "d"
+    write_result(out, "run", {"log.npz": "the run's log", "replay.html": "<html></html>"})
+    assert main(["analyze", "kelly-static", "--report", str(out)]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1].startswith(f"wrote {out}/")
+    assert (out / "log.npz").read_text() == "the run's log"
+    assert 'href="replay.html"' in (out / "report.html").read_text()
+    assert {"report.md", "report.html", "eigenvalues.png"} <= {p.name for p in out.iterdir()}
+    assert not list(out.glob(".vservo-[tw]*")), "temporary files left behind"
