@@ -16,11 +16,11 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from test_bad_input import sweep_file
 
 from vservo.analysis import sweep, sweep_plot
 from vservo.analysis.budget import CAUSES
 from vservo.analysis.schemes import SCHEMES
-from vservo.analysis.sweep import METADATA_KEY
 from vservo.cli import analyze_cmd, budget_cmd, snapshot_cmd
 from vservo.cli.main import build_parser, main
 from vservo.diagrams.files import MANIFEST, PARTIAL, output_folder
@@ -48,18 +48,6 @@ def the_error(capsys, code) -> str:
     lines = capsys.readouterr().err.strip().splitlines()
     assert code == 1 and len(lines) == 1 and lines[0].startswith("vservo: error: "), lines
     return lines[0]
-
-
-def sweep_file(path):
-    """A small sweep's Parquet file, as ``vservo sweep`` writes it."""
-    rows = [{"sample_id": i, "seed": i, "controller.K": K, "timing.T_v": T,
-             "rms_feature_error_px": K * T, "error": None}
-            for i, (K, T) in enumerate((K, T) for K in (1.0, 2.0) for T in (0.025, 0.05))]
-    table = pa.Table.from_pylist(rows).replace_schema_metadata({METADATA_KEY: json.dumps(
-        {"scenario": "kelly-static", "kind": "kelly", "grid": ["controller.K", "timing.T_v"],
-         "random": []}).encode()})
-    pq.write_table(table, path)
-    return path
 
 
 @pytest.fixture
