@@ -3,8 +3,6 @@
 import sys
 from pathlib import Path
 
-from vservo.analysis.analyze import analysis_json, analyze
-from vservo.analysis.report import write_report
 from vservo.cli.output import print_json, print_table
 from vservo.cli.scenario_cmds import add_scenario_arguments
 from vservo.diagrams.files import check_output_folder, output_folder
@@ -34,6 +32,7 @@ def _write_report(result, folder: Path, out: Path) -> list[str]:
     """
     from vservo.analysis.diagram_picture import render_diagram
     from vservo.analysis.html_report import html_report
+    from vservo.analysis.report import write_report
 
     handle = result.setup.build("multirate")
     extra = {}
@@ -50,8 +49,10 @@ def _write_report(result, folder: Path, out: Path) -> list[str]:
 
 
 def _analyze(args) -> int:
-    scenario = load_scenario(args.scenario, args.overrides)
     out = check_output_folder(args.report, "--report") if args.report else None
+    scenario = load_scenario(args.scenario, args.overrides)
+    from vservo.analysis.analyze import analysis_json, analyze  # the work's modules
+
     result = analyze(scenario)
     data = analysis_json(result)
     written = []

@@ -3,7 +3,6 @@
 import sys
 from pathlib import Path
 
-from vservo.analysis.budget import budget_table, error_budget, write_budget
 from vservo.cli.output import print_json
 from vservo.diagrams.files import check_output_folder, output_folder
 from vservo.diagrams.scenario import load_scenario
@@ -49,6 +48,8 @@ def _budget(args) -> int:
         raise ValueError("--workers must be at least 1")
     scenario = load_scenario(args.scenario, args.overrides)
     out = check_output_folder(args.out or Path("out") / f"{scenario.name}-budget", "--out")
+    from vservo.analysis.budget import budget_table, error_budget, write_budget  # the work's
+
     budget = error_budget(scenario, out, samples=args.samples, seed=args.seed,
                           camera=args.camera, workers=args.workers, scheduler=args.scheduler,
                           progress=not args.json, scenario_ref=args.scenario)

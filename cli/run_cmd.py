@@ -6,15 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo.analysis.run_media import save_camera_video, save_replay
-from vservo.analysis.schemes import scheme_for
 from vservo.cli.output import print_json, print_table, to_plain
 from vservo.cli.scenario_cmds import add_scenario_arguments
 from vservo.diagrams.files import atomic_output, check_output_folder, output_folder
 from vservo.diagrams.health import EXIT_CODES
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scene import analytic_camera, initial_positions
-from vservo.diagrams.snapshot import take_snapshot
 from vservo.systems.rendered_camera import RENDER_ENGINES
 
 __all__ = ["register", "add_run_arguments", "scenario_for_run", "initial_feature"]
@@ -69,7 +65,6 @@ def scenario_for_run(args):
 
 def _run(args) -> int:
     scenario = scenario_for_run(args)
-    scheme = scheme_for(scenario)
     if args.duration == 0:
         snap = initial_feature(scenario)
         summary = {"scenario": scenario.name, "initial_feature_px": snap, "outputs": []}
@@ -78,10 +73,14 @@ def _run(args) -> int:
         else:
             print(f"initial feature: {snap.round(3)} px")
         return 0
+    out = check_output_folder(args.out or Path("out") / scenario.name, "--out")
+    from vservo.analysis.run_media import save_camera_video, save_replay  # the work's modules
+    from vservo.analysis.schemes import scheme_for
+
+    scheme = scheme_for(scenario)
     if args.duration is not None and scheme.kind != "kelly":
         raise ValueError(f"the duration of '{scenario.name}' follows from its phases; "
                          "--duration takes only 0 (the initial feature) for it")
-    out = check_output_folder(args.out or Path("out") / scenario.name, "--out")
     meshcat = _meshcat(args)
     run = scheme.run(scenario, progress=not (args.json or args.quiet), meshcat=meshcat,
                      record_images=args.video and scenario.simulation.camera == "rendered",
@@ -124,6 +123,9 @@ def _write_results(scheme, run, folder: Path) -> list[str]:
 
 def initial_feature(scenario) -> np.ndarray:
     """The feature at the initial configuration, as the scenario's camera measures it."""
+    from vservo.diagrams.scene import analytic_camera, initial_positions
+    from vservo.diagrams.snapshot import take_snapshot
+
     q0 = initial_positions(scenario)
     if scenario.simulation.camera == "rendered":
         snap = take_snapshot(scenario, q0)

@@ -18,10 +18,10 @@ import pyarrow.parquet as pq
 import pytest
 from test_bad_input import sweep_file
 
-from vservo.analysis import sweep, sweep_plot
+from vservo.analysis import analyze, budget, sweep, sweep_plot
 from vservo.analysis.budget import CAUSES
 from vservo.analysis.schemes import SCHEMES
-from vservo.cli import analyze_cmd, budget_cmd, snapshot_cmd
+from vservo.cli import snapshot_cmd
 from vservo.cli.main import build_parser, main
 from vservo.diagrams.files import MANIFEST, PARTIAL, output_folder
 
@@ -59,8 +59,8 @@ def no_work(monkeypatch):
     for scheme in SCHEMES.values():
         monkeypatch.setattr(type(scheme), "run", work)
         monkeypatch.setattr(type(scheme), "picture", work)
-    monkeypatch.setattr(analyze_cmd, "analyze", work)
-    monkeypatch.setattr(budget_cmd, "error_budget", work)
+    monkeypatch.setattr(analyze, "analyze", work)
+    monkeypatch.setattr(budget, "error_budget", work)
     monkeypatch.setattr(sweep, "_client", work)
     monkeypatch.setattr(sweep_plot, "read_rows", work)
     monkeypatch.setattr(snapshot_cmd, "take_snapshot", work)
