@@ -20,6 +20,7 @@ import dataclasses as dc
 import json
 import logging
 import os
+import shlex
 import signal
 import threading
 import time
@@ -34,17 +35,21 @@ from distributed.utils import silence_logging_cmgr
 from tqdm import tqdm
 
 from vservo.analysis.schemes import SCHEMES
-from vservo.analysis.sweep_spec import SweepSpec, check_keys, overrides_for
+from vservo.analysis.sweep_spec import SweepSpec, check_keys, overrides_between, overrides_for
 from vservo.analysis.sweep_worker import run_overrides, run_sample
-from vservo.diagrams.files import atomic_output, check_writable
-from vservo.diagrams.scenario import scenario_to_data
+from vservo.diagrams.files import atomic_output, check_output_file, claim_file
+from vservo.diagrams.health import STATUSES
+from vservo.diagrams.scenario import load_scenario, scenario_to_data
 from vservo.diagrams.scenario_types import Scenario
 
 __all__ = ["SweepResult", "run_sweep", "read_rows", "worst_row", "rerun_command",
-           "METADATA_KEY", "STOP_SIGNALS"]
+           "status_counts", "not_ok", "METADATA_KEY", "SWEEP_FILE", "STOP_SIGNALS"]
 
 METADATA_KEY = b"vservo_sweep"
 """Parquet schema metadata: the sweep's fingerprint and description."""
+
+SWEEP_FILE = {"suffixes": (".parquet",), "kind": "a sweep is a Parquet file"}
+"""What a sweep's file is (:func:`vservo.diagrams.files.check_output_file`)."""
 
 
 @dc.dataclass
@@ -77,6 +82,18 @@ def read_rows(path) -> tuple[list[dict], dict]:
     meta = table.schema.metadata or {}
     info = json.loads(meta[METADATA_KEY]) if METADATA_KEY in meta else {}
     return table.to_pylist(), info
+
+
+def _earlier_rows(out: Path) -> tuple[list[dict], dict]:
+    """The rows and metadata of a sweep's file, to resume; refuses a file that is not one."""
+    try:
+        rows, info = read_rows(out)
+    except ValueError:   # not Parquet
+        rows, info = [], {}
+    if out.exists() and not info:
+        raise ValueError(f"--out {out}: the file exists and is not a vservo sweep file (a "
+                         "sweep resumes its file); give another --out, or remove it")
+    return rows, info
 
 
 def _write(path: Path, rows: list[dict], info: dict) -> None:
@@ -250,17 +267,17 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
         finished by then is in the file.
 
     """
-    out = Path(out)
-    check_writable(out.parent)
+    out = check_output_file(out, "--out", **SWEEP_FILE)
+    rows, old = _earlier_rows(out)
     check_keys(scenario, spec)
     fingerprint = spec.fingerprint(scenario, options)
     info = {"fingerprint": fingerprint, "scenario": scenario_ref, "kind": scenario.kind,
             "options": options, "grid": [p.key for p in spec.grid],
             "random": [r.key for r in spec.randoms]}
-    rows, old = read_rows(out)
     if rows and old.get("fingerprint") != fingerprint:
         raise ValueError(f"{out} holds the rows of a different sweep; give another --out "
                          "or remove it")
+    claim_file(out, "sweep")
     done = {row["sample_id"] for row in rows}
     samples = [s for s in spec.samples_list() if s.index not in done]
     total = len(done) + len(samples)
@@ -317,10 +334,28 @@ def worst_row(rows: list[dict], kind: str) -> dict | None:
     return max(rows, key=badness)
 
 
+def status_counts(rows: list[dict]) -> dict[str, int]:
+    """How many rows have each status (``error``: the run could not be made), worst last."""
+    names = [("error" if row.get("error") else row.get("status")) or "error" for row in rows]
+    order = [*STATUSES, "error"]
+    return {name: names.count(name) for name in sorted(set(names), key=order.index)}
+
+
+def not_ok(rows: list[dict]) -> int:
+    """How many rows are not ``ok``: failed, diverged, unhealthy or interrupted."""
+    return sum(count for name, count in status_counts(rows).items() if name != "ok")
+
+
 def rerun_command(row: dict, scenario: Scenario, info: dict) -> str:
-    """The ``vservo run`` command that re-runs one row on its own."""
+    """The ``vservo run`` command that re-runs one row on its own, exactly.
+
+    Its ``--set`` are every value in which the sweep's scenario differs from the one it
+    names (the sweep's own ``--set``, or changes made in Python), then the row's swept
+    values and the sweep's run options (camera, sampling, duration); quoted for a shell.
+    """
+    named = scenario_to_data(load_scenario(info["scenario"]))
     values = {key: row[key] for key in info["grid"] + info["random"]}
-    parts = ["vservo", "run", info["scenario"]]
-    for text in overrides_for(scenario, values) + run_overrides(info["options"]):
-        parts += ["--set", f"'{text}'" if " " in text else text]
-    return " ".join(parts)
+    sets = (overrides_between(named, scenario_to_data(scenario))
+            + overrides_for(scenario, values) + run_overrides(info["options"]))
+    return shlex.join(["vservo", "run", info["scenario"],
+                       *(word for text in sets for word in ("--set", text))])

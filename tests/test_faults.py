@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import vservo
+from vservo.diagrams.files import PARTIAL
 from vservo.diagrams.health import EXIT_CODES
 from vservo.diagrams.scenario import ScenarioError, load_scenario
 from vservo.diagrams.scene import analytic_camera, robot_parameters
@@ -212,9 +213,10 @@ def test_an_earlier_complete_result_is_kept_beside_a_partial_one(vservo, tmp_pat
                  "--out", out)
     assert bad.returncode == EXIT_CODES["diverged"]
     assert (out / "log.npz").read_bytes() == before
-    partial = np.load(tmp_path / "run.partial" / "log.npz")
+    partial = np.load(out / PARTIAL / "log.npz")
     assert str(partial["status"]) == "diverged"
-    assert not list(tmp_path.glob(".run.writing-*"))
+    assert f"wrote what it had to {out / PARTIAL}" in bad.stderr
+    assert not list(out.rglob(".vservo-[tw]*")), "temporary files left behind"
 
 
 @pytest.mark.slow
