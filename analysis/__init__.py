@@ -17,6 +17,7 @@ __all__ = [
     "lti",
     "maps",
     "report",
+    "report_document",
     "report_figures",
     "report_maps",
     "run_figures",

@@ -27,7 +27,6 @@ def register(sub) -> None:
 def _write_report(result, out: Path) -> list[str]:
     """report.md with its figures and the block diagram, and report.html; their paths."""
     from vservo.analysis.diagram_picture import render_diagram
-    from vservo.analysis.html_report import html_report
 
     out.mkdir(parents=True, exist_ok=True)
     handle = result.setup.build("multirate")
@@ -38,10 +37,10 @@ def _write_report(result, out: Path) -> list[str]:
     except RuntimeError as e:  # Graphviz missing: the report says so instead
         extra_note = f"(no block diagram: {e})"
         print(f"vservo: {extra_note}", file=sys.stderr)
-    written = write_report(result, out, extra_figures=extra)
     replay = out / "replay.html"
-    page = html_report(out / "report.md", replay=replay if replay.is_file() else None)
-    return written + ([str(out / "diagram.svg")] if extra else []) + [str(page)]
+    written = write_report(result, out, extra_figures=extra,
+                           replay=replay if replay.is_file() else None)
+    return written + ([str(out / "diagram.svg")] if extra else [])
 
 
 def _analyze(args) -> int:
