@@ -25,6 +25,7 @@ from vservo.analysis.lti import (
 )
 from vservo.analysis.maps import stability_margin
 from vservo.analysis.stability import (
+    GAIN_SEARCH_BOUND,
     AnalysisSetup,
     ContinuousResult,
     SampledResult,
@@ -36,8 +37,8 @@ from vservo.analysis.stability import (
 )
 from vservo.diagrams.scenario_types import Scenario
 
-__all__ = ["Analysis", "analyze", "claims", "analysis_json", "AGREEMENT_TOLERANCE",
-           "REST_TOLERANCE"]
+__all__ = ["Analysis", "analyze", "claims", "analysis_json", "law_name",
+           "AGREEMENT_TOLERANCE", "REST_TOLERANCE"]
 
 AGREEMENT_TOLERANCE = 1e-6
 """Relative agreement required between two computations of the same linearisation."""
@@ -66,7 +67,7 @@ class Analysis:
     """The block model of the multirate loop, per discretisation of the scheme."""
     largest_gain: dict[str, float]
     """Largest stable outer gain at the scenario's T_v, per discretisation, in units of
-    :attr:`gain_unit` (inf when none was found up to 200 times the scenario's)."""
+    :attr:`gain_unit` (inf when the loop is stable up to :attr:`gain_search_bound`)."""
     rotation_margin_deg: dict[str, float] | None
     """Camera rotation error at which stability is lost, continuous and sampled (Kelly's
     scheme and law), else None."""
@@ -102,6 +103,35 @@ class Analysis:
         if self.setup.closed_form_known:
             return "outer gain (1/s)"
         return "scale of the outer law's gain (x the law as given)"
+
+    @property
+    def gain_unit_name(self) -> str:
+        """The outer gain's unit in text: ``1/s``, or ``x`` (a scale of a user's law)."""
+        return "1/s" if self.setup.closed_form_known else "x"
+
+    @property
+    def gain_search_bound(self) -> float:
+        """The largest gain the search for the largest stable one tries (gain units)."""
+        return GAIN_SEARCH_BOUND * self.gain_unit
+
+    def gain_text(self, value: float) -> str:
+        """A largest stable gain as text; inf as what it means: beyond the search bound."""
+        if math.isinf(value):
+            return f"> {self.gain_search_bound:.4g} {self.gain_unit_name} (search bound)"
+        return f"{value:.4g} {self.gain_unit_name}"
+
+    @property
+    def law(self) -> str:
+        """The outer law analysed, in words: the scheme's (by its paper) or a user's."""
+        if self.setup.closed_form_known:
+            return f"{self.setup.scheme.paper}'s outer law"
+        return f"the outer law '{law_name(self.setup.outer_loop)}'"
+
+
+def law_name(factory) -> str:
+    """A user's outer-law factory's name, for text (at most 60 characters)."""
+    name = getattr(factory, "__qualname__", None) or type(factory).__name__
+    return name if len(name) <= 60 else name[:57] + "..."
 
 
 def analyze(scenario: Scenario, *, outer_loop=None, differences: bool = True) -> Analysis:
@@ -248,9 +278,8 @@ def claims(a: Analysis) -> list[dict]:
         out.append({
             "claim": "closed-form eigenvalues of the outer law",
             "holds": None,
-            "evidence": f"no closed form is known for the outer law "
-                        f"'{getattr(s.outer_loop, '__name__', s.outer_loop)}'"
-                        f"; its eigenvalues are the linearised diagram's: "
+            "evidence": f"no closed form is known for {a.law}; its eigenvalues are the "
+                        "linearised diagram's: "
                         f"{_fmt(a.continuous.eigenvalues)}",
         })
     rho = a.sampled.spectral_radius
@@ -272,16 +301,15 @@ def claims(a: Analysis) -> list[dict]:
         "evidence": f"largest relative difference {a.sampled.composed_agreement:.3g} (outer "
                     f"law's Jacobians by {a.sampled.composed.blocks.law_jacobians})",
     })
-    unit = "1/s" if s.closed_form_known else "x"
     nominal = a.gain_unit
     mine = a.largest_gain[a.discretisation]
-    gains = ", ".join(f"{_number(v, unit)} ({k})" for k, v in a.largest_gain.items())
+    gains = ", ".join(f"{a.gain_text(v)} ({k})" for k, v in a.largest_gain.items())
     ratio = "" if math.isinf(mine) else f"; its limit is {mine / nominal:.3g} times it"
     out.append({
         "claim": f"largest stable {a.gain_label.split(' (')[0]} at {period}: above the "
                  "scenario's",
         "holds": nominal < mine,
-        "evidence": f"{gains}; the scenario's {_number(nominal, unit)}{ratio}",
+        "evidence": f"{gains}; the scenario's {a.gain_text(nominal)}{ratio}",
     })
     if a.rotation_margin_deg is not None:
         cont, samp = a.rotation_margin_deg["continuous"], a.rotation_margin_deg["sampled"]
@@ -320,7 +348,7 @@ def _margins_claim(a: Analysis, axes: str) -> dict:
         "claim": "loop broken at the vision input: gain margin above 2, phase margin above 30 "
                  "deg (loop at a time)",
         "holds": stable and all(good(m) for m in a.margins),
-        "evidence": f"{evidence} ({a.setup.scheme.paper})",
+        "evidence": f"{evidence} ({a.law})",
     }
 
 
@@ -369,6 +397,7 @@ def analysis_json(a: Analysis) -> dict:
             "largest_stable_gain": _finite(a.largest_gain[a.discretisation]),
             "largest_stable_gain_by_discretisation": {
                 k: _finite(v) for k, v in a.largest_gain.items()},
+            "gain_search_bound": a.gain_search_bound,
         },
         "rotation_margin_deg": a.rotation_margin_deg,
         "margins": [{k: _finite(v) for k, v in dc.asdict(m).items()} for m in a.margins],

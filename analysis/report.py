@@ -31,16 +31,18 @@ from vservo.analysis.report_figures import (
 )
 from vservo.analysis.report_maps import ReportMaps, report_maps
 from vservo.analysis.run_figures import save_figure
+from vservo.analysis.stability import GAIN_SEARCH_BOUND, GAIN_SEARCH_TOLERANCE
 from vservo.diagrams.files import atomic_output
 
-__all__ = ["write_report", "report_document", "why_discretisations_differ", "VERDICTS"]
+__all__ = ["write_report", "report_document", "why_discretisations_differ",
+           "period_limit_texts", "HOW_DISCRETISATIONS_RUN", "VERDICTS"]
 
 VERDICTS = {True: "yes", False: strong("no"), None: "n/a"}
 """How the report writes a claim's verdict."""
 
 
 def why_discretisations_differ(T_v: float) -> str:
-    """Why held-feature and held-velocity lose stability at different gains, at ``T_v``."""
+    """Why Kelly's law loses stability at different gains held-feature and held-velocity."""
     return ("held-velocity evaluates Kelly eq. 14 once per image and holds its desired "
             "velocity, with zero desired acceleration: between two images the arm runs at a "
             "constant commanded velocity computed from an error up to T_v old. To first order "
@@ -54,13 +56,24 @@ def why_discretisations_differ(T_v: float) -> str:
             "uses the stale image, so this loop too loses stability, but later.")
 
 
+HOW_DISCRETISATIONS_RUN = (
+    "held-velocity runs the outer law once per image, on the state sampled with the image, "
+    "and holds its desired velocity, with zero desired acceleration, until the next image. "
+    "held-feature runs it every T_c on the latest held image and the fresh encoders, so "
+    "whatever the law computes from the joint state acts at the control rate between images.")
+"""The two discretisations of a user's law: how each runs it (nothing is known of why)."""
+
+
 def _claims_section(a: Analysis) -> tuple[Paragraph, Section]:
     timing = a.scenario.timing
-    law = "the scheme's own outer law" if a.setup.closed_form_known else \
-        "a user's outer law (no closed form assumed)"
+    if a.setup.closed_form_known:
+        law = f"{a.law}, outer gain {a.gain_text(a.gain_unit)}"
+    else:
+        law = (f"{a.law}, a user's (no closed form assumed); gains are scales of the law as "
+               "given (1 = as given)")
     intro = Paragraph((f"T_c = {1e3 * timing.T_c:g} ms, T_v = {1e3 * timing.T_v:g} ms, "
-                       f"latency {timing.latency_steps} control periods; {law}, "
-                       f"{a.gain_label} {a.gain_unit:.4g} ({a.discretisation}).",))
+                       f"latency {timing.latency_steps} control periods; {law}; "
+                       f"{a.discretisation}.",))
     rows = tuple((c["claim"], VERDICTS[c["holds"]], c["evidence"])
                  for c in analysis_json(a)["claims"])
     return intro, Section("Claims", (Table(("claim", "holds", "evidence"), rows),))
@@ -79,15 +92,47 @@ def _linearisation_section(a: Analysis, eig_png: str) -> Section:
         Figure("eigenvalues", eig_png)))
 
 
+def period_limit_texts(a: Analysis, limits) -> list[str]:
+    """What each largest stable gain of the gain x T_v map means, in words.
+
+    ``limits`` are at T_v = T_c, 2 T_c, ... A loop stable up to the search bound is said to
+    be; a limit at a longer period equal (within the search's tolerance) to the limit at
+    T_v = T_c is the control period's, not the camera's: a faster camera would not raise it.
+    """
+    at_T_c = limits[0]
+    texts = []
+    for k, limit in enumerate(limits):
+        text = a.gain_text(limit)
+        if k == 0:
+            text += " (T_v = T_c: an image every control period)"
+        elif np.isfinite(limit) and np.isfinite(at_T_c) and \
+                abs(limit - at_T_c) <= 2 * GAIN_SEARCH_TOLERANCE * at_T_c:
+            text += " (limited by T_c: as with an image every control period)"
+        texts.append(text)
+    return texts
+
+
 def _period_section(a: Analysis, maps: ReportMaps, map_png: str) -> Section:
-    rows = tuple((f"{1e3 * T:g}", f"{g:.4g}") for T, g in
-                 zip(maps.periods[::5], maps.period_limit[::5], strict=True))
+    T_c = a.scenario.timing.T_c
+    texts = period_limit_texts(a, maps.period_limit)
+    rows = tuple((f"{1e3 * T:g}", text) for T, text in
+                 zip(maps.periods[::5], texts[::5], strict=True))
     return Section("Gain and vision period", (
         Figure("gain x T_v", map_png),
-        Table(("T_v (ms)", "largest stable gain"), rows)))
+        Table(("T_v (ms)", "largest stable gain"), rows),
+        Paragraph((f"The largest stable gain at each vision period T_v (from T_c = "
+                   f"{1e3 * T_c:g} ms up), no latency. \"limited by T_c\": the limit is the "
+                   "one the loop has with an image at every control period, so the control "
+                   "period sets it, not the camera. \"search bound\": the loop is stable up "
+                   f"to the largest gain tried ({GAIN_SEARCH_BOUND:g} times the scenario's); "
+                   "its limit is above it.",))))
 
 
-def _camera_section(a: Analysis, err_png: str) -> Section:
+def _camera_section(a: Analysis, err_png: str | None) -> Section:
+    if err_png is None:
+        return Section("Camera-model error", (Paragraph((
+            f"Not mapped for {a.law}: the camera-model errors are those of the scheme's own "
+            "law's camera model, and nothing says how a user's law uses them.",)),))
     r = a.rotation_margin_deg
     T_v = a.scenario.timing.T_v
     return Section("Camera-model error", (
@@ -103,8 +148,9 @@ def _camera_section(a: Analysis, err_png: str) -> Section:
 def _classical_section(a: Analysis, step_png: str) -> Section:
     wn, zeta, _ = a.damping
     frequencies = ", ".join(f"{w:.3g}" for w in sorted(set(np.round(wn, 6))))
+    axes = a.setup.scheme.claim_labels()["axes"]
     margins = "; ".join(
-        f"axis {m.axis}: gain margin {m.gain_margin:.3g}, phase margin "
+        f"{axes[m.axis]}: gain margin {m.gain_margin:.3g}, phase margin "
         f"{m.phase_margin_deg:.1f} deg" for m in a.margins)
     stable = "" if all(m.closed_loop_stable for m in a.margins) else \
         " (the closed loop is unstable: these margins mean nothing)"
@@ -139,16 +185,17 @@ def report_document(a: Analysis, maps: ReportMaps, figures: dict[str, str],
         sections.append(Section(title, (Figure(title, name, natural_size=True),)))
     sections.append(_linearisation_section(a, figures["eigenvalues"]))
     if "discretisations" in figures:
-        limits = ", ".join(f"{k}: {v:.4g}" for k, v in a.largest_gain.items())
+        limits = ", ".join(f"{k}: {a.gain_text(v)}" for k, v in a.largest_gain.items())
+        why = why_discretisations_differ(a.scenario.timing.T_v) \
+            if a.setup.closed_form_known else HOW_DISCRETISATIONS_RUN
         sections.append(Section("Held feature or held velocity", (
-            Paragraph((f"Largest stable gain: {limits}.",)),
-            Figure("discretisations", figures["discretisations"]),
-            Paragraph((why_discretisations_differ(a.scenario.timing.T_v),)))))
+            Paragraph((f"Largest stable gain of {a.law}: {limits}.",)),
+            Figure("discretisations", figures["discretisations"]), Paragraph((why,)))))
     sections.append(_period_section(a, maps, figures["gain_period"]))
     sections.append(Section("Gain and latency", (Figure("gain x latency",
                                                         figures["gain_latency"]),)))
-    if "camera_error" in figures:
-        sections.append(_camera_section(a, figures["camera_error"]))
+    if "camera_error" in figures or a.setup.scheme.camera_errors:
+        sections.append(_camera_section(a, figures.get("camera_error")))
     sections.append(_classical_section(a, figures["step"]))
     return Document(("Stability of ", code(a.scenario.name)), tuple(sections))
 

@@ -100,19 +100,22 @@ class Document:
     sections: tuple
 
 
-_SPECIAL = re.compile(r"([\\`*_\[\]<>|~#!&$])")
+_SPECIAL = re.compile(r"([\\`*\[\]<>|~#!&$]|(?<![^\W_])_|_(?![^\W_]))")
 _LINE_START = re.compile(r"^(\d+)([.)])|^([-+=])")
 
 
-def markdown_text(text: str) -> str:
+def markdown_text(text: str, *, line_start: bool = True) -> str:
     """``text`` escaped for Markdown: it reads back as exactly these characters.
 
     A backslash goes before every character that can open inline markup (emphasis, code,
-    links, HTML, entities, strike-through, math, a table's cell border), and before a
-    first character that would make a line a list item or a heading's underline. Line
-    breaks become spaces (one paragraph or cell is one line).
+    links, HTML, entities, strike-through, math, a table's cell border) -- an underscore
+    inside a word (``T_c``) opens nothing and is left as it is -- and, with ``line_start``
+    (a paragraph), before a first character that would make the line a list item or a
+    heading's underline. Line breaks become spaces (one paragraph or cell is one line).
     """
     text = _SPECIAL.sub(r"\\\1", " ".join(str(text).splitlines()))
+    if not line_start:
+        return text
     return _LINE_START.sub(lambda m: f"{m[1]}\\{m[2]}" if m[1] else f"\\{m[3]}", text)
 
 
@@ -125,17 +128,17 @@ def _code_span(text: str, in_table: bool) -> str:
     return f"{fence}{pad}{text}{pad}{fence}"
 
 
-def _markdown_run(run, in_table: bool = False) -> str:
+def _markdown_run(run, in_table: bool = False, first: bool = False) -> str:
     if not isinstance(run, Styled):
-        return markdown_text(run)
+        return markdown_text(run, line_start=first and not in_table)
     if run.style == "code":
         return _code_span(run.text, in_table)
     mark = "*" if run.style == "emphasis" else "**"
-    return f"{mark}{markdown_text(run.text)}{mark}"
+    return f"{mark}{markdown_text(run.text, line_start=False)}{mark}"
 
 
 def _markdown_runs(runs) -> str:
-    return "".join(_markdown_run(run) for run in runs)
+    return "".join(_markdown_run(run, first=k == 0) for k, run in enumerate(runs))
 
 
 def _markdown_block(block) -> str:

@@ -45,9 +45,16 @@ __all__ = [
     "SampledResult",
     "sampled_analysis",
     "largest_stable_gain",
+    "GAIN_SEARCH_BOUND",
+    "GAIN_SEARCH_TOLERANCE",
     "match_spectra",
     "composed_loop",
 ]
+
+GAIN_SEARCH_BOUND = 200.0
+"""The largest gain scale :func:`largest_stable_gain` tries (inf: stable up to it)."""
+GAIN_SEARCH_TOLERANCE = 1e-3
+"""The relative width of the bracket :func:`largest_stable_gain` ends with."""
 
 
 @dc.dataclass
@@ -297,7 +304,8 @@ def composed_loop(s: AnalysisSetup) -> ComposedLoop:
 
 
 def largest_stable_gain(composed: ComposedLoop, steps: int, *, latency: int = 0,
-                        upper: float = 200.0, tolerance: float = 1e-3) -> float:
+                        upper: float = GAIN_SEARCH_BOUND,
+                        tolerance: float = GAIN_SEARCH_TOLERANCE) -> float:
     """The largest gain scale with spectral radius below 1 (bisection; inf if none found).
 
     Scans up from 0 to find the first unstable scale, then bisects: the loop is stable

@@ -144,8 +144,10 @@ def test_markdown_text_reads_back_as_itself():
     for text in HOSTILE:
         escaped = markdown_text(text)
         assert markdown_unescaped(escaped) == text
-        assert not re.search(r"(?<!\\)[|*_`<\[~]", escaped), escaped
+        assert not re.search(r"(?<!\\)[|*`<\[~]|(?<!\\)_(?![a-z])", escaped), escaped
     assert markdown_text("- x").startswith("\\-") and markdown_text("12. x") == "12\\. x"
+    assert markdown_text("12. x", line_start=False) == "12. x"
+    assert markdown_text("T_c and K_v") == "T_c and K_v", "inside a word _ opens nothing"
 
 
 def test_a_table_row_must_fit_its_header():
