@@ -5,20 +5,30 @@ title; limits (the stability boundary, the scenario's own point) are drawn where
 matter, and the same signal has the same colour in every figure (:data:`COLOURS`).
 """
 
+import matplotlib
 import numpy as np
+from matplotlib.colors import ListedColormap, TwoSlopeNorm
 from matplotlib.figure import Figure
 
 from vservo.analysis.analyze import Analysis
 from vservo.analysis.lifted import to_continuous
 from vservo.analysis.report_maps import ReportMaps
 
-__all__ = ["COLOURS", "caption", "eigenvalue_figure", "discretisation_figure",
-           "gain_period_figure", "gain_latency_figure", "camera_error_figure",
-           "step_figure"]
+__all__ = ["COLOURS", "RHO_COLOURS", "RHO_CLIP", "caption", "spectral_radius_norm",
+           "eigenvalue_figure", "discretisation_figure", "gain_period_figure",
+           "gain_latency_figure", "camera_error_figure", "step_figure"]
 
 COLOURS = {"u": "C0", "v": "C1", "held-feature": "C2", "held-velocity": "C3",
            "continuous": "C0", "sampled": "C1", "scenario": "0.4", "limit": "r"}
 """One colour per signal, the same in every figure."""
+RHO_COLOURS = ListedColormap(np.vstack([
+    matplotlib.colormaps["RdBu_r"](np.linspace(0.0, 0.35, 128)),
+    matplotlib.colormaps["RdBu_r"](np.linspace(0.65, 1.0, 128))]), name="spectral_radius")
+"""Colour map of the spectral-radius maps: diverging, blues (stable) below its centre and
+reds (unstable) above, without the diverging map's pale middle, so the two sides of the
+boundary never look alike."""
+RHO_CLIP = 2.0
+"""The spectral-radius maps show values up to this (larger ones in its colour)."""
 
 
 def caption(a: Analysis) -> str:
@@ -67,12 +77,21 @@ def discretisation_figure(a: Analysis, maps: ReportMaps) -> Figure:
     return fig
 
 
+def spectral_radius_norm() -> TwoSlopeNorm:
+    """The colour scale of a spectral-radius map: 0 to 2, centred on the boundary rho = 1.
+
+    With :data:`RHO_COLOURS` (diverging), stable is blue and unstable red, so 0.9 and 1.2
+    are told apart at a glance.
+    """
+    return TwoSlopeNorm(vmin=0.0, vcenter=1.0, vmax=RHO_CLIP)
+
+
 def _heat_map(a: Analysis, x, y, rho, *, y_label, title, limit=None, point=None) -> Figure:
     fig = Figure(figsize=(7, 4.8))
     ax = fig.subplots()
-    mesh = ax.pcolormesh(x, y, np.clip(rho, 0, 2), shading="nearest", cmap="viridis",
-                         vmin=0, vmax=2)
-    ax.contour(x, y, rho, levels=[1.0], colors="w", linewidths=1.5)
+    mesh = ax.pcolormesh(x, y, np.clip(rho, 0, RHO_CLIP), shading="nearest", cmap=RHO_COLOURS,
+                         norm=spectral_radius_norm())
+    ax.contour(x, y, rho, levels=[1.0], colors="k", linewidths=1.5)
     if limit is not None:
         inside = np.asarray(limit) <= np.max(x)
         ax.plot(np.asarray(limit)[inside], np.asarray(y)[inside], "--",
@@ -81,7 +100,8 @@ def _heat_map(a: Analysis, x, y, rho, *, y_label, title, limit=None, point=None)
         ax.plot(*point, "*", ms=14, color="w", mec="k", label="scenario")
     ax.legend(loc="lower left", fontsize=8)
     ax.set(xscale="log", xlabel=a.gain_label, ylabel=y_label, title=f"{title}\n{caption(a)}")
-    fig.colorbar(mesh, ax=ax, label="spectral radius (clipped at 2); white: 1")
+    fig.colorbar(mesh, ax=ax, extend="max",
+                 label=f"spectral radius (clipped at {RHO_CLIP:g}); 1: the black line")
     fig.tight_layout()
     return fig
 

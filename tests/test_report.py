@@ -7,11 +7,14 @@ import math
 import re
 
 import pytest
+from matplotlib.colors import TwoSlopeNorm
 from test_api import proportional_law
 from test_html_report import html_tables, markdown_tables, markdown_unescaped
 
 from vservo.analysis.analyze import analysis_json, analyze
 from vservo.analysis.report import period_limit_texts, write_report
+from vservo.analysis.report_figures import gain_latency_figure, gain_period_figure
+from vservo.analysis.report_maps import report_maps
 from vservo.diagrams.scenario import load_scenario
 
 KELLY_ONLY = ("eq. 14", "eq. 15", "J(q) qdot", "K Gamma", "(Kelly)", "Kelly's outer law",
@@ -118,3 +121,12 @@ def test_a_limit_says_whether_the_search_bound_or_the_control_period_set_it(user
         bound]
     assert period_limit_texts(a, [math.inf, 48.0]) == [bound + at_T_c, "48 x"]
     assert a.gain_text(math.inf) == bound
+
+
+@pytest.mark.slow
+def test_the_stability_maps_are_coloured_about_rho_one(user_report):
+    a = user_report[0]
+    maps = report_maps(a)
+    for figure in (gain_period_figure(a, maps), gain_latency_figure(a, maps)):
+        norm = figure.axes[0].collections[0].norm
+        assert isinstance(norm, TwoSlopeNorm) and norm.vcenter == 1.0
