@@ -34,6 +34,7 @@ from vservo.diagrams.puma_hybrid import (
 )
 from vservo.diagrams.replay import (
     RAY_RGBA,
+    Marks,
     Phase,
     animate_point,
     draw_camera,
@@ -155,13 +156,14 @@ class Scheme:
         """The camera calibration the run made (CH eq. 9-12), as ``calibration.json``."""
         return None
 
-    def replay_marks(self, run: SchemeRun, meshcat) -> list:
-        """Draw the camera, the tool's trail and the scheme's own marks; return the phases."""
+    def replay_marks(self, run: SchemeRun, meshcat) -> Marks:
+        """Draw the camera, the tool's trail and the scheme's own marks; return them."""
         s = run.log.signals
-        draw_camera(meshcat, run.scenario.camera, depth=self.scene_depth(run.scenario))
+        frustum = draw_camera(meshcat, run.scenario.camera,
+                              depth=self.scene_depth(run.scenario))
         phases = self.phases(run)
         draw_trail(meshcat, s["time"], s["tool_position"], phases=phases)
-        return phases
+        return Marks(phases, np.vstack([frustum, s["tool_position"]]))
 
     def phases(self, run: SchemeRun) -> list:
         """The named intervals of the run."""
@@ -282,14 +284,14 @@ class KellyScheme(Scheme):
         """Kelly's reference diagram (one block per element of Fig. 1)."""
         return MakeKellyDiagram(scenario, camera=camera, sampling=sampling, form="reference")
 
-    def replay_marks(self, run: SchemeRun, meshcat) -> list:
+    def replay_marks(self, run: SchemeRun, meshcat) -> Marks:
         """Besides the camera and the trail: the desired feature in the arm's plane."""
-        phases = super().replay_marks(run, meshcat)
+        marks = super().replay_marks(run, meshcat)
         s, camera = run.log.signals, run.scenario.camera
         desired = pixel_points(camera, s["target"][:, :2], self.scene_depth(run.scenario))
         draw_polyline(meshcat, "/replay/desired/path", desired)
         animate_point(meshcat, "/replay/desired/point", s["time"], desired)
-        return phases
+        return marks.including(desired)
 
     def scene_depth(self, scenario) -> float:
         """The distance o_C3 of the arm's plane (the marker's face) from the camera (m)."""
@@ -402,12 +404,13 @@ class CalibrationScheme(Scheme):
         """The calibration motion's diagram (CH §3)."""
         return MakePumaCalibrationDiagram(scenario, camera=camera)
 
-    def replay_marks(self, run: SchemeRun, meshcat) -> list:
+    def replay_marks(self, run: SchemeRun, meshcat) -> Marks:
         """Besides the camera and the trail: the recorded calibration points."""
-        phases = super().replay_marks(run, meshcat)
-        if run.detail.points is not None:
-            draw_points(meshcat, "/replay/calibration", run.detail.points[0])
-        return phases
+        marks = super().replay_marks(run, meshcat)
+        if run.detail.points is None:
+            return marks
+        draw_points(meshcat, "/replay/calibration", run.detail.points[0])
+        return marks.including(run.detail.points[0])
 
     def phases(self, run: SchemeRun) -> list:
         """One phase: the calibration motion."""
@@ -463,13 +466,13 @@ class HybridScheme(Scheme):
                 Phase("closed loop", task.t_close, task.t_ray),
                 Phase("ray motion", task.t_ray, t_out), Phase("hold", t_out, task.t_end)]
 
-    def replay_marks(self, run: SchemeRun, meshcat) -> list:
+    def replay_marks(self, run: SchemeRun, meshcat) -> Marks:
         """Besides the camera and the trail: the ray, the desired point, the calibration.
 
         The calibrated projection ray of the target pixel (CH eq. 15), the desired point
         moving on it at d_I*(t), and the points the calibration recorded.
         """
-        phases = super().replay_marks(run, meshcat)
+        marks = super().replay_marks(run, meshcat)
         task, hybrid, s = run.detail.task, run.scenario.hybrid, run.log.signals
         (I, J), d = hybrid.target_px, hybrid.distance_m
         ends = [ch_open_loop_point(I, J, depth, task.camera)              # CH eq. 15
@@ -478,10 +481,12 @@ class HybridScheme(Scheme):
         desired = np.array([ch_open_loop_point(I, J, depth, task.camera)
                             for depth in s["target"][:, 2]])
         animate_point(meshcat, "/replay/desired/point", s["time"], desired)
+        marks = marks.including(ends, desired)
         calibration = run.detail.calibration
         if calibration is not None and calibration.points is not None:
             draw_points(meshcat, "/replay/calibration", calibration.points[0])
-        return phases
+            marks = marks.including(calibration.points[0])
+        return marks
 
     def video_overlay(self, run: SchemeRun, samples) -> dict:
         """The target pixel (I*, J*) and the phase at each image."""

@@ -9,6 +9,13 @@ plays the animation once on opening and has meshcat's own player (play, pause, a
 scrubber) under *Open Controls*, *Animations*; from a script,
 ``viewer.animator.time_scrubber.setValue(t)`` seeks as the scrubber does.
 
+The scene is shown as the world is: the whole of it (the robot's geometry under
+``/drake`` and everything drawn here under ``/replay``) is turned so that the plant's
+-gravity is Meshcat's up (+z; :func:`show_upright`) -- the CICESE arm's world has gravity
+along -y, the PUMA's along -z -- and the first view (:func:`frame_scene`) looks at the
+robot, the camera with its frustum and the target from the side, the floor's grid under
+them all.
+
 What the robot's geometry does not show is drawn here: the camera and its view frustum,
 the tool's path, points and lines (the desired circle, a pixel's projection ray, the
 calibration points) and a point that moves. Meshcat animations hold only transforms and
@@ -20,11 +27,13 @@ label over the scene, which the page updates from the animation's time.
 
 Order of use::
 
-    visualizer = AddReplayVisualizer(builder, scene_graph, meshcat)
+    visualizer = AddReplayVisualizer(builder, scene_graph, meshcat, gravity=g)
     diagram = builder.Build()
     visualizer.StartRecording(set_transforms_while_recording=False)
     ... simulate ...
-    draw_camera(meshcat, camera, depth=...); draw_trail(meshcat, times, tool_positions)
+    frustum = draw_camera(meshcat, camera, depth=...); draw_trail(meshcat, times, tools)
+    frame_scene(meshcat, [frustum, tools, robot_points(plant, q)], gravity=g,
+                toward=camera.C)
     write_replay(meshcat, "out/replay.html", phases=...)
 """
 
@@ -34,6 +43,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.geometry import (
     Box,
     MeshcatVisualizer,
@@ -42,7 +52,8 @@ from pydrake.geometry import (
     Role,
     Sphere,
 )
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.tree import BodyIndex
 
 from vservo.systems.camera import CameraConfig
 
@@ -50,7 +61,14 @@ __all__ = [
     "REPLAY_FPS",
     "RAY_RGBA",
     "Phase",
+    "Marks",
+    "View",
     "AddReplayVisualizer",
+    "world_to_meshcat",
+    "show_upright",
+    "robot_points",
+    "first_view",
+    "frame_scene",
     "pixel_points",
     "draw_camera",
     "draw_polyline",
@@ -65,6 +83,19 @@ REPLAY_FPS = 30.0
 """Frames per second of the recording."""
 ROOT = "/replay"
 """Meshcat path under which everything drawn here lives."""
+SCENE_ROOTS = ("/drake", ROOT)
+"""Meshcat paths of the whole world: the visualizer's geometry and what is drawn here."""
+VIEW_FOV_DEG = 75.0
+"""Vertical field of view of Meshcat's default camera (deg); a window at least as wide
+as it is tall sees at least as much across."""
+VIEW_AZIMUTH_DEG = 35.0
+"""The first view looks this far round (about the up axis) from the camera's side."""
+VIEW_ELEVATION_DEG = 20.0
+"""... and from this far above the horizontal."""
+VIEW_MARGIN = 1.15
+"""The first view stands this much farther back than the tightest fit."""
+VIEW_NEAR = 0.1
+"""The first view stands at least this far in front of every point it shows (m)."""
 TRAIL_PIECES = 200
 """Most pieces a growing trail is cut into."""
 CAMERA_RGBA = Rgba(0.15, 0.15, 0.15, 1)
@@ -87,18 +118,144 @@ class Phase:
     end: float
 
 
-def AddReplayVisualizer(builder, scene_graph, meshcat, *, fps: float = REPLAY_FPS):
+@dc.dataclass(frozen=True)
+class Marks:
+    """What a scheme drew into a replay: the run's phases and the world points it drew."""
+
+    phases: list
+    """The run's :class:`Phase` s."""
+    points: np.ndarray
+    """World points (n, 3) of the marks: the camera's frustum, the trail, the target."""
+
+    def including(self, *points) -> "Marks":
+        """The same marks with more world points."""
+        return Marks(self.phases, np.vstack([self.points, *(np.reshape(p, (-1, 3))
+                                                            for p in points)]))
+
+
+@dc.dataclass(frozen=True)
+class View:
+    """Where Meshcat's camera stands and what it looks at (Meshcat's z-up world, m)."""
+
+    position: np.ndarray
+    target: np.ndarray
+
+
+def AddReplayVisualizer(builder, scene_graph, meshcat, *, fps: float = REPLAY_FPS,
+                        gravity=None):
     """Add a MeshcatVisualizer of ``scene_graph``'s illustration geometry; return it.
 
     It publishes (and, once ``StartRecording`` is called on it, records) ``fps`` times
-    per second of simulated time.
+    per second of simulated time. With the plant's ``gravity`` the scene is shown upright
+    (:func:`show_upright`), live as in a replay.
     """
     if not fps > 0:
         raise ValueError(f"replay frame rate must be positive, got {fps}")
     params = MeshcatVisualizerParams(publish_period=1.0 / fps, role=Role.kIllustration)
     visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
     visualizer.set_name("meshcat_visualizer")
+    if gravity is not None:
+        show_upright(meshcat, gravity)
     return visualizer
+
+
+def world_to_meshcat(gravity) -> RigidTransform:
+    """The pose of the world in Meshcat that shows it upright: -``gravity`` along +z.
+
+    The smallest rotation that takes the direction of -gravity to Meshcat's up (+z): a
+    rotation of 90 deg about x for a world with gravity along -y (the CICESE arm's), the
+    identity for one with gravity along -z (the PUMA's) or without gravity.
+    """
+    g = np.asarray(gravity, dtype=float).reshape(3)
+    if not np.all(np.isfinite(g)):
+        raise ValueError(f"gravity must be finite, got {g}")
+    size = np.linalg.norm(g)
+    if size == 0:
+        return RigidTransform()
+    up, z = -g / size, np.array([0.0, 0.0, 1.0])
+    axis = np.cross(up, z)
+    sine, cosine = np.linalg.norm(axis), float(up @ z)
+    if sine < 1e-12:  # already up, or upside down: a half turn about x
+        return RigidTransform(RotationMatrix() if cosine > 0 else
+                              RotationMatrix.MakeXRotation(np.pi))
+    return RigidTransform(RotationMatrix(AngleAxis(np.arctan2(sine, cosine), axis / sine)))
+
+
+def show_upright(meshcat, gravity) -> RigidTransform:
+    """Turn the whole scene (:data:`SCENE_ROOTS`) by :func:`world_to_meshcat`; return it."""
+    X = world_to_meshcat(gravity)
+    for root in SCENE_ROOTS:
+        meshcat.SetTransform(root, X)
+    return X
+
+
+def robot_points(plant, positions) -> np.ndarray:
+    """The world origins of every body of ``plant`` at each configuration (n, nq); (m, 3)."""
+    context = plant.CreateDefaultContext()
+    points = []
+    for q in np.asarray(positions, dtype=float).reshape(-1, plant.num_positions()):
+        if not np.all(np.isfinite(q)):
+            continue
+        plant.SetPositions(context, q)
+        points += [plant.EvalBodyPoseInWorld(context, plant.get_body(BodyIndex(i)))
+                   .translation() for i in range(plant.num_bodies())]
+    return np.array(points).reshape(-1, 3)
+
+
+def first_view(points, *, toward=None) -> View:
+    """A view that shows every one of ``points`` (Meshcat's z-up world, (n, 3)).
+
+    It looks at the middle of their bounding box from the side of ``toward`` (the
+    camera's position, say), turned :data:`VIEW_AZIMUTH_DEG` about the vertical and
+    raised :data:`VIEW_ELEVATION_DEG`, and stands back just far enough (times
+    :data:`VIEW_MARGIN`) for each point to lie inside Meshcat's field of view.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    points = points[np.all(np.isfinite(points), axis=1)]
+    if len(points) == 0:
+        raise ValueError("a view needs at least one finite point to show")
+    target = 0.5 * (points.min(axis=0) + points.max(axis=0))
+    side = np.array([1.0, -1.0, 0.0]) if toward is None else np.asarray(toward, float) - target
+    side[2] = 0.0
+    if np.linalg.norm(side) < 1e-9:
+        side = np.array([1.0, -1.0, 0.0])
+    azimuth = np.arctan2(side[1], side[0]) + np.radians(VIEW_AZIMUTH_DEG)
+    elevation = np.radians(VIEW_ELEVATION_DEG)
+    back = np.array([np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth),
+                     np.sin(elevation)])  # from the target towards the view
+    forward = -back
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    d = points - target
+    along, across = d @ forward, np.maximum(np.abs(d @ right), np.abs(d @ up))
+    fits = np.maximum(across / np.tan(np.radians(VIEW_FOV_DEG / 2)) - along, VIEW_NEAR - along)
+    distance = VIEW_MARGIN * max(VIEW_NEAR, float(np.max(fits)))
+    return View(position=target + distance * back, target=target)
+
+
+def frame_scene(meshcat, points, *, gravity, toward=None, floor=None) -> View:
+    """Show the scene upright and set its first view on the world ``points``; return it.
+
+    ``points`` (arrays of (n, 3) world points) are what the view must show -- the
+    robot, the camera's frustum, the target --, ``toward`` the world point whose side
+    it looks from. Meshcat's floor grid is put under the lowest of the ``floor`` points
+    (the robot, say; by default all of ``points``).
+    """
+    X = show_upright(meshcat, gravity)
+
+    def shown(arrays):
+        p = np.vstack([np.asarray(a, dtype=float).reshape(-1, 3) for a in arrays])
+        p = (X.rotation().matrix() @ p.T).T + X.translation()
+        return p[np.all(np.isfinite(p), axis=1)]
+
+    if toward is not None:
+        toward = X @ np.asarray(toward, dtype=float)
+    view = first_view(shown(points), toward=toward)
+    lowest = shown(points if floor is None else floor)[:, 2].min()
+    meshcat.SetTransform("/Grid", RigidTransform([0.0, 0.0, float(lowest)]))
+    meshcat.SetCameraPose(view.position, view.target)
+    return view
 
 
 def pixel_points(camera: CameraConfig, pixels, depth) -> np.ndarray:
@@ -120,11 +277,12 @@ def _columns(points) -> np.ndarray:
 
 
 def draw_camera(meshcat, camera: CameraConfig, *, depth: float, path: str = f"{ROOT}/camera",
-                rgba: Rgba = CAMERA_RGBA) -> None:
+                rgba: Rgba = CAMERA_RGBA) -> np.ndarray:
     """Draw the camera as a small box at X_WC and its view frustum out to ``depth`` (m).
 
     The frustum's edges run from the optical centre through the image's four corners
     (pixels (-0.5, -0.5) to (width - 0.5, height - 0.5)) to the plane at ``depth``.
+    Returns the frustum's five corners (the optical centre first), world (5, 3).
     """
     meshcat.SetObject(f"{path}/body", Box(0.04, 0.03, 0.05), rgba)
     meshcat.SetTransform(f"{path}/body", RigidTransform(camera.X_WC.rotation(),
@@ -134,6 +292,7 @@ def draw_camera(meshcat, camera: CameraConfig, *, depth: float, path: str = f"{R
     starts = np.vstack([np.tile(camera.C, (4, 1)), corners])
     ends = np.vstack([corners, np.roll(corners, -1, axis=0)])
     meshcat.SetLineSegments(f"{path}/frustum", _columns(starts), _columns(ends), 2.0, rgba)
+    return np.vstack([camera.C, corners])
 
 
 def draw_polyline(meshcat, path: str, points, *, rgba: Rgba = MARK_RGBA,

@@ -131,7 +131,8 @@ def AddScene(builder, scenario: Scenario, *, rendered: bool, meshcat=None,
             recorder.set_name("image_recorder")
             builder.Connect(sensor.color_image_output_port(), recorder.image_input)
     if meshcat is not None:
-        visualizer = AddReplayVisualizer(builder, scene_graph, meshcat)
+        visualizer = AddReplayVisualizer(builder, scene_graph, meshcat,
+                                         gravity=plant.gravity_field().gravity_vector())
     return Scene(plant=plant, scene_graph=scene_graph, params=params, sensor=sensor,
                  renderer=renderer, recorder=recorder, visualizer=visualizer)
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from browser import changed_pixels, pixel_spread
 from test_camera_video import decode, ring_centre
+from test_replay import assert_upright_and_framed, plant_gravity
 
 from vservo.analysis.diagram_picture import default_names, diagram_graphviz
 from vservo.analysis.run_media import vision_samples
@@ -48,6 +49,14 @@ def test_the_replay_opens_offline_shows_the_arm_and_plays(browser, kelly_run):
 
 
 @pytest.mark.browser
+def test_the_replay_shows_the_arm_in_its_vertical_plane_and_frames_the_scene(browser,
+                                                                           kelly_run):
+    page = browser.open(kelly_run / "replay.html", settle_s=1.0)
+    assert_upright_and_framed(page, plant_gravity("kelly-circle"), np.zeros(3))
+    assert page.errors == []
+
+
+@pytest.mark.browser
 def test_the_camera_video_plays_and_its_marker_sits_on_the_logged_feature(browser, kelly_run):
     page_path = kelly_run / "video.html"
     page_path.write_text('<html><body><video id="v" src="camera.webm" muted></video>'
@@ -85,6 +94,7 @@ def test_the_hybrid_replay_names_the_phases(browser, tmp_path, vservo):
         names.append(page.evaluate(label).split("   ")[-1])
     assert names == ["open loop", "closed loop", "ray motion"]
     assert page.evaluate("viewer.scene_tree.find(['replay', 'ray']).object !== null")
+    assert_upright_and_framed(page, plant_gravity("puma-hybrid"), np.zeros(3))
     assert page.errors == [] and page.requests == []
 
 

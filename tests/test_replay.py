@@ -9,6 +9,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from vservo.diagrams.replay import (
+    VIEW_FOV_DEG,
     AddReplayVisualizer,
     Phase,
     animate_point,
@@ -16,7 +17,11 @@ from vservo.diagrams.replay import (
     draw_pixel_ray,
     draw_points,
     draw_trail,
+    first_view,
+    frame_scene,
     pixel_points,
+    robot_points,
+    world_to_meshcat,
     write_replay,
 )
 from vservo.diagrams.scenario import load_scenario
@@ -28,6 +33,42 @@ OFFSET = np.array([0.05, 0.0, 0.0])
 """Where the moving point is drawn relative to the tool."""
 POINT_FROM = 0.25
 """The moving point has no position (NaN) before this time (s)."""
+
+SHOWN = """(points) => {
+  // Every vertex drawn under /drake and /replay, and the given world points, in the
+  // view's normalised device coordinates (inside the picture: |x|, |y| <= 1, z < 1).
+  viewer.animator.pause(); viewer.animator.time_scrubber.setValue(0);
+  const drake = viewer.scene_tree.find(['drake']).object;
+  viewer.scene.updateMatrixWorld(true);
+  viewer.camera.updateMatrixWorld();
+  const V = drake.position.constructor;
+  const drawn = [];
+  for (const name of ['drake', 'replay']) {
+    viewer.scene_tree.find([name]).object.traverse(o => {
+      const a = o.geometry && o.geometry.attributes && o.geometry.attributes.position;
+      if (!a) return;
+      for (let i = 0; i < a.count; i += Math.max(1, Math.floor(a.count / 40))) {
+        const p = new V(a.getX(i), a.getY(i), a.getZ(i)).applyMatrix4(o.matrixWorld);
+        drawn.push(p.project(viewer.camera).toArray());
+      }
+    });
+  }
+  const world = points.map(p => new V(...p).applyMatrix4(drake.matrixWorld)
+                                   .project(viewer.camera).toArray());
+  return [drawn, world];
+}"""
+"""JavaScript: where the replay's first view shows what it draws and the given world points."""
+
+
+def assert_upright_and_framed(page, plant_gravity, origin):
+    """The replay page's first view shows everything drawn, and the plant's up is up on it."""
+    up = -np.asarray(plant_gravity) / np.linalg.norm(plant_gravity)
+    drawn, (base, above) = page.evaluate(SHOWN, [list(origin), list(origin + 0.3 * up)])
+    drawn = np.array(drawn)
+    assert len(drawn) > 100
+    assert np.abs(drawn[:, :2]).max() <= 1.0 and drawn[:, 2].max() < 1.0, "all in the view"
+    rise, sideways = above[1] - base[1], abs(above[0] - base[0])
+    assert rise > 0.1 and sideways < 0.3 * rise, "against gravity is up on the screen"
 
 
 @pytest.fixture(scope="module")
@@ -45,24 +86,26 @@ def replay(meshcat, tmp_path_factory):
     truth = builder.AddSystem(analytic_camera(scenario))
     builder.Connect(scene.plant.get_state_output_port(), truth.state_input)
     logger = LogVectorOutput(truth.position_output, builder, 0.01)
-    visualizer = AddReplayVisualizer(builder, scene.scene_graph, meshcat)
+    gravity = scene.plant.gravity_field().gravity_vector()
+    visualizer = AddReplayVisualizer(builder, scene.scene_graph, meshcat, gravity=gravity)
     simulator = Simulator(builder.Build())
     visualizer.StartRecording(set_transforms_while_recording=False)
     simulator.AdvanceTo(DURATION)
     log = logger.FindLog(simulator.get_context())
     times, tool = log.sample_times(), log.data().T
     camera = scenario.camera
-    draw_camera(meshcat, camera, depth=camera.position[2])
+    frustum = draw_camera(meshcat, camera, depth=camera.position[2])
     draw_trail(meshcat, times, tool, phases=PHASES)
     moving = tool + OFFSET
     moving[times < POINT_FROM] = np.nan
     animate_point(meshcat, "/replay/desired", times, moving)
     draw_points(meshcat, "/replay/calibration", tool[::25])
     draw_pixel_ray(meshcat, "/replay/ray", camera, (220.0, 220.0), near=0.1, far=0.7)
-    meshcat.SetCameraPose([1.5, -1.8, 1.2], [0.4, -0.4, 0.0])
+    frame_scene(meshcat, [frustum, tool, robot_points(scene.plant, initial_positions(scenario))],
+                gravity=gravity, toward=camera.C)
     path = write_replay(meshcat, tmp_path_factory.mktemp("replay") / "replay.html",
                         phases=PHASES, title="kelly-static replay")
-    return path, times, tool
+    return path, times, tool, gravity
 
 
 def test_pixel_points_project_back_to_their_pixels():
@@ -83,7 +126,7 @@ def test_trail_and_point_need_one_point_per_time(meshcat):
 
 @pytest.mark.browser
 def test_replay_opens_offline_and_shows_the_scene(browser, replay):
-    path, _, _ = replay
+    path, _, _, _ = replay
     page = browser.open(path, settle_s=1.0)
     assert page.errors == []
     assert page.requests == []
@@ -98,7 +141,7 @@ def test_replay_opens_offline_and_shows_the_scene(browser, replay):
 
 @pytest.mark.browser
 def test_replay_animation_moves_the_arm_grows_the_trail_and_names_the_phase(browser, replay):
-    path, times, tool = replay
+    path, times, tool, _ = replay
     page = browser.open(path, settle_s=1.0)
     seek = ("(t) => { viewer.animator.pause(); viewer.animator.time_scrubber.setValue(t);"
             " const piece = viewer.scene_tree.find(['replay', 'trail', 'second half', '010']);"
@@ -119,4 +162,62 @@ def test_replay_animation_moves_the_arm_grows_the_trail_and_names_the_phase(brow
         texts.append(page.evaluate(label))
     assert changed_pixels(*shots) > 500
     assert texts == ["t = 0.10 s   first half", "t = 0.90 s   second half"]
+    assert page.errors == []
+
+
+def plant_gravity(name):
+    builder = DiagramBuilder()
+    return AddScene(builder, load_scenario(name), rendered=False).plant.gravity_field() \
+        .gravity_vector()
+
+
+def test_the_world_is_turned_so_that_its_gravity_points_down():
+    kelly, puma = plant_gravity("kelly-static"), plant_gravity("puma-hybrid")
+    rng = np.random.default_rng(21)
+    cases = [kelly, puma, -puma, [0.0, -1e-3, 0.0], *rng.normal(size=(20, 3))]
+    for g in cases:
+        R = world_to_meshcat(g).rotation().matrix()
+        assert np.allclose(R @ g, [0.0, 0.0, -np.linalg.norm(g)], atol=1e-12), g
+        assert np.allclose(R.T @ R, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
+    assert not np.allclose(world_to_meshcat(kelly).rotation().matrix(), np.eye(3)), \
+        "the CICESE arm's world has gravity along -y: it is turned"
+    assert np.allclose(world_to_meshcat(puma).rotation().matrix(), np.eye(3)), \
+        "the PUMA's world is z-up already"
+    assert np.allclose(world_to_meshcat([0.0, 0.0, 0.0]).GetAsMatrix4(), np.eye(4))
+    with pytest.raises(ValueError, match="gravity must be finite"):
+        world_to_meshcat([0.0, np.nan, -9.8])
+
+
+def in_view(view, points) -> np.ndarray:
+    """Whether each point lies inside a view with Meshcat's field of view, any wide window."""
+    forward = (view.target - view.position) / np.linalg.norm(view.target - view.position)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    d = np.asarray(points) - view.position
+    depth = d @ forward
+    reach = np.tan(np.radians(VIEW_FOV_DEG / 2)) * depth
+    return (depth > 0) & (np.abs(d @ right) <= reach + 1e-9) & (np.abs(d @ up) <= reach + 1e-9)
+
+
+def test_the_first_view_shows_every_point_from_the_side_it_is_asked():
+    rng = np.random.default_rng(13)
+    for _ in range(30):
+        points = rng.normal(size=(int(rng.integers(1, 50)), 3)) * rng.uniform(0.01, 3.0, 3) \
+            + rng.uniform(-2, 2, 3)
+        toward = points.mean(axis=0) + rng.normal(size=3) * 2
+        view = first_view(points, toward=toward)
+        assert in_view(view, points).all()
+        look = view.position - view.target
+        assert look[2] > 0, "from above the horizontal"
+        assert look[:2] @ (toward - view.target)[:2] > 0, "from the side of `toward`"
+    with pytest.raises(ValueError, match="finite point"):
+        first_view(np.full((2, 3), np.nan))
+
+
+@pytest.mark.browser
+def test_the_replay_shows_the_arm_upright_and_every_mark_in_its_first_view(browser, replay):
+    path, _, _, gravity = replay
+    page = browser.open(path, settle_s=1.0)
+    assert_upright_and_framed(page, gravity, np.zeros(3))
     assert page.errors == []
