@@ -221,3 +221,17 @@ def test_the_replay_shows_the_arm_upright_and_every_mark_in_its_first_view(brows
     page = browser.open(path, settle_s=1.0)
     assert_upright_and_framed(page, gravity, np.zeros(3))
     assert page.errors == []
+
+
+@pytest.mark.browser
+def test_a_live_view_is_upright_from_the_start(browser, tmp_path):
+    live = Meshcat()
+    builder = DiagramBuilder()
+    scene = AddScene(builder, load_scenario("kelly-static"), rendered=False, meshcat=live)
+    path = tmp_path / "live.html"
+    path.write_text(live.StaticHtml(), encoding="utf-8")
+    page = browser.open(path)
+    matrix = page.evaluate("viewer.scene_tree.find(['drake']).object.matrix.elements")
+    R = np.array(matrix).reshape(4, 4).T[:3, :3]  # three.js keeps matrices column by column
+    g = scene.plant.gravity_field().gravity_vector()
+    assert np.allclose(R @ g, [0.0, 0.0, -np.linalg.norm(g)])
