@@ -12,10 +12,18 @@ drawn with 1/16 pixel precision.
 
 The video is VP9 in WebM, written by OpenCV's own FFmpeg: browsers play VP9 (they do
 not play the MPEG-4 Part 2 of OpenCV's 'mp4v'), and the FFmpeg in opencv-python-headless
-has libvpx but no H.264 encoder, so no other package is needed.
+has libvpx but no H.264 encoder, so no other package is needed. Opening the writer, OpenCV
+prints (straight to the process's stderr) that WebM has no codec tag for 'VP90' and that
+it uses none: true and harmless, since WebM names its codec otherwise; that notice
+(:data:`KNOWN_NOTICES`) is dropped, everything else said on stderr meanwhile is passed on.
 """
 
+import contextlib
 import dataclasses as dc
+import os
+import re
+import sys
+import tempfile
 from pathlib import Path
 
 import cv2
@@ -25,6 +33,8 @@ __all__ = [
     "FEATURE_BGR",
     "DESIRED_BGR",
     "FEATURE_RING_RADIUS",
+    "KNOWN_NOTICES",
+    "filtered_stderr",
     "VideoInfo",
     "CameraVideoWriter",
     "analytic_frame",
@@ -52,6 +62,42 @@ MARKER_GREY = 30
 """Grey level of the marker drawn in an analytic frame."""
 _SHIFT = 4
 _ONE = 1 << _SHIFT
+KNOWN_NOTICES = (
+    re.compile(r"OpenCV: FFMPEG: tag 0x[0-9a-f]{8}/'VP90' is not supported with codec id \d+ "
+               r"and format 'webm / WebM'"),
+    re.compile(r"OpenCV: FFMPEG: fallback to use tag 0x[0-9a-f]{8}/'.{4}'"),
+)
+"""What OpenCV says on stderr when it opens a VP9 WebM file and that is not a problem."""
+
+
+@contextlib.contextmanager
+def filtered_stderr(notices=KNOWN_NOTICES):
+    """Drop the lines a compiled library writes to stderr that match one of ``notices``.
+
+    The process's stderr (file descriptor 2, where C code writes) is caught while the
+    block runs; afterwards each line that matches none of the ``notices`` whole is
+    written to it, in order. Without a usable descriptor 2 nothing is caught.
+    """
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield
+        return
+    with tempfile.TemporaryFile() as caught:
+        os.dup2(caught.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            caught.seek(0)
+            lines = caught.read().splitlines(keepends=True)
+            kept = [line for line in lines if not any(
+                n.fullmatch(line.decode(errors="replace").rstrip("\r\n")) for n in notices)]
+            rest = b"".join(kept)
+            while rest:
+                rest = rest[os.write(2, rest):]
 
 
 @dc.dataclass(frozen=True)
@@ -86,11 +132,17 @@ class CameraVideoWriter:
         self.fps = float(fps)
         self.frames = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = cv2.VideoWriter(str(self.path), cv2.CAP_FFMPEG,
-                                       cv2.VideoWriter_fourcc(*"VP90"), self.fps, self.size)
+        with filtered_stderr():
+            self._writer = cv2.VideoWriter(str(self.path), cv2.CAP_FFMPEG,
+                                           cv2.VideoWriter_fourcc(*"VP90"), self.fps, self.size)
         if not self._writer.isOpened():
-            raise RuntimeError(f"OpenCV cannot write VP9 video to '{self.path}' (its FFmpeg "
-                               "has no libvpx encoder)")
+            if self.path.is_dir():
+                why = "it is a folder"
+            elif not os.access(self.path.parent, os.W_OK):
+                why = "its folder is not writable"
+            else:
+                why = "its FFmpeg has no libvpx encoder"
+            raise RuntimeError(f"OpenCV cannot write VP9 video to '{self.path}' ({why})")
 
     def write(self, frame: np.ndarray) -> None:
         """Append one BGR frame (H, W, 3) uint8 of the writer's size."""

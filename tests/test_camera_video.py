@@ -1,5 +1,7 @@
 """The camera-view video: what it draws, that it decodes frame for frame, that it plays."""
 
+import os
+
 import cv2
 import numpy as np
 import pytest
@@ -7,8 +9,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from vservo.analysis.camera_video import (
+    CameraVideoWriter,
     analytic_frame,
     annotate_frame,
+    filtered_stderr,
     write_camera_video,
 )
 from vservo.diagrams.scenario import load_scenario
@@ -157,3 +161,28 @@ def test_image_recorder_keeps_the_image_of_every_vision_instant():
     assert not np.array_equal(first, image)
     recorder.clear()
     assert len(recorder) == 0
+
+
+def test_writing_a_video_says_nothing_on_stderr(tmp_path, capfd):
+    times, marker, feature, desired = circle_run(n=5, width=64, height=48)
+    write_camera_video(tmp_path / "quiet.webm", times, feature, desired, marker=marker,
+                       size=(64, 48))
+    assert len(decode(tmp_path / "quiet.webm")) == 5
+    assert capfd.readouterr().err == "", "OpenCV's notice about the VP90 tag is not shown"
+
+
+def test_only_the_known_notice_is_dropped_from_stderr(capfd):
+    notice = (b"OpenCV: FFMPEG: tag 0x30395056/'VP90' is not supported with codec id 166 and "
+              b"format 'webm / WebM'\n")
+    with filtered_stderr():
+        os.write(2, notice)
+        os.write(2, b"[webm @ 0x55d0] a real problem\n")
+        os.write(2, b"OpenCV: FFMPEG: tag 0x30395056/'VP90' and more\n")
+    assert capfd.readouterr().err == ("[webm @ 0x55d0] a real problem\n"
+                                      "OpenCV: FFMPEG: tag 0x30395056/'VP90' and more\n")
+
+
+def test_a_video_that_cannot_be_opened_still_says_so(tmp_path):
+    (tmp_path / "folder.webm").mkdir()
+    with pytest.raises(RuntimeError, match="cannot write VP9 video.*it is a folder"):
+        CameraVideoWriter(tmp_path / "folder.webm", 20.0, 64, 48)
