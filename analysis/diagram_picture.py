@@ -15,6 +15,8 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from vservo.diagrams.files import atomic_output
+
 __all__ = ["DefaultName", "diagram_graphviz", "render_diagram", "default_names"]
 
 FORMATS = ("svg", "png")
@@ -68,7 +70,10 @@ def diagram_graphviz(diagram, *, max_depth: int | None = None,
 def render_diagram(diagram, path, **graphviz) -> Path:
     """Draw ``diagram`` to ``path`` (``.svg`` or ``.png``) with Graphviz's ``dot``.
 
-    ``graphviz`` keyword arguments go to :func:`diagram_graphviz`. Returns the path.
+    ``graphviz`` keyword arguments go to :func:`diagram_graphviz`. ``dot`` draws to a
+    pipe and the picture is written here, whole or not at all (an earlier file is kept),
+    so that a file that cannot be written (a full disk, a folder, no permission) is said
+    in those words, not as Graphviz's ``gvwrite_no_z problem``. Returns the path.
     """
     path = Path(path)
     fmt = path.suffix.lstrip(".")
@@ -77,12 +82,17 @@ def render_diagram(diagram, path, **graphviz) -> Path:
     dot = shutil.which("dot")
     if dot is None:
         raise RuntimeError("Graphviz's `dot` is not installed (`make syslibs` installs it)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    result = subprocess.run([dot, f"-T{fmt}", "-o", str(path)],
-                            input=diagram_graphviz(diagram, **graphviz), text=True,
-                            capture_output=True)
-    if result.returncode != 0:
-        raise RuntimeError(f"dot could not draw the diagram: {result.stderr.strip()}")
+    result = subprocess.run([dot, f"-T{fmt}"], capture_output=True,
+                            input=diagram_graphviz(diagram, **graphviz).encode("utf-8"))
+    if result.returncode != 0 or not result.stdout:
+        said = result.stderr.decode(errors="replace").strip().splitlines() or ["no picture"]
+        raise RuntimeError(f"dot could not draw the diagram: {said[0][:200]}")
+    try:
+        with atomic_output(path) as handle:
+            handle.write(result.stdout)
+    except OSError as e:
+        raise OSError(f"cannot write the diagram picture '{path}': "
+                      f"{e.strerror or type(e).__name__}") from None
     return path
 
 

@@ -1,7 +1,10 @@
 """The diagram as a picture, and the check for blocks and ports left with Drake's names."""
 
 import re
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import cv2
 import pytest
@@ -101,3 +104,45 @@ def test_kelly_diagram_check_agrees_with_drake():
               if f.system in (s.get_name(), type(s).__name__)), f.port)
         for f in found if f.kind == "port")
     assert reported == ports
+
+
+WRITE_UNDER_A_SIZE_LIMIT = """
+import resource, signal, sys
+sys.path.insert(0, sys.argv[1])
+from pydrake.systems.framework import DiagramBuilder
+from test_diagram_picture import named_pair
+from vservo.analysis.diagram_picture import render_diagram
+
+builder = DiagramBuilder()
+named_pair(builder)
+diagram = builder.Build()
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)          # a write past the limit fails
+resource.setrlimit(resource.RLIMIT_FSIZE, (256, 256))  # as on a full disk
+try:
+    render_diagram(diagram, sys.argv[2])
+except OSError as e:
+    print(e)
+"""
+
+
+def test_a_picture_that_cannot_be_written_is_said_in_plain_words(tmp_path):
+    picture = tmp_path / "pair.svg"
+    picture.write_text("the earlier picture")
+    result = subprocess.run([sys.executable, "-c", WRITE_UNDER_A_SIZE_LIMIT,
+                             str(Path(__file__).parent), str(picture)],
+                            capture_output=True, text=True, timeout=120)
+    said = result.stdout.strip()
+    assert said == f"cannot write the diagram picture '{picture}': File too large", \
+        result.stdout + result.stderr
+    assert "gvwrite" not in result.stdout + result.stderr
+    assert picture.read_text() == "the earlier picture", "whole or not at all"
+
+
+@pytest.mark.slow
+def test_the_diagram_command_names_a_picture_it_cannot_write(tmp_path, vservo):
+    (tmp_path / "taken.svg").mkdir()
+    result = vservo("diagram", "kelly-static", "--camera", "analytic",
+                    "--out", tmp_path / "taken.svg")
+    assert result.returncode == 1
+    assert result.stderr == (f"vservo: error: cannot write the diagram picture "
+                             f"'{tmp_path / 'taken.svg'}': Is a directory\n")
