@@ -42,7 +42,7 @@ VERDICTS = {True: "yes", False: strong("no"), None: "n/a"}
 
 
 def why_discretisations_differ(T_v: float) -> str:
-    """Why Kelly's law loses stability at different gains held-feature and held-velocity."""
+    """Why Kelly's law loses stability at other gains held-feature than held-velocity."""
     return ("held-velocity evaluates Kelly eq. 14 once per image and holds its desired "
             "velocity, with zero desired acceleration: between two images the arm runs at a "
             "constant commanded velocity computed from an error up to T_v old. To first order "
@@ -131,8 +131,8 @@ def _period_section(a: Analysis, maps: ReportMaps, map_png: str) -> Section:
 def _camera_section(a: Analysis, err_png: str | None) -> Section:
     if err_png is None:
         return Section("Camera-model error", (Paragraph((
-            f"Not mapped for {a.law}: the camera-model errors are those of the scheme's own "
-            "law's camera model, and nothing says how a user's law uses them.",)),))
+            f"Not mapped for {a.law}: the errors mapped are errors of the camera model of "
+            "the scheme's own law, and nothing says how a user's law uses that model.",)),))
     r = a.rotation_margin_deg
     T_v = a.scenario.timing.T_v
     return Section("Camera-model error", (
