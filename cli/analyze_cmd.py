@@ -31,7 +31,6 @@ def _write_report(result, folder: Path, out: Path) -> list[str]:
     from the page. Returns the names written.
     """
     from vservo.analysis.diagram_picture import render_diagram
-    from vservo.analysis.html_report import html_report
     from vservo.analysis.report import write_report
 
     handle = result.setup.build("multirate")
@@ -42,10 +41,9 @@ def _write_report(result, folder: Path, out: Path) -> list[str]:
     except RuntimeError as e:  # Graphviz missing: the report says so instead
         extra_note = f"(no block diagram: {e})"
         print(f"vservo: {extra_note}", file=sys.stderr)
-    written = write_report(result, folder, extra_figures=extra)
     replay = folder / "replay.html" if (out / "replay.html").is_file() else None
-    page = html_report(folder / "report.md", replay=replay)
-    return [Path(p).name for p in written] + (["diagram.svg"] if extra else []) + [page.name]
+    written = write_report(result, folder, extra_figures=extra, replay=replay)
+    return [Path(p).name for p in written] + (["diagram.svg"] if extra else [])
 
 
 def _analyze(args) -> int:
