@@ -88,6 +88,20 @@ class Kernel:
         """Whether the kernel has a start of its own (else its state is kept at t = 0)."""
         return type(self).start is not Kernel.start
 
+    def samples(self, step: int) -> bool:
+        """Whether the update at control instant ``step`` may change the state.
+
+        A kernel that samples at some instants only (an image every T_v) says at which;
+        at the others its update must return ``x`` itself, and the fused form neither
+        computes its inputs nor calls its update there.
+        """
+        return True
+
+    @property
+    def sparse(self) -> bool:
+        """Whether the kernel samples at some instants only (it has :meth:`samples`)."""
+        return type(self).samples is not Kernel.samples
+
     def derivatives(self, t, x: list, u: list, scratch: list) -> list:
         """D x / dt of a continuous element."""
         raise NotImplementedError

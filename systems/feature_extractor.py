@@ -374,6 +374,9 @@ class _ExtractorKernel(Kernel):
         image = camera_image(u[0]().data, instant.t, self.period, self.faults)
         return track_marker(image, x, self.search, self.window)
 
+    def samples(self, step):
+        return step % self.steps == 0
+
     def update(self, instant, x, u, scratch):
         if instant.step % self.steps:
             return x

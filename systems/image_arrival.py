@@ -129,6 +129,9 @@ class _ArrivalKernel(Kernel):
             self.slices.append(slice(start, start + size))
             start += size
 
+    def samples(self, step):
+        return arrives_now(step, self.steps, self.latency, self.faults)
+
     def update(self, instant, x, u, scratch):
         if arrives_now(instant.step, self.steps, self.latency, self.faults):
             return [v for values in u for v in values]

@@ -182,7 +182,10 @@ class Loop:
         Those that read only the elements' state (held values) and are exported or read
         by an element's update: the log shows them as the reference diagram's ports give
         them between two instants, and the next instant's updates read them from there
-        instead of computing them again (they cannot have changed in between).
+        instead of computing them again (they cannot have changed in between). An
+        element one of whose outputs is kept has all of them kept when they read only
+        the state, so that it is not computed again while that state is unchanged (CH's
+        law, whose measured task is logged, between two images).
         """
         return list(self._kept)
 
@@ -197,6 +200,11 @@ class Loop:
             if source.kind == "element" and source not in out and \
                     self.reads(source) <= {"state"}:
                 out.append(source)
+        for e in self.elements:   # all of an element's outputs, so that it is not computed
+            outputs = [Source("element", e.name, p.name) for p in e.outputs]  # again
+            if any(o in out for o in outputs) and \
+                    all(self.reads(o) <= {"state"} for o in outputs):
+                out += [o for o in outputs if o not in out]
         return out
 
     def evaluated(self) -> list[tuple[str, Source]]:
@@ -325,7 +333,9 @@ class LoopProgram:
 
         What Drake's events do at a control instant (every discrete element updated from
         the values before it, the kept signals from before read again rather than
-        computed; then the kept signals and the actuation from the fresh state), written
+        computed, an element that samples at some instants only left as it is, its
+        inputs not computed, at the others; then the kept signals and the actuation from
+        the fresh state), written
         out as one Python function: each element's outputs computed once, in the loop's
         order, from local variables (no look-ups at run time). ``x`` is the fused state
         (the elements', then the kept signals), ``scratch`` the contexts by element.
@@ -345,11 +355,21 @@ class LoopProgram:
             lines.append(f"p_{name} = plant[{name!r}]")
         for name in loop.inputs:
             lines.append(f"i_{name} = inputs[{name!r}]")
+        sparse = {i for i in self._discrete if self.kernels[i].sparse}
+        names["S"] = [k.samples for k in self.kernels]
         pre = self._emit(lines, known, "s", "o",
-                         [s for i in self._discrete for s in loop.sources[i]])
+                         [s for i in self._discrete if i not in sparse for s in loop.sources[i]])
         for i in self._discrete:
-            args = ", ".join(pre[s] for s in loop.sources[i])
-            lines.append(f"n{i} = U[{i}](instant, s{i}, [{args}], scratch[{i}])")
+            if i not in sparse:
+                args = ", ".join(pre[s] for s in loop.sources[i])
+                lines.append(f"n{i} = U[{i}](instant, s{i}, [{args}], scratch[{i}])")
+                continue
+            block = []    # its inputs computed only at the instants it samples
+            own = self._emit(block, {**known, **pre}, "s", f"c{i}_", loop.sources[i])
+            args = ", ".join(own[s] for s in loop.sources[i])
+            lines += [f"if S[{i}](instant.step):", *(f"    {line}" for line in block),
+                      f"    n{i} = U[{i}](instant, s{i}, [{args}], scratch[{i}])", "else:",
+                      f"    n{i} = s{i}"]
         for i, e in enumerate(loop.elements):
             if e.state and i not in self._discrete:
                 lines.append(f"n{i} = s{i}")

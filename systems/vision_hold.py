@@ -150,6 +150,9 @@ class _VisionHoldKernel(Kernel):
         return image_seen(to_float(visible[0]) > 0.5, feature, self.faults, instant.t,
                           self.period)
 
+    def samples(self, step):
+        return step % self.steps == 0
+
     def update(self, instant, x, u, scratch):
         if instant.step % self.steps:
             return x

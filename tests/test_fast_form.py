@@ -16,7 +16,8 @@ from vservo.diagrams.handle import FusedRole
 from vservo.diagrams.kelly import MakeKellyDiagram
 from vservo.diagrams.loop_builder import state_embedding
 from vservo.diagrams.scenario import load_scenario
-from vservo.systems.element import Instant
+from vservo.systems.element import Element, Instant, Kernel, Port
+from vservo.systems.loop import Loop
 
 EVERY_CAUSE = ["camera.distortion=[-0.2, 0.05, 0.001, -0.001, 0]", "camera.centroid_bias=true",
                "camera.feature_noise_px=0.3", "faults.encoder_noise_rad=1e-4",
@@ -37,6 +38,73 @@ def assert_same_log(reference, fast, tolerance=1e-9):
     for name, value in reference.signals.items():
         np.testing.assert_allclose(fast.signals[name], value, rtol=0, atol=tolerance,
                                    err_msg=name)
+
+
+class _Probe(Kernel):
+    """A stateless element that notes the instants it is computed at."""
+
+    def __init__(self, calls: list):
+        self.calls = calls
+
+    def output(self, instant, x, u, scratch):
+        self.calls.append(instant.step)
+        return [u[0], [2.0 * v for v in u[0]]]
+
+
+class _EveryFourth(Kernel):
+    """A hold that samples its input every fourth control instant."""
+
+    def samples(self, step):
+        return step % 4 == 0
+
+    def update(self, instant, x, u, scratch):
+        return u[0] if self.samples(instant.step) else x
+
+    def start(self, instant, x, u, scratch):
+        return u[0]
+
+    def output(self, instant, x, u, scratch):
+        return [x]
+
+
+def _probed_loop(calls: dict) -> Loop:
+    """plant -> probe -> hold (every fourth instant) -> law (two outputs) -> guard."""
+    def probe(name):
+        return Element(name, inputs=(Port("value", 1),),
+                       outputs=(Port("value", 1), Port("double", 1)), direct=frozenset({"value"}),
+                       kernel=lambda T: _Probe(calls.setdefault(name, [])))
+
+    hold = Element("hold", inputs=(Port("value", 1),), outputs=(Port("value", 1),),
+                   state=("v",), kernel=lambda T: _EveryFourth())
+    return Loop([probe("camera"), hold, probe("law"), probe("guard")],
+                {"camera.value": "plant.state", "hold.value": "camera.value",
+                 "law.value": "hold.value", "guard.value": "law.double"},
+                actuation="guard.value", exports={"task": "law.value"}, plant={"state": 1},
+                T_c=0.01)
+
+
+def test_an_element_that_samples_now_and_then_is_computed_only_then():
+    """The fused form computes a sparse element's inputs only at its instants, and a law
+    reading held values only when they change (its every output kept)."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from vservo.diagrams.loop_builder import AddFusedLoop
+
+    calls = {}
+    loop = _probed_loop(calls)
+    assert {str(s) for s in loop.kept()} == {"law.value", "law.double"}
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(ConstantVectorSource([3.0]))
+    block = AddFusedLoop(builder, loop, plant={"state": plant.get_output_port()})
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(0.195)       # the instants 0 (start and update), 1, ..., 19
+    assert calls["camera"] == [0, 0, 4, 8, 12, 16], "only when the hold samples"
+    assert calls["law"] == [0, 0, 4, 8, 12, 16], "only when the held value changes"
+    assert len(calls["guard"]) == 1 + 20, "the guard reads the law's kept output"
+    assert block.actuation_output.Eval(block.GetMyContextFromRoot(
+        simulator.get_context()))[0] == 6.0
 
 
 def test_fast_and_reference_agree_over_ten_seconds_of_kelly_circle():
