@@ -18,8 +18,8 @@ from vservo.diagrams.puma import puma_controller_model
 from vservo.diagrams.puma_hybrid import HybridTask
 from vservo.diagrams.scenario_types import KellyScenario, PumaHybridScenario
 from vservo.diagrams.scene import (
-    analytic_camera,
     kelly_camera_parameters,
+    marker_image,
     robot_parameters,
     true_robot_model,
 )
@@ -32,21 +32,6 @@ __all__ = [
     "kelly_equilibrium",
     "hybrid_equilibrium",
 ]
-
-
-def _measured_image(scenario):
-    """``image(q)``: the feature the scenario's (true, analytic) camera measures at rest at q.
-
-    The diagram's own camera, lens and silhouette centroid included.
-    """
-    camera = analytic_camera(scenario)
-    context = camera.CreateDefaultContext()
-
-    def image(q):
-        camera.state_input.FixValue(context, np.concatenate([q, np.zeros_like(q)]))
-        return camera.feature_output.Eval(context).copy()
-
-    return image
 
 
 def _integral_at_rest(model: RobotModel, plant_model: RobotModel, q, Kp) -> np.ndarray:
@@ -81,7 +66,7 @@ def kelly_equilibrium(scenario: KellyScenario) -> Equilibrium:
     cam = scenario.camera
     if cam.has_distortion or cam.centroid_bias:
         # Kelly eq. 5 is the pin-hole: through a real lens, solve for the measured image.
-        image, target = _measured_image(scenario), np.asarray(scenario.target.center_px)
+        image, target = marker_image(scenario), np.asarray(scenario.target.center_px)
         q = least_squares(lambda q: image(q) - target, q, xtol=1e-15, ftol=1e-15,
                           gtol=1e-15).x
     z = _integral_at_rest(kelly_controller_model(scenario), true_robot_model(scenario), q,
@@ -99,7 +84,7 @@ def hybrid_equilibrium(scenario: PumaHybridScenario, task: HybridTask) -> Equili
     """
     model = puma_controller_model(scenario)
     truth_model = true_robot_model(scenario)
-    image = _measured_image(scenario)
+    image = marker_image(scenario)
     camera = task.camera
     frame = robot_parameters(scenario).tool_frame
     target = np.asarray(scenario.hybrid.target_px)

@@ -376,7 +376,8 @@ class CalibrationScheme(Scheme):
         """Simulate the calibration motion and calibrate."""
         run = RunCalibration(scenario, progress=progress, **media)
         return SchemeRun(scenario=scenario, log=run.log, logs=[run.log], detail=run,
-                         form_note=_reference_only(scenario), handle=run.handle)
+                         form=run.handle.form, form_note=run.handle.form_note,
+                         handle=run.handle)
 
     def summarise(self, run: SchemeRun) -> dict:
         """The estimate and its errors against the true camera."""
@@ -393,8 +394,8 @@ class CalibrationScheme(Scheme):
         return None if run.detail.result is None else run.detail.result.as_dict()
 
     def picture(self, scenario, *, camera=None, sampling=None) -> ServoDiagram:
-        """The calibration motion's diagram (CH §3)."""
-        return MakePumaCalibrationDiagram(scenario, camera=camera)
+        """The calibration motion's reference diagram (CH §3)."""
+        return MakePumaCalibrationDiagram(scenario, camera=camera, form="reference")
 
     def replay_marks(self, run: SchemeRun, meshcat) -> Marks:
         """Besides the camera and the trail: the recorded calibration points."""
@@ -556,13 +557,6 @@ class HybridScheme(Scheme):
     def json_camera_error(self, scenario) -> dict:
         """``hybrid.calibration_error``."""
         return scenario_to_data(scenario)["hybrid"]["calibration_error"]
-
-
-def _reference_only(scenario) -> str:
-    """The note of a scheme that has only the reference form, when the fast one is asked."""
-    if scenario.simulation.form == "fast":
-        return "reference form: the fast form exists for Kelly's loop and CH's steps 2-4"
-    return ""
 
 
 def _hybrid_jacobians(scenario, truth, estimate):

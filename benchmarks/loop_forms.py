@@ -6,7 +6,9 @@ the plant's state at each T_c and hold a zero torque in its state (the floor of 
 fused Python block), and each form of the loop through ``vservo.simulate`` (its two
 logs and their conversion included). The machine's speed drifts by up to 2x within a
 minute, so each figure is the median over ROUNDS of its ratio to the floors timed in
-the same round.
+the same round. Two loops: 10 s of analytic ``kelly-circle`` (Kelly's law and a user's),
+and CH's hybrid run of ``puma-hybrid`` (steps 2-4, every cause of error on, analytic
+camera) on the PUMA.
 """
 
 import statistics
@@ -42,8 +44,8 @@ class DoNothing(LeafSystem):
         discrete_state.set_value(self._torque, [0.0] * discrete_state.get_vector(0).size())
 
 
-def floor(scenario, python_block: bool) -> float:
-    """Wall time of DURATION s of the plant alone, or with the do-nothing block."""
+def floor(scenario, python_block: bool, duration: float = DURATION) -> float:
+    """Wall time of ``duration`` s of the plant alone, or with the do-nothing block."""
     builder = DiagramBuilder()
     scene = AddScene(builder, scenario, rendered=False)
     plant = scene.plant
@@ -60,15 +62,15 @@ def floor(scenario, python_block: bool) -> float:
     ApplySimulatorConfig(scenario.simulation.simulator, simulator)
     simulator.Initialize()
     start = time.perf_counter()
-    simulator.AdvanceTo(DURATION)
+    simulator.AdvanceTo(duration)
     return time.perf_counter() - start
 
 
-def loop_time(make) -> float:
-    """Wall time of ``simulate`` over DURATION s of the handle ``make()`` builds."""
+def loop_time(make, duration: float = DURATION) -> float:
+    """Wall time of ``simulate`` over ``duration`` s of the handle ``make()`` builds."""
     handle = make()
     start = time.perf_counter()
-    log = simulate(handle, DURATION)
+    log = simulate(handle, duration)
     wall = time.perf_counter() - start
     assert log.completed, log.stop_reason
     return wall
@@ -84,16 +86,16 @@ def forms(scenario, laws: dict) -> dict:
     return out
 
 
-def measure(scenario, loops: dict) -> dict:
+def measure(scenario, loops: dict, duration: float = DURATION) -> dict:
     """Per loop: medians of (its speed / the do-nothing block's, / the plant alone's)."""
     ratios = {name: ([], []) for name in loops}
     alone_rate, block_rate = [], []
     for _ in range(ROUNDS):
-        alone, block = floor(scenario, False), floor(scenario, True)
-        alone_rate.append(DURATION / alone)
-        block_rate.append(DURATION / block)
+        alone, block = floor(scenario, False, duration), floor(scenario, True, duration)
+        alone_rate.append(duration / alone)
+        block_rate.append(duration / block)
         for name, make in loops.items():
-            wall = loop_time(make)
+            wall = loop_time(make, duration)
             ratios[name][0].append(block / wall)
             ratios[name][1].append(alone / wall)
     print(f"plant alone {statistics.median(alone_rate):.0f}x real time; do-nothing block "
@@ -117,10 +119,26 @@ def users_law():
     return proportional_law(4.0)
 
 
-if __name__ == "__main__":
+def hybrid_forms(scenario) -> tuple[dict, float]:
+    """CH's hybrid run (steps 2-4) in both forms, from one calibration; and its duration."""
+    from vservo.diagrams.puma_hybrid import MakeHybridDiagram, RunHybrid, plan_hybrid_task
+
+    calibration = RunHybrid(scenario).calibration
+    task = plan_hybrid_task(scenario, calibration.result.params)
+    return ({f"CH's hybrid run, {form}": (lambda form=form: MakeHybridDiagram(
+        scenario, task, form=form)) for form in ("fast", "reference")}, task.t_end)
+
+
+if __name__ == "__main__":   # ``loop_forms.py puma``: the PUMA's section only
     from vservo.diagrams.kelly import kelly_law
 
-    kelly = load_scenario("kelly-circle", ["simulation.camera=analytic"])
-    print(f"10 s of analytic kelly-circle ({ROUNDS} interleaved rounds)")
-    report(measure(kelly, forms(kelly, {"Kelly's law": kelly_law,
-                                        "the README's proportional law": users_law()})))
+    if sys.argv[1:] != ["puma"]:
+        kelly = load_scenario("kelly-circle", ["simulation.camera=analytic"])
+        print(f"10 s of analytic kelly-circle ({ROUNDS} interleaved rounds)")
+        report(measure(kelly, forms(kelly, {"Kelly's law": kelly_law,
+                                            "the README's proportional law": users_law()})))
+    puma = load_scenario("puma-hybrid", ["simulation.camera=analytic"])
+    loops, duration = hybrid_forms(puma)
+    print(f"puma-hybrid steps 2-4 ({duration:.1f} s), every cause on, analytic camera, on "
+          f"the PUMA ({ROUNDS} interleaved rounds)")
+    report(measure(puma, loops, duration))

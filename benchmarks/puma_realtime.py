@@ -1,6 +1,6 @@
 """Real-time factor of CH's hybrid sequence (steps 2-4), analytic camera, against the PUMA alone.
 
-Both forms of the hybrid run: the fast form (the controller in one block, the default)
+Both forms of the hybrid run: the fused form (the loop in one block, the default)
 and the reference form (one Drake system per element). Each figure is the median of
 RUNS runs of steps 2-4 (open-loop move, hybrid loop, ray motion) from one calibration,
 wall clock and CPU time, compared with the PUMA alone (zero torque, the same

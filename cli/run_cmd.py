@@ -123,20 +123,16 @@ def _write_results(scheme, run, folder: Path) -> list[str]:
 
 def initial_feature(scenario) -> np.ndarray:
     """The feature at the initial configuration, as the scenario's camera measures it."""
-    from vservo.diagrams.scene import analytic_camera, initial_positions
+    from vservo.diagrams.scene import initial_positions, projection_at_start
     from vservo.diagrams.snapshot import take_snapshot
 
-    q0 = initial_positions(scenario)
     if scenario.simulation.camera == "rendered":
-        snap = take_snapshot(scenario, q0)
+        snap = take_snapshot(scenario, initial_positions(scenario))
         if snap.detected is None:
             raise ValueError(f"the marker is not visible at the initial configuration of "
                              f"'{scenario.name}'")
         return snap.detected
-    camera = analytic_camera(scenario)
-    context = camera.CreateDefaultContext()
-    camera.state_input.FixValue(context, np.concatenate([q0, np.zeros_like(q0)]))
-    return camera.feature_output.Eval(context).copy()
+    return projection_at_start(scenario)
 
 
 def _save_log(run, out) -> str:

@@ -29,10 +29,9 @@ import functools
 
 import numpy as np
 from pydrake.common import RandomGenerator
-from pydrake.systems.primitives import ZeroOrderHold
 
-__all__ = ["Equilibrium", "Holds", "ServoDiagram", "FusedRole", "role_blocks",
-           "DISCRETISATIONS", "ROLES", "HOLD_ROLES"]
+__all__ = ["Equilibrium", "Holds", "ServoDiagram", "FusedRole", "DISCRETISATIONS", "ROLES",
+           "HOLD_ROLES"]
 
 DISCRETISATIONS = ("continuous", "held-feature", "held-velocity")
 """How an outer law meets the two rates: no sampling; the law every T_c on the held
@@ -56,32 +55,22 @@ class Holds:
     encoders: object = None
     """[q, qdot] every T_c: what the inner loop (and a held-feature law) reads."""
     vision: object = None
-    """The analytic feature every T_v, the last good one kept (a VisionHold; a rendered
+    """The analytic feature every T_v, the last good one kept (the vision hold; a rendered
     camera's extractor samples itself)."""
     latency: object = None
     """The image again when it reaches the controller, L control periods (plus jitter)
-    later: an ImageArrival holding ``feature``."""
+    later: an image-arrival hold of ``feature``."""
     target: object = None
     """The target every T_c (held-feature)."""
     image_state: object = None
-    """[q, qdot] at each image's arrival (held-velocity): an ImageArrival holding
+    """[q, qdot] at each image's arrival (held-velocity): an image-arrival hold of
     ``state`` and ``target``."""
     image_target: object = None
-    """The target at each image's arrival (held-velocity): the same ImageArrival."""
+    """The target at each image's arrival (held-velocity): the same hold."""
     plan: object = None
     """A joint plan's [qdot, qddot] every T_c."""
     phase: object = None
     """CH: the task's phase (0 open loop, 1 closed loop) every T_c."""
-
-    def in_order(self) -> list:
-        """The holds present (each once), every hold after the holds it samples from."""
-        order = (self.encoders, self.vision, self.latency, self.target, self.image_state,
-                 self.image_target, self.plan, self.phase)
-        out = []
-        for hold in order:
-            if hold is not None and all(hold is not other for other in out):
-                out.append(hold)
-        return out
 
 
 @dc.dataclass(frozen=True)
@@ -120,15 +109,6 @@ HOLD_ROLES = {"encoders": "encoders", "vision": "vision_hold", "latency": "visio
               "target": "target_hold", "image_state": "image_time",
               "image_target": "image_time", "plan": "plan_hold", "phase": "phase_hold"}
 """The fields of :class:`Holds` and the block (element) name each one is."""
-
-
-def role_blocks(*, holds: Holds | None = None, **roles) -> dict:
-    """The ``blocks`` of a handle from its blocks by role (:data:`ROLES`) and its holds."""
-    out = {ROLES[role]: block for role, block in roles.items() if block is not None}
-    if holds is not None:
-        out.update({name: getattr(holds, field) for field, name in HOLD_ROLES.items()
-                    if getattr(holds, field) is not None})
-    return out
 
 
 @dc.dataclass
@@ -221,7 +201,7 @@ class ServoDiagram:
 
     @property
     def guard(self):
-        """The CommandGuard between the outer law and the inner loop, or None."""
+        """The command guard between the outer law and the inner loop, or None."""
         return self.block("guard")
 
     @property
@@ -263,13 +243,7 @@ class ServoDiagram:
     @functools.cached_property
     def outputs(self) -> tuple[str, ...]:
         """Names of the logged signals (the columns of the log)."""
-        if self.loop is not None:
-            return tuple(self.loop.exports)
-        if self.derive is None:
-            return self.ports
-        dummy = {name: np.zeros((1, self.diagram.GetOutputPort(name).size()))
-                 for name in self.ports}
-        return tuple(k for k in self.derive({"time": np.zeros(1), **dummy}) if k != "time")
+        return self.ports if self.loop is None else tuple(self.loop.exports)
 
     def signal(self, name: str, context) -> np.ndarray:
         """The current value of a logged signal, from the diagram's root ``context``."""
@@ -333,14 +307,7 @@ class ServoDiagram:
     def set_element_state(self, context, name: str, values) -> None:
         """Set the state of the loop's element (or block) ``name`` in the root ``context``."""
         block = self.block(name)
-        if block is None and self.fast_loop is not None:   # a fused form wired by hand
-            self.fast_loop.set_z(self.context_of(self.fast_loop, context), values)
-            return
-        own = self.context_of(block, context)
-        if hasattr(block, "set_state"):
-            block.set_state(own, values)
-        else:
-            block.set_z(own, values)
+        block.set_state(self.context_of(block, context), values)
 
     def prime(self, context) -> None:
         """Give every hold the value it will sample at t = 0, as if at rest before it.
@@ -350,18 +317,13 @@ class ServoDiagram:
         holds' zero defaults at t = 0, and the integral's first update would add the
         velocity error of those defaults. The blocks' initialization events (the
         extractor measuring the first image, the encoders' first reading) run first,
-        then the holds, each after those it samples.
+        then each element's start again, after those it samples (the fused block primes
+        its elements in that order itself).
         """
         self.diagram.ExecuteInitializationEvents(self.context_of(self.diagram, context))
-        if self.loop is not None:
-            for i in self.loop.order:
-                block = self.blocks[self.loop.elements[i].name]
-                if self.loop.elements[i].state and not isinstance(block, FusedRole):
-                    block.ExecuteInitializationEvents(self.context_of(block, context))
+        if self.loop is None:
             return
-        for hold in self.holds.in_order():
-            own = self.context_of(hold, context)
-            if isinstance(hold, ZeroOrderHold):
-                hold.SetVectorState(own, hold.get_input_port().Eval(own))
-            else:  # a vservo hold: its start again, now that its source has started
-                hold.ExecuteInitializationEvents(own)
+        for i in self.loop.order:
+            block = self.blocks[self.loop.elements[i].name]
+            if self.loop.elements[i].state and not isinstance(block, FusedRole):
+                block.ExecuteInitializationEvents(self.context_of(block, context))

@@ -18,36 +18,19 @@ idealisation the paper's eq. 13 is about (reference form only).
 :func:`MakeKellyDiagram` is that with Kelly's law, in the scenario's form.
 """
 
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
-
-from vservo.diagrams.handle import FusedRole, ServoDiagram
+from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.kelly_loop import LOG_COLUMNS, kelly_loop
-from vservo.diagrams.loop_builder import (
-    AddFusedLoop,
-    AddReferenceLoop,
-    fused_raw_ports,
-    loop_columns,
-    reference_port,
-)
+from vservo.diagrams.outer_loop import LAW_INPUTS, LAW_OUTPUTS
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import KellyScenario, TargetConfig
-from vservo.diagrams.scene import (
-    AddScene,
-    initial_positions,
-    kelly_camera_parameters,
-    lens_image,
-    noise_seed,
-    robot_parameters,
-)
-from vservo.diagrams.servo_loop import LoopSetting, require_ports
+from vservo.diagrams.scene import kelly_camera_parameters, noise_seed
+from vservo.diagrams.servo_diagram import MakeLoopDiagram
+from vservo.diagrams.servo_loop import LoopSetting, as_element, users_vision
 from vservo.systems.element import Element
 from vservo.systems.kelly_camera import KellyParameters
 from vservo.systems.kelly_outer_loop import kelly_law_element
-from vservo.systems.noise import AddDraws
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.robots import load_parameters
-from vservo.systems.system_element import system_element
 from vservo.systems.target import (
     CircleTarget,
     StaticTarget,
@@ -64,7 +47,6 @@ __all__ = [
     "kelly_controller_model",
     "make_target",
     "controller_camera",
-    "as_element",
     "KELLY_OUTPUTS",
 ]
 
@@ -105,25 +87,6 @@ def kelly_law(setting: LoopSetting) -> Element:
     return kelly_law_element(controller_camera(setting.scenario),
                              [k.length for k in setting.model.params.links], control.K,
                              control.Gamma, control.law)
-
-
-def as_element(block, role: str, inputs, outputs) -> Element:
-    """A user's block for a role: an Element as it is, a Drake system checked and wrapped.
-
-    A system must have the named ports of its role's contract
-    (:func:`~vservo.diagrams.servo_loop.require_ports`).
-    """
-    if isinstance(block, Element):
-        missing = [p for p in inputs if p not in [q.name for q in block.inputs]]
-        missing += [p for p in outputs if p not in [q.name for q in block.outputs]]
-        if missing:
-            raise ValueError(f"the {role} element '{block.name}' lacks the port(s) "
-                             f"{', '.join(missing)} of its contract")
-        if block.name != role:
-            raise ValueError(f"the {role} element must be named '{role}', got '{block.name}'")
-        return block
-    require_ports(block, role, inputs, outputs)
-    return system_element(block, role)
 
 
 def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
@@ -175,76 +138,17 @@ def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
     check_scenario(scenario, KellyScenario)
     camera = camera or scenario.simulation.camera
     sampling = sampling or scenario.simulation.sampling
-    if camera not in ("rendered", "analytic"):
-        raise ValueError(f"camera must be 'rendered' or 'analytic', got '{camera}'")
-    if sampling not in ("multirate", "continuous"):
-        raise ValueError(f"sampling must be 'multirate' or 'continuous', got '{sampling}'")
-    if form not in ("reference", "fast"):
-        raise ValueError(f"form must be 'reference' or 'fast', got '{form}'")
     discretisation = kelly_discretisation(scenario, sampling)
     setting = LoopSetting(scenario=scenario, discretisation=discretisation,
                           model=kelly_controller_model(scenario))
-    law = as_element(outer_loop(setting), "outer_loop", ("feature", "state", "target"),
-                     ("desired",))
-    measuring = (None if camera_model is None else
-                 as_element(camera_model(setting), "camera_model", ("state",), ("feature",)))
-    found = (None if extractor is None else
-             as_element(extractor(setting), "feature_extractor", ("color_image",),
-                        ("feature", "visible")))
+    law = as_element(outer_loop(setting), "outer_loop", LAW_INPUTS, LAW_OUTPUTS)
+    measuring, found = users_vision(setting, camera_model, extractor)
     loop = kelly_loop(setting, law=law, target=target_element(make_target(scenario.target)),
                       sampling=sampling, camera=camera, camera_model=measuring,
                       extractor=found)
-    note = "reference form: asked for"
-    if form == "fast":
-        why = loop.fused_refusal()
-        form, note = ("fast", "fast form: the loop in one fused block") if why is None else \
-            ("reference", f"reference form: {why}")
-    builder = DiagramBuilder()
-    scene = AddScene(builder, scenario, rendered=camera == "rendered", meshcat=meshcat,
-                     record_images=record_images)
-    plant = scene.plant
-    plant.SetDefaultPositions(initial_positions(scenario))
-    robot = {"state": plant.get_state_output_port(),
-             "net_actuation": plant.get_net_actuation_output_port()}
-    inputs = _loop_inputs(builder, loop, scenario, scene)
-    actuation = plant.get_actuation_input_port()
-    if form == "fast":
-        block = AddFusedLoop(builder, loop, plant=robot, inputs=inputs, actuation=actuation)
-        for name, port in fused_raw_ports(loop, block, robot, inputs).items():
-            builder.ExportOutput(port, name)
-        blocks = {e.name: FusedRole(e, block) for e in loop.elements}
-    else:
-        block = None
-        blocks = AddReferenceLoop(builder, loop, plant=robot, inputs=inputs,
-                                  actuation=actuation)
-        for name, source in loop.exports.items():
-            builder.ExportOutput(reference_port(blocks, source, robot, inputs), name)
-    diagram = builder.Build()
-    diagram.set_name(scenario.name or "kelly")
-    return ServoDiagram(
-        diagram=diagram, scenario=scenario, camera=camera, sampling=sampling,
-        discretisation=discretisation, plant=plant, scene_graph=scene.scene_graph,
-        params=robot_parameters(scenario), blocks=blocks, loop=loop, sensor=scene.sensor,
-        random_seed=noise_seed(scenario), form=form, form_note=note, fast_loop=block,
-        derive=None if block is None else (lambda raw: loop_columns(loop, raw)),
-        visualizer=scene.visualizer, image_recorder=scene.recorder, renderer=scene.renderer)
-
-
-def _loop_inputs(builder, loop, scenario, scene) -> dict:
-    """The sources of the loop's inputs: the rendered image, the noise draws, a zero."""
-    timing, inputs = scenario.timing, {}
-    if "color_image" in loop.inputs:
-        inputs["color_image"] = lens_image(builder, scenario, scene.sensor)
-    if "feature_noise" in loop.inputs:
-        inputs["feature_noise"] = AddDraws(builder, 2, timing.T_v, name="pixel_draws")
-    if "encoder_noise" in loop.inputs:
-        inputs["encoder_noise"] = AddDraws(builder, loop.inputs["encoder_noise"], timing.T_c,
-                                           name="encoder_draws")
-    if "no_feature_age" in loop.inputs:
-        zero = builder.AddSystem(ConstantVectorSource([0.0]))
-        zero.set_name("no_feature_age")
-        inputs["no_feature_age"] = zero.get_output_port()
-    return inputs
+    return MakeLoopDiagram(scenario, loop, form=form, camera=camera, sampling=sampling,
+                           discretisation=discretisation, name="kelly", meshcat=meshcat,
+                           record_images=record_images, random_seed=noise_seed(scenario))
 
 
 def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,

@@ -1,6 +1,7 @@
 """How an outer law is wired into a servo loop, for each discretisation and the latency.
 
-An outer law is any Drake system with the ports of this contract:
+An outer law is any Drake system (or a loop element, :mod:`vservo.systems.element`, named
+``outer_loop``) with the ports of this contract:
 
 * input ``feature`` -- the image feature as the controller gets it: held at T_v and
   delayed by the latency (px);
@@ -28,18 +29,21 @@ The discretisations (:data:`vservo.diagrams.handle.DISCRETISATIONS`):
     the image's arrival (k T_v + L T_c, on the control clock) and held with it, and the
     law's qddot_d is zeroed after it, so the inner loop tracks a held velocity.
 
-Between the law and the inner loop sits a :class:`~vservo.systems.command_guard.
-CommandGuard`: it zeroes qddot_d in held-velocity, and stops the arm (zero desired
-velocity) when no image has shown the marker for ``faults.feature_timeout_s``.
+Between the law and the inner loop sits the command guard
+(:func:`~vservo.systems.command_guard.guard_element`): it zeroes qddot_d in held-velocity,
+and stops the arm (zero desired velocity) when no image has shown the marker for
+``faults.feature_timeout_s``. :func:`add_outer_law` adds a law, its holds and the guard
+to a loop's elements (:class:`~vservo.diagrams.servo_loop.LoopParts`).
 """
 
-from vservo.diagrams.handle import Holds
-from vservo.diagrams.servo_loop import ServoLoop, require_ports, role_name
-from vservo.systems.command_guard import CommandGuard
-from vservo.systems.faults import NO_FAULTS, FaultPlan
-from vservo.systems.vision_sampling import AddImageArrival, AddSampleAndHold, held_block
+from vservo.diagrams.scene import fault_plan
+from vservo.diagrams.servo_loop import LoopParts
+from vservo.systems.command_guard import guard_element
+from vservo.systems.element import Element
+from vservo.systems.image_arrival import image_arrival_element
+from vservo.systems.vision_sampling import sample_hold_element
 
-__all__ = ["LAW_INPUTS", "LAW_OUTPUTS", "OuterLoopWiring", "AddOuterLoop"]
+__all__ = ["LAW_INPUTS", "LAW_OUTPUTS", "add_outer_law"]
 
 LAW_INPUTS = ("feature", "state", "target")
 """Input ports of an outer law."""
@@ -48,78 +52,46 @@ LAW_OUTPUTS = ("desired",)
 """Output ports of an outer law."""
 
 
-class OuterLoopWiring:
-    """What :func:`AddOuterLoop` added: the law, the holds it reads, its desired port."""
-
-    def __init__(self, law, desired, holds: Holds, guard):
-        self.law = law
-        """The outer law."""
-        self.desired = desired
-        """Output port of [qdot_d, qddot_d] for the inner loop (after the guard)."""
-        self.holds = holds
-        """The holds added for the law's inputs."""
-        self.guard = guard
-        """The CommandGuard after the law."""
-
-
-def AddOuterLoop(builder, loop: ServoLoop, law, target, discretisation: str,
-                 timing, timeout: float, faults: FaultPlan = NO_FAULTS) -> OuterLoopWiring:
-    """Add an outer law to a servo loop, wired for its discretisation.
+def add_outer_law(parts: LoopParts, law: Element, target: Element) -> str:
+    """Add an outer law to a loop's elements, wired for its discretisation; the command.
 
     Parameters
     ----------
-    builder : DiagramBuilder
-        The builder holding ``loop``.
-    loop : ServoLoop
-        From :func:`vservo.diagrams.servo_loop.AddServoLoop`.
-    law : System
-        The law (see the module docstring for its ports); named ``outer_loop`` unless it
-        has a name.
-    target : OutputPort
-        The target (with its derivatives).
-    discretisation : str
-        ``continuous``, ``held-feature`` or ``held-velocity``.
-    timing : TimingConfig
-        T_c, T_v and the latency.
-    timeout : float
-        Time without a feature after which the arm is stopped (s).
-    faults : FaultPlan
-        The vision faults (the image-time samples arrive with the image's jitter).
+    parts : LoopParts
+        The loop so far (:func:`vservo.diagrams.servo_loop.sensing`); its setting's
+        discretisation says how the law meets the rates (the module docstring).
+    law : Element
+        The law (the ports of the module docstring).
+    target : Element
+        What the loop tracks (output ``target``, with its derivatives).
 
     Returns
     -------
-    OuterLoopWiring
+    str
+        The source of the guarded command [qdot_d, qddot_d] for the inner loop.
 
     """
-    require_ports(law, "outer_loop", LAW_INPUTS, LAW_OUTPUTS)
-    role_name(law, "outer_loop")
-    builder.AddSystem(law)
-    state = loop.scene.plant.get_state_output_port()
-    holds = Holds()
-    if discretisation == "continuous":
-        law_state, law_target = state, target
-    elif discretisation == "held-velocity":
-        hold, held = AddImageArrival(builder, {"state": state, "target": target},
-                                     T_c=timing.T_c, steps_per_image=timing.steps_per_image,
-                                     latency_steps=timing.latency_steps, faults=faults,
-                                     name="image_time")
-        law_state, law_target = held["state"], held["target"]
-        holds.image_state = holds.image_target = hold
+    setting = parts.setting
+    scenario, discretisation = setting.scenario, setting.discretisation
+    timing, n = scenario.timing, setting.model.n
+    size = target.output("target").size
+    parts.add(target)
+    law_state, law_target = parts.state, f"{target.name}.target"
+    if discretisation == "held-velocity":
+        parts.add(image_arrival_element(
+            {"state": 2 * n, "target": size}, steps_per_image=timing.steps_per_image,
+            latency_steps=timing.latency_steps, faults=fault_plan(scenario), name="image_time"),
+            {"state": "plant.state", "target": law_target})
+        law_state, law_target = "image_time.state", "image_time.target"
     elif discretisation == "held-feature":
-        law_state = loop.encoders
-        law_target = AddSampleAndHold(builder, target, timing.T_c, name="target_hold",
-                                      signal="target")
-        holds.target = held_block(law_target)
-    else:
+        parts.add(sample_hold_element("target", size, name="target_hold"),
+                  {"target": law_target})
+        law_target = "target_hold.target"
+    elif discretisation != "continuous":
         raise ValueError(f"unknown discretisation '{discretisation}' (continuous, "
                          "held-feature or held-velocity)")
-    builder.Connect(loop.feature, law.GetInputPort("feature"))
-    builder.Connect(law_state, law.GetInputPort("state"))
-    builder.Connect(law_target, law.GetInputPort("target"))
-    desired = law.GetOutputPort("desired")
-    guard = builder.AddSystem(CommandGuard(desired.size(), timeout,
-                                           discretisation == "held-velocity"))
-    guard.set_name("command_guard")
-    builder.Connect(desired, guard.desired_input)
-    builder.Connect(loop.feature_age, guard.age_input)
-    return OuterLoopWiring(law=law, desired=guard.desired_output, holds=holds, guard=guard)
+    parts.add(law, {"feature": parts.feature, "state": law_state, "target": law_target})
+    parts.add(guard_element(2 * n, scenario.faults.feature_timeout_s,
+                            discretisation == "held-velocity"),
+              {"desired": f"{law.name}.desired", "feature_age": parts.age})
+    return "command_guard.desired"

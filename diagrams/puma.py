@@ -1,7 +1,7 @@
 """The PUMA 560 cell of Castaño & Hutchinson and its calibration (CH §3).
 
     joint plan or hybrid law --[qdot_d, qddot_d]--> servo loop (inner loop on the PUMA
-    model, rendered or analytic camera; :mod:`vservo.diagrams.servo_loop`)
+    model, rendered or analytic camera; :mod:`vservo.diagrams.puma_loop`)
 
 The controller's model of the robot (its dynamics, for the inner loop, and its
 kinematics, for every position it computes) carries the scenario's kinematic error; the
@@ -14,12 +14,9 @@ the recorder averages (P_m, I_m, J_m) over the settled half of each dwell.
 import dataclasses as dc
 
 import numpy as np
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import (
-    TrajectorySource,
-)
 
-from vservo.diagrams.handle import Holds, ServoDiagram, role_blocks
+from vservo.diagrams.handle import ServoDiagram
+from vservo.diagrams.puma_loop import calibration_loop
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import PumaCalibrationScenario, PumaHybridScenario
@@ -29,32 +26,23 @@ from vservo.diagrams.scene import (
     nominal_parameters,
     robot_parameters,
 )
-from vservo.diagrams.servo_loop import (
-    AddServoLoop,
-    LoopSetting,
-    ServoLoop,
-    export_loop_outputs,
-)
+from vservo.diagrams.servo_diagram import MakeLoopDiagram
+from vservo.diagrams.servo_loop import LoopSetting, users_vision
 from vservo.systems.calibration import CalibrationResult, calibrate, reprojection_rms
-from vservo.systems.calibration_recorder import CalibrationRecorder
+from vservo.systems.calibration_recorder import recorded_points
 from vservo.systems.ch_projection import CHParameters, ch_parameters_from_camera
 from vservo.systems.hybrid_control import HybridLaw
 from vservo.systems.motion_plan import DwellPlan, plan_dwell_motion
-from vservo.systems.named_ports import AddNamed
-from vservo.systems.noise import AddGaussianNoise
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.tool_ik import tool_ik
-from vservo.systems.vision_sampling import AddSampleAndHold, held_block
 
 __all__ = [
     "puma_controller_model",
     "ch_law",
-    "AddPumaLoop",
-    "puma_handle",
-    "AddJointPlan",
     "calibration_targets",
     "calibration_plan",
     "MakePumaCalibrationDiagram",
+    "calibration_points",
     "CalibrationRun",
     "RunCalibration",
 ]
@@ -83,42 +71,6 @@ def ch_law(scenario: PumaHybridScenario, task, model: RobotModel) -> HybridLaw:
     return HybridLaw(model, robot_parameters(scenario).tool_frame, task.camera,
                      float(hybrid.gain), float(hybrid.orientation_gain),
                      np.asarray(task.rotation, dtype=float), float(hybrid.damping))
-
-
-def AddPumaLoop(builder, scenario: PumaScenario, discretisation: str, *, camera: str,
-                sampling: str, camera_model=None, extractor=None, meshcat=None,
-                record_images: bool = False) -> ServoLoop:
-    """The PUMA's servo loop (:func:`AddServoLoop`) with the controller's kinematic error."""
-    setting = LoopSetting(scenario=scenario, discretisation=discretisation,
-                          model=puma_controller_model(scenario))
-    return AddServoLoop(builder, setting, camera=camera, sampling=sampling,
-                        camera_model=camera_model, extractor=extractor, meshcat=meshcat,
-                        record_images=record_images)
-
-
-def puma_handle(diagram, scenario: PumaScenario, loop: ServoLoop, *, camera: str,
-                sampling: str, discretisation: str, holds: Holds, plan=None, task=None,
-                random_seed=None, **roles) -> ServoDiagram:
-    """The handle of a PUMA diagram: the loop's blocks and the scheme's own, by role."""
-    blocks = role_blocks(holds=holds, inner_loop=loop.inner_loop, truth=loop.truth,
-                         extractor=loop.extractor, camera_model=loop.camera_model, **roles)
-    return ServoDiagram(
-        diagram=diagram, scenario=scenario, camera=camera, sampling=sampling,
-        discretisation=discretisation, plant=loop.scene.plant,
-        scene_graph=loop.scene.scene_graph, params=robot_parameters(scenario),
-        blocks=blocks, sensor=loop.scene.sensor, plan=plan, task=task,
-        random_seed=random_seed, visualizer=loop.scene.visualizer,
-        image_recorder=loop.scene.recorder, renderer=loop.scene.renderer)
-
-
-def AddJointPlan(builder, plan: DwellPlan, T_c: float):
-    """The plan's [qdot, qddot], sampled every control period: (source, hold's port)."""
-    source = TrajectorySource(plan.trajectory.derivative(1), 1)
-    wrapper = AddNamed(builder, source, "joint_plan", outputs={
-        "desired": source.get_output_port()})
-    hold = AddSampleAndHold(builder, wrapper.GetOutputPort("desired"), T_c,
-                            name="joint_plan_hold", signal="desired")
-    return source, hold
 
 
 def calibration_targets(scenario: PumaScenario) -> np.ndarray:
@@ -164,48 +116,41 @@ def calibration_plan(scenario: PumaScenario, model: RobotModel) -> tuple[DwellPl
 
 def MakePumaCalibrationDiagram(scenario: PumaScenario, *, camera: str | None = None,
                                camera_model=None, extractor=None, meshcat=None,
-                               record_images: bool = False) -> ServoDiagram:
-    """The calibration run of CH §3 as a diagram.
+                               record_images: bool = False,
+                               form: str | None = None) -> ServoDiagram:
+    """The calibration run of CH §3 as a diagram, in either form.
 
     The recorder reads the tool's position through the controller's model at the joint
     angles the encoders read, as the real procedure does. It (``calibration_recorder``)
     samples at the vision period, one control period after each image reaches the
     controller, during the second half of every dwell. With ``calibration.noise_px`` > 0,
-    Gaussian noise from Drake's RandomSource is added to the measured coordinates it
-    records. The handle's ``plan`` is the
-    calibration motion, ``recorder`` the recorder.
+    Gaussian noise (Drake's RandomSource) is added to the measured coordinates it
+    records. The handle's ``plan`` is the calibration motion, ``recorder`` the recorder;
+    ``form`` is ``simulation.form`` by default (:func:`calibration_points` reads the
+    recorder in either form).
     """
     check_scenario(scenario, PumaCalibrationScenario)
     camera = camera or scenario.simulation.camera
-    timing, motion = scenario.timing, scenario.calibration
-    builder = DiagramBuilder()
-    loop = AddPumaLoop(builder, scenario, "held-velocity", camera=camera, sampling="multirate",
-                       camera_model=camera_model, extractor=extractor, meshcat=meshcat,
-                       record_images=record_images)
-    model = loop.setting.model
-    plan, _ = calibration_plan(scenario, model)
-    source, desired = AddJointPlan(builder, plan, timing.T_c)
-    builder.Connect(desired, loop.inner_loop.desired_input)
-    windows = [(start + 0.5 * (end - start), end) for start, end in plan.dwells]
-    recorder = builder.AddSystem(CalibrationRecorder(
-        model, robot_parameters(scenario).tool_frame, windows, timing.T_v,
-        (timing.latency_steps + 1) * timing.T_c))
-    recorder.set_name("calibration_recorder")
-    measured = loop.feature
-    if motion.noise_px > 0:
-        measured = AddGaussianNoise(builder, loop.feature, [motion.noise_px] * 2, timing.T_v,
-                                    name="pixel_noise", signal="feature")
-    builder.Connect(measured, recorder.feature_input)
-    builder.Connect(loop.visible, recorder.visible_input)
-    builder.Connect(loop.encoders, recorder.state_input)
-    export_loop_outputs(builder, loop)
-    builder.ExportOutput(desired, "desired")
-    diagram = builder.Build()
-    diagram.set_name(scenario.name or "puma-calibration")
-    holds = dc.replace(loop.holds, plan=held_block(desired))
-    return puma_handle(diagram, scenario, loop, camera=camera, sampling="multirate",
-                       discretisation="held-velocity", holds=holds, plan_source=source,
-                       recorder=recorder, plan=plan, random_seed=_calibration_seed(scenario))
+    setting = LoopSetting(scenario=scenario, discretisation="held-velocity",
+                          model=puma_controller_model(scenario))
+    plan, _ = calibration_plan(scenario, setting.model)
+    measuring, found = users_vision(setting, camera_model, extractor)
+    loop = calibration_loop(setting, plan=plan, camera=camera, camera_model=measuring,
+                            extractor=found)
+    return MakeLoopDiagram(scenario, loop, form=form or scenario.simulation.form,
+                           camera=camera, sampling="multirate",
+                           discretisation="held-velocity", name="puma-calibration",
+                           meshcat=meshcat, record_images=record_images, plan=plan,
+                           random_seed=_calibration_seed(scenario))
+
+
+def calibration_points(handle: ServoDiagram, context):
+    """The recorded (P_m, [I_m, J_m], counts) of a calibration diagram in root ``context``.
+
+    Raises ValueError when no image of the marker was recorded at some waypoint.
+    """
+    recorder = handle.recorder
+    return recorded_points(recorder.state(handle.context_of(recorder, context)))
 
 
 def _calibration_seed(scenario: PumaScenario) -> int:
@@ -256,10 +201,8 @@ def RunCalibration(scenario: PumaScenario, *, camera: str | None = None,
     handle = MakePumaCalibrationDiagram(scenario, camera=camera, meshcat=meshcat,
                                         record_images=record_images)
 
-    def finish(context):
-        return handle.recorder.points(handle.context_of(handle.recorder, context))
-
-    log = simulate(handle, handle.plan.duration, finish=finish, progress=progress,
+    log = simulate(handle, handle.plan.duration,
+                   finish=lambda context: calibration_points(handle, context), progress=progress,
                    description=description or scenario.name, realtime_rate=realtime_rate)
     truth = ch_parameters_from_camera(scenario.camera)
     if not log.completed:

@@ -5,40 +5,38 @@ a saved calibration; (2) position the tool centre open loop on the projection ra
 target pixel (I*, J*) at distance d_I* (CH eq. 15, inverse kinematics in the controller's
 model, orientation held); (3) close the hybrid loop -- I, J from vision, d_I from the
 encoders, CH eq. 18 -- until the error is within tolerance; (4) move d_I* out along the
-ray and back while (I*, J*) is held. A PhaseSwitch hands the inner loop from the joint
+ray and back while (I*, J*) is held. A phase switch hands the inner loop from the joint
 plan to the hybrid law when the open-loop move has settled (the phase is a step signal
 sampled every T_c, like the commands).
 
 Multirate, the hybrid law is CH's resolved-rate loop at the vision period: it runs when
 an image arrives, on the state sampled then, and its joint velocity is held (qddot_d = 0).
 Continuous, it runs all the time with its differentiated acceleration (the
-idealisation that ``vservo analyze`` linearises).
+idealisation that ``vservo analyze`` linearises). The loop is a list of elements
+(:func:`vservo.diagrams.puma_loop.hybrid_loop`), built as the reference diagram or the
+fused form (:mod:`vservo.diagrams.loop_builder`).
 """
 
 import dataclasses as dc
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import TrajectorySource
 
 from vservo.diagrams.handle import ServoDiagram
-from vservo.diagrams.outer_loop import AddOuterLoop
+from vservo.diagrams.outer_loop import LAW_INPUTS, LAW_OUTPUTS
 from vservo.diagrams.puma import (
-    AddJointPlan,
-    AddPumaLoop,
     CalibrationRun,
     RunCalibration,
     ch_law,
     puma_controller_model,
-    puma_handle,
 )
-from vservo.diagrams.puma_hybrid_fast import MakeFastHybridDiagram, hybrid_fast_refusal
+from vservo.diagrams.puma_loop import hybrid_loop
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import PumaHybridScenario
-from vservo.diagrams.scene import fault_plan, initial_positions, noise_seed, robot_parameters
-from vservo.diagrams.servo_loop import LoopSetting, export_loop_outputs
+from vservo.diagrams.scene import initial_positions, noise_seed, robot_parameters
+from vservo.diagrams.servo_diagram import MakeLoopDiagram
+from vservo.diagrams.servo_loop import LoopSetting, as_element, users_vision
 from vservo.diagrams.yaml_input import read_yaml
 from vservo.systems.camera import CameraConfig
 from vservo.systems.ch_projection import (
@@ -46,15 +44,13 @@ from vservo.systems.ch_projection import (
     ch_parameters_from_camera,
     perturb_ch_parameters,
 )
-from vservo.systems.hybrid_control import HybridOuterLoop
+from vservo.systems.element import Element
+from vservo.systems.hybrid_control import hybrid_law_element
 from vservo.systems.lens_distortion import BrownConrady, undistort_pixels
 from vservo.systems.motion_plan import DwellPlan, plan_dwell_motion
-from vservo.systems.named_ports import AddNamed
 from vservo.systems.open_loop import ch_open_loop_point
-from vservo.systems.phase_switch import PhaseSwitch, phase_step
-from vservo.systems.ray_reference import RayReference
+from vservo.systems.ray_reference import ray_reference_element
 from vservo.systems.tool_ik import UnreachableError, tool_ik
-from vservo.systems.vision_sampling import AddSampleAndHold, held_block
 
 __all__ = [
     "HybridTask",
@@ -162,8 +158,8 @@ def plan_hybrid_task(scenario: PumaHybridScenario, camera: CHParameters,
 def hybrid_law(task: HybridTask):
     """A factory of CH's hybrid law (eq. 16-18) for a task: ``law(setting)``."""
 
-    def law(setting: LoopSetting) -> HybridOuterLoop:
-        return HybridOuterLoop(ch_law(setting.scenario, task, setting.model))
+    def law(setting: LoopSetting) -> Element:
+        return hybrid_law_element(ch_law(setting.scenario, task, setting.model))
 
     return law
 
@@ -173,7 +169,7 @@ def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
                       phases: bool = True, outer_loop=None, camera_model=None,
                       extractor=None, meshcat=None, record_images: bool = False,
                       form: str | None = None) -> ServoDiagram:
-    """Build the hybrid vision/position diagram.
+    """Build the hybrid vision/position diagram, in either form.
 
     Parameters
     ----------
@@ -194,88 +190,39 @@ def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
     meshcat, record_images :
         Show the scene in Meshcat; keep the rendered images (for the camera's video).
     form : {"fast", "reference"}, optional
-        The fast form (the controller in one block,
-        :mod:`vservo.diagrams.puma_hybrid_fast`) or the reference diagram (one block per
-        element); ``simulation.form`` by default. The fast form exists for CH's own law
-        and the whole sequence, with the analytic camera, multirate, without faults;
-        otherwise the reference is built and its ``form_note`` says why.
+        The fused form (the loop in one block) or the reference diagram (one block per
+        element); ``simulation.form`` by default. A loop the fused form cannot run (the
+        continuous loop, a user's block with a state of its own) is built as the
+        reference, and ``form_note`` says why.
 
     Returns
     -------
     ServoDiagram
-        Exports ``LOOP_OUTPUTS``, ``target``, ``desired`` and, for CH's law, ``task``
-        (measured [I, J, d_I]); in the fast form, the handle's ``derive`` makes the same
-        columns.
+        Its log has the columns of :func:`vservo.diagrams.puma_loop.hybrid_loop`: those
+        of every servo loop, ``desired``, ``target`` and, for CH's law, ``task``
+        (measured [I, J, d_I]).
 
     """
     check_scenario(scenario, PumaHybridScenario)
     camera = camera or scenario.simulation.camera
     sampling = sampling or scenario.simulation.sampling
-    why = None
-    if (form or scenario.simulation.form) == "fast":
-        why = hybrid_fast_refusal(scenario, camera, sampling)
-        if outer_loop is not None or camera_model is not None or extractor is not None:
-            why = "the fast form is of CH's own law and camera"
-        elif not phases:
-            why = "the fast form is of the whole sequence (steps 2-4)"
-        if why is None:
-            return MakeFastHybridDiagram(scenario, task, meshcat=meshcat)
-    handle = _reference_diagram(scenario, task, camera, sampling, phases, outer_loop,
-                                camera_model, extractor, meshcat, record_images)
-    if why is not None:
-        handle.form_note = f"reference form: {why}"
-    return handle
-
-
-def _reference_diagram(scenario, task, camera, sampling, phases, outer_loop, camera_model,
-                       extractor, meshcat, record_images) -> ServoDiagram:
-    """The hybrid diagram with one block per element (:func:`MakeHybridDiagram`)."""
-    timing, hybrid = scenario.timing, scenario.hybrid
+    hybrid = scenario.hybrid
     discretisation = "held-velocity" if sampling == "multirate" else "continuous"
-    builder = DiagramBuilder()
-    loop = AddPumaLoop(builder, scenario, discretisation, camera=camera, sampling=sampling,
-                       camera_model=camera_model, extractor=extractor, meshcat=meshcat,
-                       record_images=record_images)
-    reference = builder.AddSystem(RayReference(
-        hybrid.target_px, hybrid.distance_m, hybrid.ray_travel_m if phases else 0.0,
-        task.t_ray, hybrid.ray_duration_s))
-    reference.set_name("reference")
-    law = (outer_loop or hybrid_law(task))(loop.setting)
-    if outer_loop is None:
-        law.set_name("hybrid_loop")
-    wiring = AddOuterLoop(builder, loop, law, reference.target_output, discretisation, timing,
-                          scenario.faults.feature_timeout_s, fault_plan(scenario))
-    holds = dc.replace(loop.holds, image_state=wiring.holds.image_state,
-                       image_target=wiring.holds.image_target)
-    switch = source = None
-    if phases:
-        switch = builder.AddSystem(PhaseSwitch(2 * loop.setting.model.n))
-        switch.set_name("phase_switch")
-        source, planned = AddJointPlan(builder, task.plan, timing.T_c)
-        holds.plan = held_block(planned)
-        phase = TrajectorySource(phase_step(task.t_close, task.t_end))
-        wrapper = AddNamed(builder, phase, "phase", outputs={"phase": phase.get_output_port()})
-        held_phase = AddSampleAndHold(builder, wrapper.GetOutputPort("phase"), timing.T_c,
-                                      name="phase_hold", signal="phase")
-        holds.phase = held_block(held_phase)
-        builder.Connect(planned, switch.before_input)
-        builder.Connect(wiring.desired, switch.after_input)
-        builder.Connect(held_phase, switch.phase_input)
-        builder.Connect(switch.output, loop.inner_loop.desired_input)
-    else:
-        builder.Connect(wiring.desired, loop.inner_loop.desired_input)
-    export_loop_outputs(builder, loop)
-    builder.ExportOutput(wiring.desired, "desired")
-    if outer_loop is None:
-        builder.ExportOutput(law.task_output, "task")
-    builder.ExportOutput(reference.target_output, "target")
-    diagram = builder.Build()
-    diagram.set_name(scenario.name or "puma-hybrid")
-    return puma_handle(diagram, scenario, loop, camera=camera, sampling=sampling,
-                       discretisation=discretisation, holds=holds, outer_loop=law,
-                       target_source=reference, guard=wiring.guard,
-                       phase_switch=switch, plan_source=source, plan=task.plan, task=task,
-                       random_seed=noise_seed(scenario))
+    setting = LoopSetting(scenario=scenario, discretisation=discretisation,
+                          model=puma_controller_model(scenario))
+    law = as_element((outer_loop or hybrid_law(task))(setting), "outer_loop", LAW_INPUTS,
+                     LAW_OUTPUTS)
+    measuring, found = users_vision(setting, camera_model, extractor)
+    target = ray_reference_element(hybrid.target_px, hybrid.distance_m,
+                                   hybrid.ray_travel_m if phases else 0.0, task.t_ray,
+                                   hybrid.ray_duration_s)
+    loop = hybrid_loop(setting, law=law, target=target, sampling=sampling,
+                       plan=task.plan if phases else None, switch_time=task.t_close,
+                       camera=camera, camera_model=measuring, extractor=found)
+    return MakeLoopDiagram(scenario, loop, form=form or scenario.simulation.form,
+                           camera=camera, sampling=sampling, discretisation=discretisation,
+                           name="puma-hybrid", meshcat=meshcat, record_images=record_images,
+                           plan=task.plan, task=task, random_seed=noise_seed(scenario))
 
 
 @dc.dataclass

@@ -255,11 +255,10 @@ class SimulationConfig:
     log_period: float = within(POSITIVE, 0.005)
     """Period of the logged signals (s)."""
     form: str = "fast"
-    """``fast``: the loop's controller in one block per rate, for runs and sweeps;
-    ``reference``: one block per element (what ``analyze`` uses, and the one drawn). The
-    fast form exists for Kelly's own law (multirate, without encoder noise or camera
-    errors) and for CH's steps 2-4 (analytic camera, multirate, without faults);
-    otherwise a run uses the reference form and says why."""
+    """``fast``: the loop in one fused block, for runs and sweeps; ``reference``: one
+    block per element (what ``analyze`` uses, and the one drawn). The fused form runs
+    every loop but the continuous idealisation and a user's block with a state of its
+    own (``Loop.fused_refusal``); for those a run uses the reference form and says why."""
     health: HealthLimits = dc.field(default_factory=HealthLimits)
     """When the run's status is ``diverged``, ``marker_lost`` or ``saturated``."""
     simulator: SimulatorConfig = within(

@@ -2,9 +2,9 @@
 
 :func:`AddScene` puts the simulated robot (a continuous MultibodyPlant with its
 SceneGraph) into a builder and, for a rendered camera, the renderer (GL or VTK) and the
-RgbdSensor at the scenario's camera pose. :func:`marker_search` says what the feature
-extractor should take for the marker in that scene, and :func:`make_feature_extractor`
-builds vservo's extractor for it.
+RgbdSensor at the scenario's camera pose. :func:`true_camera_element` is the analytic
+camera of that scene's true camera and robot, and :func:`marker_search` says what the
+feature extractor should take for the marker in its renders.
 """
 
 import dataclasses as dc
@@ -16,12 +16,14 @@ from pydrake.multibody.tree import JointActuatorIndex
 
 from vservo.diagrams.replay import AddReplayVisualizer
 from vservo.diagrams.scenario_types import KellyScenario, Scenario
-from vservo.systems.analytic_camera import AnalyticCamera
+from vservo.systems.analytic_camera import camera_element
 from vservo.systems.camera import CameraConfig
 from vservo.systems.ch_projection import ch_parameters_from_camera
 from vservo.systems.dh_error import DHErrorSizes, perturb_dh
+from vservo.systems.element import Element, Instant
+from vservo.systems.element_system import ElementSystem
 from vservo.systems.faults import FaultPlan
-from vservo.systems.feature_extractor import DiscSearch, FeatureExtractor
+from vservo.systems.feature_extractor import DiscSearch
 from vservo.systems.friction import add_coulomb_friction
 from vservo.systems.image_recorder import ImageRecorder
 from vservo.systems.imaging import Imaging
@@ -35,10 +37,11 @@ __all__ = [
     "Scene",
     "AddScene",
     "projection_at_start",
+    "true_camera_element",
     "analytic_camera",
+    "marker_image",
     "camera_imaging",
     "lens_image",
-    "make_feature_extractor",
     "fault_plan",
     "noise_seed",
     "initial_positions",
@@ -165,18 +168,37 @@ def lens_image(builder, scenario, sensor):
     return lens.image_output
 
 
-def analytic_camera(scenario: Scenario) -> AnalyticCamera:
-    """An AnalyticCamera of the scenario's true camera and robot, named ``analytic_camera``.
+def true_camera_element(scenario: Scenario) -> Element:
+    """The analytic camera of the scenario's true camera and robot (``analytic_camera``).
 
-    It measures what the real camera would (:func:`camera_imaging`).
+    It measures what the real camera would (:func:`camera_imaging`): input ``state``,
+    outputs ``feature``, ``visible``, ``depth``, ``position``
+    (:func:`~vservo.systems.analytic_camera.camera_element`).
     """
     params = robot_parameters(scenario)
-    camera = AnalyticCamera(true_robot_model(scenario), params.tool_frame,
-                            ch_parameters_from_camera(scenario.camera),
-                            (scenario.camera.width, scenario.camera.height),
-                            camera_imaging(scenario))
-    camera.set_name("analytic_camera")
-    return camera
+    return camera_element(true_robot_model(scenario), params.tool_frame,
+                          ch_parameters_from_camera(scenario.camera),
+                          (scenario.camera.width, scenario.camera.height),
+                          camera_imaging(scenario), name="analytic_camera")
+
+
+def analytic_camera(scenario: Scenario) -> ElementSystem:
+    """The true camera (:func:`true_camera_element`) as a Drake block, ``analytic_camera``."""
+    block = ElementSystem(true_camera_element(scenario), scenario.timing.T_c)
+    block.set_name("analytic_camera")
+    return block
+
+
+def marker_image(scenario: Scenario):
+    """``image(q)``: the feature (px) the true camera measures of the robot at rest at q."""
+    kernel = true_camera_element(scenario).kernel(float)
+    scratch = [model.context.Clone() for model in kernel.models]
+
+    def image(q) -> np.ndarray:
+        x = [float(v) for v in q] + [0.0] * len(q)
+        return np.array(kernel.output(Instant(t=0.0, step=0), [], [x], scratch)[0], float)
+
+    return image
 
 
 def marker_search(scenario: Scenario) -> DiscSearch:
@@ -203,11 +225,7 @@ def kelly_camera_parameters(scenario: KellyScenario, camera: CameraConfig | None
 
 def projection_at_start(scenario: Scenario) -> np.ndarray:
     """The marker's analytic image at the scenario's initial configuration, at rest."""
-    camera = analytic_camera(scenario)
-    context = camera.CreateDefaultContext()
-    q = initial_positions(scenario)
-    camera.state_input.FixValue(context, np.concatenate([q, np.zeros_like(q)]))
-    return camera.feature_output.Eval(context).copy()
+    return marker_image(scenario)(initial_positions(scenario))
 
 
 def fault_plan(scenario) -> FaultPlan:
@@ -226,18 +244,6 @@ def noise_seed(scenario: Scenario) -> int | None:
     """
     noisy = scenario.faults.encoder_noise_rad > 0 or scenario.camera.feature_noise_px > 0
     return scenario.faults.seed if noisy else None
-
-
-def make_feature_extractor(setting) -> FeatureExtractor:
-    """Vservo's feature extractor for a loop (a ``LoopSetting``): the marker of its scene.
-
-    It samples the image every T_v, starts from the analytic image at q(0), and loses
-    or spoils the images the scenario's faults say.
-    """
-    scenario = setting.scenario
-    timing = scenario.timing
-    return FeatureExtractor(timing.T_c, timing.steps_per_image, marker_search(scenario),
-                            projection_at_start(scenario), fault_plan(scenario))
 
 
 def initial_positions(scenario: Scenario) -> np.ndarray:

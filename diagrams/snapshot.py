@@ -1,8 +1,9 @@
 """One rendered view of a scenario at a configuration, with the feature found in it.
 
-The snapshot diagram is the scenario's scene with the rendered camera and the analytic
-camera side by side, so that the extracted feature and the projection can be compared.
-With ``camera.distortion`` the rendered image goes through the lens, as in the loops.
+The snapshot diagram is the scenario's scene with the rendered camera; the analytic
+camera (:func:`~vservo.diagrams.scene.marker_image`) gives the projection beside it, so
+that the extracted feature and the projection can be compared. With
+``camera.distortion`` the rendered image goes through the lens, as in the loops.
 """
 
 import dataclasses as dc
@@ -12,7 +13,7 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
 from vservo.diagrams.scenario_types import Scenario
-from vservo.diagrams.scene import AddScene, analytic_camera, lens_image, marker_search
+from vservo.diagrams.scene import AddScene, lens_image, marker_image, marker_search
 from vservo.systems.feature_extractor import find_dark_discs
 
 __all__ = ["Snapshot", "MakeSnapshotDiagram", "Snapshotter", "take_snapshot", "annotate"]
@@ -31,19 +32,17 @@ class Snapshot:
 
 
 def MakeSnapshotDiagram(scenario: Scenario):
-    """Return (diagram, scene, camera, image): the scene, its analytic camera, the image.
+    """Return (diagram, scene, image): the scene with its rendered camera, and the image.
 
     ``image`` is the output port of the camera's image: the render, through the lens if
     the camera distorts.
     """
     builder = DiagramBuilder()
     scene = AddScene(builder, scenario, rendered=True)
-    camera = builder.AddSystem(analytic_camera(scenario))
-    builder.Connect(scene.plant.get_state_output_port(), camera.state_input)
     image = lens_image(builder, scenario, scene.sensor)
     diagram = builder.Build()
     diagram.set_name(f"{scenario.name}_snapshot")
-    return diagram, scene, camera, image
+    return diagram, scene, image
 
 
 class Snapshotter:
@@ -51,19 +50,19 @@ class Snapshotter:
 
     def __init__(self, scenario: Scenario):
         """Build the snapshot diagram of ``scenario`` once."""
-        self.diagram, self.scene, self.camera, self.image = MakeSnapshotDiagram(scenario)
+        self.diagram, self.scene, self.image = MakeSnapshotDiagram(scenario)
+        self.projection = marker_image(scenario)
         self.context = self.diagram.CreateDefaultContext()
         self.search = marker_search(scenario)
         self.plant_context = self.scene.plant.GetMyContextFromRoot(self.context)
         self.sensor_context = self.scene.sensor.GetMyContextFromRoot(self.context)
         self.image_context = self.image.get_system().GetMyContextFromRoot(self.context)
-        self.camera_context = self.camera.GetMyContextFromRoot(self.context)
 
     def __call__(self, q) -> Snapshot:
         """Render at configuration ``q``; find the marker nearest its projection."""
         self.scene.plant.SetPositions(self.plant_context, np.asarray(q, dtype=float))
         image = np.array(self.image.Eval(self.image_context).data)
-        analytic = self.camera.feature_output.Eval(self.camera_context)
+        analytic = self.projection(q)
         discs = find_dark_discs(image, self.search).discs
         detected = None
         if discs:

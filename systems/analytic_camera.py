@@ -8,19 +8,15 @@ the centroid of the marker's silhouette, through the lens.
 """
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem_, ValueProducer
-from pydrake.systems.scalar_conversion import TemplateSystem
 
 from vservo.systems.ch_projection import CHParameters, ch_depth, ch_project
 from vservo.systems.element import Element, Kernel, Port, scalar_math
 from vservo.systems.imaging import Imaging, imaged_feature
 from vservo.systems.planar_kinematics import tip_terms
 from vservo.systems.robot_model import RobotModel
-from vservo.systems.scalars import documented_template, to_float
+from vservo.systems.scalars import to_float
 
-__all__ = ["in_view", "marker_pose", "marker_feature", "AnalyticCamera", "AnalyticCamera_",
-           "camera_element"]
+__all__ = ["in_view", "marker_pose", "marker_feature", "camera_element"]
 
 
 def in_view(point, feature, camera: CHParameters, image_size) -> bool:
@@ -53,117 +49,6 @@ def marker_feature(marker, camera: CHParameters, imaging: Imaging | None):
     return imaged_feature(marker[:3], imaging, marker[3:])
 
 
-@TemplateSystem.define("AnalyticCamera_")
-def AnalyticCamera_(T):
-    """Scalar-generic analytic camera; see :class:`AnalyticCamera`."""
-
-    class Impl(LeafSystem_[T]):
-        """Image feature and depth of the marker, from the robot's state.
-
-        .. pydrake_system::
-
-            name: AnalyticCamera
-            input_ports:
-            - state
-            output_ports:
-            - feature
-            - visible
-            - depth
-            - position
-
-        ``state`` is [q, qdot] of the robot; ``feature`` the marker's image [I, J] = [u, v]
-        (pixels, CH eq. 8, or the real camera's centroid of it with ``imaging``);
-        ``visible`` 1 when the marker is in front of the camera and inside the image
-        (its pixel centre within the image's pixels), else 0;
-        ``depth`` its d = a . P (CH eq. 14); ``position`` its world position P (m).
-        """
-
-        def _construct(self, model: RobotModel, frame: str, camera: CHParameters,
-                       image_size=(np.inf, np.inf), imaging: Imaging | None = None,
-                       converter=None):
-            """Build the camera.
-
-            Parameters
-            ----------
-            model : RobotModel
-                The robot it sees (the true one, for the simulated camera).
-            frame : str
-                The frame whose origin is the marker's centre.
-            camera : CHParameters
-                The camera's parameters (CH eq. 8).
-            image_size : (width, height)
-                The image's size (px), for ``visible``; unbounded by default.
-            imaging : Imaging, optional
-                The real camera (silhouette centroid, lens) the feature is measured
-                through; None for CH eq. 8's projection of the marker's centre.
-            converter : SystemScalarConverter, optional
-                Drake's scalar conversion (TemplateSystem passes it).
-
-            """
-            LeafSystem_[T].__init__(self, converter)
-            self.model = model
-            self.frame = frame
-            self.camera = camera
-            self.image_size = tuple(float(x) for x in image_size)
-            self.imaging = imaging
-            self._model = model.ToScalarType(T)
-            self._scratch = self._model.DeclareScratchContext(self)
-            n = model.n
-            self._n = n
-            self.state_input = self.DeclareVectorInputPort("state", 2 * n)
-            ticket = {self.input_port_ticket(self.state_input.get_index())}
-            self._point_cache = self.DeclareCacheEntry(
-                "marker position", ValueProducer(
-                    allocate=lambda: AbstractValue.Make(np.zeros(6)),
-                    calc=self._calc_point), prerequisites_of_calc=ticket)
-            ticket = {self._point_cache.ticket()}
-            self.feature_output = self.DeclareVectorOutputPort(
-                "feature", 2, self._calc_feature, prerequisites_of_calc=ticket)
-            self.visible_output = self.DeclareVectorOutputPort(
-                "visible", 1, self._calc_visible, prerequisites_of_calc=ticket)
-            self.depth_output = self.DeclareVectorOutputPort(
-                "depth", 1, self._calc_depth, prerequisites_of_calc=ticket)
-            self.position_output = self.DeclareVectorOutputPort(
-                "position", 3, self._calc_position, prerequisites_of_calc=ticket)
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.model, other.frame, other.camera, other.image_size,
-                            other.imaging, converter=converter)
-
-        def _calc_point(self, context, value):
-            """The marker's position and (for a disc's silhouette) its normal."""
-            value.set_value(marker_pose(self._model, self._scratch.Eval(context), self.frame,
-                                        self.imaging,
-                                        self.state_input.Eval(context)[: self._n]))
-
-        def _point(self, context):
-            return self._point_cache.Eval(context)[:3]
-
-        def _image(self, context):
-            """The measured feature: CH eq. 8, or the real camera's through ``imaging``."""
-            return marker_feature(self._point_cache.Eval(context), self.camera, self.imaging)
-
-        def _calc_feature(self, context, output):
-            output.SetFromVector(self._image(context))
-
-        def _calc_visible(self, context, output):
-            seen = in_view(self._point(context), self._image(context), self.camera,
-                           self.image_size)
-            output.SetFromVector(np.array([1.0 if seen else 0.0]))
-
-        def _calc_depth(self, context, output):
-            output.SetFromVector(np.array([ch_depth(self._point(context), self.camera)]))
-
-        def _calc_position(self, context, output):
-            output.SetFromVector(self._point(context))
-
-    return Impl
-
-
-AnalyticCamera = documented_template(AnalyticCamera_[None])
-"""The analytic camera in double; ``AnalyticCamera_[T]`` for other scalar types."""
-
-
 class _CameraKernel(Kernel):
     def __init__(self, T, model: RobotModel, frame: str, camera: CHParameters, image_size,
                  imaging: Imaging | None):
@@ -183,12 +68,22 @@ class _CameraKernel(Kernel):
         return [x, y, p.marker_offset + 0.0 * x, 0.0, 0.0, 1.0]
 
     def output_rows(self, times, u_rows, scratch):
-        if self.planar is None or self.imaging is not None:
-            return None
-        p, q = self.planar, u_rows[0]
-        x, y = tip_terms(q[:, 0], q[:, 1], p.links[0].length, p.links[1].length, np)
-        point = np.column_stack([x, y, np.full_like(x, p.marker_offset)])
-        feature = ch_project(point, self.camera).T.reshape(-1, 2)
+        q = np.asarray(u_rows[0], dtype=float)[:, : self.n]
+        if self.planar is None:   # the plant's kinematics row by row, the rest at once
+            markers = np.array([marker_pose(self.models[0], scratch[0], self.frame,
+                                            self.imaging, row) for row in q]).reshape(-1, 6)
+        else:
+            p = self.planar
+            x, y = tip_terms(q[:, 0], q[:, 1], p.links[0].length, p.links[1].length, np)
+            markers = np.zeros((len(q), 6))
+            markers[:, 0], markers[:, 1], markers[:, 2], markers[:, 5] = \
+                x, y, p.marker_offset, 1.0
+        point = markers[:, :3]
+        if self.imaging is None:
+            feature = ch_project(point, self.camera).T.reshape(-1, 2)
+        else:
+            feature = np.asarray(imaged_feature(point, self.imaging, markers[:, 3:]),
+                                 dtype=float).reshape(-1, 2)
         depth = point @ np.asarray(self.camera.a, dtype=float)
         width, height = self.image_size
         seen = ((depth - self.camera.C_a > 0) & (feature[:, 0] >= -0.5)
@@ -208,7 +103,30 @@ class _CameraKernel(Kernel):
 def camera_element(model: RobotModel, frame: str, camera: CHParameters,
                    image_size=(np.inf, np.inf), imaging: Imaging | None = None, *,
                    name: str = "camera") -> Element:
-    """The analytic camera as a loop element (see :class:`AnalyticCamera`)."""
+    """The analytic camera as a loop element: the marker's image and depth, from [q, qdot].
+
+    Parameters
+    ----------
+    model : RobotModel
+        The robot it sees (the true one, for the simulated camera).
+    frame : str
+        The frame whose origin is the marker's centre.
+    camera : CHParameters
+        The camera's parameters (CH eq. 8).
+    image_size : (width, height)
+        The image's size (px), for ``visible``; unbounded by default.
+    imaging : Imaging, optional
+        The real camera (silhouette centroid, lens) the feature is measured through;
+        None for CH eq. 8's projection of the marker's centre.
+    name : str
+        The element's name.
+
+    Its input is ``state`` ([q, qdot] of the robot); its outputs ``feature`` (the
+    marker's image [I, J] = [u, v], px), ``visible`` (1 when the marker is in front of
+    the camera and inside the image, else 0), ``depth`` (d = a . P, CH eq. 14) and
+    ``position`` (its world position P, m).
+
+    """
     n = model.n
     return Element(name, inputs=(Port("state", 2 * n),),
                    outputs=(Port("feature", 2), Port("visible", 1), Port("depth", 1),

@@ -9,13 +9,10 @@ Two rules, applied to whatever outer law runs the loop:
   stale image, until a feature arrives again.
 """
 
-from pydrake.systems.framework import LeafSystem_
-from pydrake.systems.scalar_conversion import TemplateSystem
-
 from vservo.systems.element import Element, Kernel, Port
-from vservo.systems.scalars import documented_template, to_float
+from vservo.systems.scalars import to_float
 
-__all__ = ["guarded_command", "CommandGuard", "CommandGuard_", "guard_element"]
+__all__ = ["guarded_command", "guard_element"]
 
 
 def guarded_command(desired, age: float, timeout: float, held_velocity: bool) -> list:
@@ -26,67 +23,6 @@ def guarded_command(desired, age: float, timeout: float, held_velocity: bool) ->
     if held_velocity:
         return [*desired[:n], *(0.0 * x for x in desired[n:])]
     return list(desired)
-
-
-@TemplateSystem.define("CommandGuard_")
-def CommandGuard_(T):
-    """Scalar-generic command guard; see :class:`CommandGuard`."""
-
-    class Impl(LeafSystem_[T]):
-        """The outer law's [qdot_d, qddot_d], held-velocity masked and stopped when blind.
-
-        .. pydrake_system::
-
-            name: CommandGuard
-            input_ports:
-            - desired
-            - feature_age
-            output_ports:
-            - desired
-
-        ``feature_age`` is the time since the last image that showed the marker (s).
-        """
-
-        def _construct(self, size: int, timeout: float, held_velocity: bool,
-                       converter=None):
-            """Build the guard.
-
-            Parameters
-            ----------
-            size : int
-                Size of [qdot_d, qddot_d] (2 n).
-            timeout : float
-                Time without a feature after which the arm is stopped (s).
-            held_velocity : bool
-                Zero the desired acceleration (the held-velocity discretisation).
-            converter : SystemScalarConverter, optional
-                Drake's scalar conversion (TemplateSystem passes it).
-
-            """
-            LeafSystem_[T].__init__(self, converter)
-            self.size, self.timeout = int(size), float(timeout)
-            self.held_velocity = bool(held_velocity)
-            self.desired_input = self.DeclareVectorInputPort("desired", size)
-            self.age_input = self.DeclareVectorInputPort("feature_age", 1)
-            tickets = {self.input_port_ticket(p.get_index())
-                       for p in (self.desired_input, self.age_input)}
-            self.desired_output = self.DeclareVectorOutputPort(
-                "desired", size, self._calc, prerequisites_of_calc=tickets)
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.size, other.timeout, other.held_velocity,
-                            converter=converter)
-
-        def _calc(self, context, output):
-            output.SetFromVector(guarded_command(
-                self.desired_input.Eval(context), to_float(self.age_input.Eval(context)[0]),
-                self.timeout, self.held_velocity))
-
-    return Impl
-
-
-CommandGuard = documented_template(CommandGuard_[None])
-"""The guard in double; ``CommandGuard_[T]`` for other scalar types."""
 
 
 class _GuardKernel(Kernel):
@@ -100,7 +36,13 @@ class _GuardKernel(Kernel):
 
 def guard_element(size: int, timeout: float, held_velocity: bool,
                   name: str = "command_guard") -> Element:
-    """The command guard as a loop element (see :class:`CommandGuard`)."""
+    """The command guard as a loop element (the module docstring's two rules).
+
+    Inputs ``desired`` (the law's [qdot_d, qddot_d], ``size`` = 2 n) and ``feature_age``
+    (the time since the last image that showed the marker, s); output ``desired``: the
+    arm stopped after ``timeout`` s without a feature, qddot_d zeroed when
+    ``held_velocity``.
+    """
     return Element(name, inputs=(Port("desired", size), Port("feature_age", 1)),
                    outputs=(Port("desired", size),),
                    direct=frozenset({"desired", "feature_age"}),

@@ -4,12 +4,13 @@
 every T_c from the values before the instant, with an initialisation event that primes
 it; or continuous), and one output port per element output, whose prerequisites are the
 element's state, the inputs it reads directly and, for a trajectory, the time -- so that
-Drake never converts it to symbolic form to look for algebraic loops.
+Drake never converts it to symbolic form to look for algebraic loops. The kernel's
+outputs are computed once for all ports (a cache entry of those prerequisites).
 """
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from vservo.systems.element import Element, Instant
@@ -81,12 +82,17 @@ def ElementSystem_(T):
             tickets |= {self.input_port_ticket(p.get_index())
                         for p, direct in zip(self._inputs, self._direct, strict=True) if direct}
             tickets = tickets or {self.nothing_ticket()}
+            self._values = self.DeclareCacheEntry(   # all outputs at once, for every port
+                "outputs", ValueProducer(
+                    allocate=lambda: AbstractValue.Make([]),
+                    calc=lambda context, value: value.set_value(self._output(context))),
+                prerequisites_of_calc=tickets)
             self._outputs = [
                 self.DeclareVectorOutputPort(
                     port.name, port.size,
                     lambda context, output, k=k: output.SetFromVector(
-                        self._output(context)[k]),
-                    prerequisites_of_calc=tickets)
+                        self._values.Eval(context)[k]),
+                    prerequisites_of_calc={self._values.ticket()})
                 for k, port in enumerate(element.outputs)]
 
         def _construct_copy(self, other, converter=None):

@@ -12,8 +12,8 @@ background to 1 inside), so blurred or anti-aliased edges count in proportion.
 
 Coordinates follow ``vservo.systems.camera``: pixel (i, j) is centred at (u, v) = (i, j).
 
-:class:`FeatureExtractor` wraps the detector as a Drake system that samples the
-rendered image once per vision period; it touches images, so it is double-only.
+:func:`extractor_element` is the detector as a loop element that samples the rendered
+image once per vision period; it touches images, so it is double-only.
 """
 
 import dataclasses as dc
@@ -21,13 +21,10 @@ import math
 
 import cv2
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
 from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.faults import NO_FAULTS, FaultPlan
-from vservo.systems.image_arrival import control_step
 
 __all__ = [
     "Disc",
@@ -38,7 +35,6 @@ __all__ = [
     "search_window",
     "camera_image",
     "track_marker",
-    "FeatureExtractor",
     "extractor_element",
 ]
 
@@ -279,100 +275,19 @@ def track_marker(image, last, search: DiscSearch, window: int) -> list:
     return [best.u, best.v, 1.0, 0.0]
 
 
-class FeatureExtractor(LeafSystem):
-    """Samples the rendered image once per vision period and measures the marker.
-
-    .. pydrake_system::
-
-        name: FeatureExtractor
-        input_ports:
-        - color_image
-        output_ports:
-        - feature
-        - visible
-        - feature_age
-
-    ``feature`` is the marker's sub-pixel centroid [u, v] (pixels) as of the last image
-    in which it was found; ``visible`` is 1 when the last image showed it and 0 when
-    it was missing, cut by the border or occluded (its area well below the expected
-    one), in which case ``feature`` holds the last good value; ``feature_age`` is the
-    time since the last image that showed it (s). The marker is the disc nearest the
-    last good feature. An initialization event measures the first image, so that the
-    feature is the measured one from t = 0 on. A fault plan can hide the marker from
-    an image (occluded, dropped) or replace the image by an all-dark or all-bright one.
-    """
-
-    def __init__(self, T_c: float, steps_per_image: int, search: DiscSearch, initial_feature,
-                 faults: FaultPlan = NO_FAULTS):
-        """Build the extractor.
-
-        Parameters
-        ----------
-        T_c : float
-            Control period (s): the extractor keeps the control clock.
-        steps_per_image : int
-            T_v / T_c: one image is read and measured every this many control periods.
-        search : DiscSearch
-            What counts as the marker (area bounds from its expected size).
-        initial_feature : array-like
-            Feature held before the first image is found (pixels).
-        faults : FaultPlan
-            Images to lose or spoil (none by default).
-
-        """
-        super().__init__()
-        self._T_c, self._steps = float(T_c), int(steps_per_image)
-        self._period = self._T_c * self._steps
-        self._faults = faults
-        self._search = search
-        self._window = search_window(search)
-        self.image_input = self.DeclareAbstractInputPort(
-            "color_image", AbstractValue.Make(ImageRgba8U()))
-        initial = np.array([initial_feature[0], initial_feature[1], 0.0, 0.0])
-        self._state = self.DeclareDiscreteState(BasicVector(initial))
-        self.DeclarePeriodicDiscreteUpdateEvent(T_c, 0.0, self._tick)
-        self.DeclareInitializationDiscreteUpdateEvent(self._sample)
-        ticket = {self.discrete_state_ticket(self._state)}
-        self.feature_output = self.DeclareVectorOutputPort(
-            "feature", 2, self._calc_feature, prerequisites_of_calc=ticket)
-        self.visible_output = self.DeclareVectorOutputPort(
-            "visible", 1, self._calc_visible, prerequisites_of_calc=ticket)
-        self.age_output = self.DeclareVectorOutputPort(
-            "feature_age", 1, self._calc_age, prerequisites_of_calc=ticket)
-
-    def _measure(self, context) -> list:
-        """[u, v, visible, missed] from the current image (:func:`track_marker`)."""
-        last = context.get_discrete_state(self._state).CopyToVector()
-        image = camera_image(self.image_input.Eval(context).data, context.get_time(),
-                             self._period, self._faults)
-        return track_marker(image, last, self._search, self._window)
-
-    def _tick(self, context, discrete_state):
-        if control_step(context.get_time(), self._T_c) % self._steps == 0:
-            self._sample(context, discrete_state)
-
-    def _sample(self, context, discrete_state):
-        discrete_state.get_mutable_vector(self._state).SetFromVector(self._measure(context))
-
-    def _calc_feature(self, context, output):
-        output.SetFromVector(context.get_discrete_state(self._state).CopyToVector()[:2])
-
-    def _calc_visible(self, context, output):
-        output.SetFromVector(context.get_discrete_state(self._state).CopyToVector()[2:3])
-
-    def _calc_age(self, context, output):
-        missed = context.get_discrete_state(self._state).CopyToVector()[3:4]
-        output.SetFromVector(self._period * missed)
-
-
 class _ExtractorKernel(Kernel):
-    def __init__(self, steps: int, search: DiscSearch, faults: FaultPlan, period: float):
+    def __init__(self, steps: int, search: DiscSearch, faults: FaultPlan, period: float,
+                 noise_px: float):
         self.steps, self.search, self.faults, self.period = steps, search, faults, period
-        self.window = search_window(search)
+        self.window, self.noise_px = search_window(search), noise_px
 
     def start(self, instant, x, u, scratch):
         image = camera_image(u[0]().data, instant.t, self.period, self.faults)
-        return track_marker(image, x, self.search, self.window)
+        held = track_marker(image, x, self.search, self.window)
+        if self.noise_px > 0 and held[2] > 0:      # a fresh measurement, with its noise
+            held[0] += self.noise_px * u[1][0]
+            held[1] += self.noise_px * u[1][1]
+        return held
 
     def samples(self, step):
         return step % self.steps == 0
@@ -387,14 +302,48 @@ class _ExtractorKernel(Kernel):
 
 
 def extractor_element(T_c: float, steps_per_image: int, search: DiscSearch, initial_feature,
-                      faults: FaultPlan = NO_FAULTS, name: str = "feature_extractor"
-                      ) -> Element:
-    """The feature extractor as a loop element (see :class:`FeatureExtractor`); double only."""
+                      faults: FaultPlan = NO_FAULTS, *, noise_px: float = 0.0,
+                      name: str = "feature_extractor") -> Element:
+    """The feature extractor as a loop element: the marker measured every T_v; double only.
+
+    Parameters
+    ----------
+    T_c : float
+        Control period (s): the extractor keeps the control clock.
+    steps_per_image : int
+        T_v / T_c: one image is read and measured every this many control periods.
+    search : DiscSearch
+        What counts as the marker (area bounds from its expected size).
+    initial_feature : array-like
+        Feature held before the first image is found (pixels).
+    faults : FaultPlan
+        Images to lose or spoil (none by default).
+    noise_px : float
+        Standard deviation of the pixel noise on each measured coordinate (px), from the
+        input ``draws`` (standard normal, fresh every image): a measurement is held with
+        its noise, as the analytic camera's is (:mod:`vservo.systems.vision_hold`).
+    name : str
+        The element's name.
+
+    Its input is ``color_image`` (the rendered ImageRgba8U); its outputs ``feature``,
+    the marker's sub-pixel centroid [u, v] (pixels) as of the last image in which it was
+    found; ``visible``, 1 when the last image showed it and 0 when it was missing, cut
+    by the border or occluded (its area well below the expected one), in which case
+    ``feature`` holds the last good value; and ``feature_age``, the time since the last
+    image that showed it (s). The marker is the disc nearest the last good feature. Its
+    start measures the first image, so that the feature is the measured one from t = 0
+    on. A fault plan can hide the marker from an image (occluded, dropped) or replace the
+    image by an all-dark or all-bright one.
+
+    """
     period = T_c * steps_per_image
-    return Element(name, inputs=(Port("color_image", 0, ImageRgba8U()),),
+    noise_px = float(noise_px)
+    draws = (Port("draws", 2),) if noise_px > 0 else ()
+    return Element(name, inputs=(Port("color_image", 0, ImageRgba8U()), *draws),
                    outputs=(Port("feature", 2), Port("visible", 1), Port("feature_age", 1)),
                    state=("u", "v", "visible", "missed"),
                    initial=(float(initial_feature[0]), float(initial_feature[1]), 0.0, 0.0),
-                   kernel=lambda T: _ExtractorKernel(steps_per_image, search, faults, period),
+                   kernel=lambda T: _ExtractorKernel(steps_per_image, search, faults, period,
+                                                     noise_px),
                    doc="the marker measured in the rendered image every T_v (OpenCV)",
                    doubles_only=True)

@@ -21,14 +21,12 @@ is block-triangular and its eigenvalues are those of the inner loop, of -k_R and
 import dataclasses as dc
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.math import inv
-from pydrake.systems.framework import LeafSystem_, ValueProducer
-from pydrake.systems.scalar_conversion import TemplateSystem
 
 from vservo.systems.ch_projection import CHParameters, ch_hybrid_jacobian
+from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.robot_model import RobotModel
-from vservo.systems.scalars import documented_template, to_float
+from vservo.systems.scalars import to_float
 
 __all__ = [
     "orientation_error",
@@ -37,8 +35,7 @@ __all__ = [
     "HybridLaw",
     "measured_task",
     "hybrid_command",
-    "HybridOuterLoop",
-    "HybridOuterLoop_",
+    "hybrid_law_element",
 ]
 
 
@@ -100,7 +97,7 @@ def measured_task(law: HybridLaw, model: RobotModel, plant_context, q, feature):
 
 
 def hybrid_command(law: HybridLaw, model: RobotModel, plant_context, x, reference, feature):
-    """[qdot_d, qddot_d] of CH eq. 16-18 from the measured state, reference and feature.
+    """[qdot_d, qddot_d] of CH eq. 16-18, and the measured s = [I, J, d_I] it acted on.
 
     Parameters
     ----------
@@ -114,6 +111,11 @@ def hybrid_command(law: HybridLaw, model: RobotModel, plant_context, x, referenc
         [s*, ds*/dt, d2s*/dt2] with s* = [I*, J*, d_I*].
     feature : array
         The measured [I, J] (px).
+
+    Returns
+    -------
+    (array, array)
+        [qdot_d, qddot_d] and s (:func:`measured_task`).
 
     """
     camera, gain, k_R = law.camera, law.gain, law.orientation_gain
@@ -139,94 +141,45 @@ def hybrid_command(law: HybridLaw, model: RobotModel, plant_context, x, referenc
     w_dot = -k_R * V_now[:3]
     bias = model.spatial_bias(q, qdot, frame, context=plant_context)
     qddot_d = J_G_inv @ (np.concatenate([w_dot, v_dot]) - bias)
-    return np.concatenate([qdot_d, qddot_d])
+    return np.concatenate([qdot_d, qddot_d]), s
 
 
-@TemplateSystem.define("HybridOuterLoop_")
-def HybridOuterLoop_(T):
-    """Scalar-generic hybrid outer loop; see :class:`HybridOuterLoop`."""
+class _LawKernel(Kernel):
+    """CH's law; in double, the outputs of the last inputs are kept and given again.
 
-    class Impl(LeafSystem_[T]):
-        """Resolved-rate hybrid vision/position law (CH §5) to joint velocity and acceleration.
+    (The reference diagram evaluates the law at every T_c -- Drake marks every discrete
+    state changed at each update -- though its held inputs change once per image.)
+    """
 
-        .. pydrake_system::
+    def __init__(self, T, law: HybridLaw):
+        self.law, self.dtype = law, float if T is float else object
+        self.models = (law.model.ToScalarType(T),)
+        self.memo = T is float
+        self._last = (None, None)
 
-            name: HybridOuterLoop
-            input_ports:
-            - feature
-            - state
-            - target
-            output_ports:
-            - desired
-            - task
-
-        ``feature`` is the measured [I, J] (px); ``state`` the measured [q, qdot] (rad,
-        rad/s); ``target`` the reference [s*, ds*/dt, d2s*/dt2] with s* = [I*, J*, d_I*]
-        (px, m, and their rates). ``desired`` is [qdot_d, qddot_d] (rad/s, rad/s^2; in the
-        held-velocity discretisation the diagram zeroes qddot_d after this block); ``task``
-        the measured s = [I, J, d_I], d_I from the encoders (CH eq. 14).
-        """
-
-        def _construct(self, law: HybridLaw, converter=None):
-            """Build the block of ``law``.
-
-            ``law`` is a :class:`HybridLaw` (the controller's model, its calibration, the
-            gains, the held orientation, the damping); ``converter`` is Drake's scalar
-            conversion (TemplateSystem passes it).
-            """
-            LeafSystem_[T].__init__(self, converter)
-            self.law = law
-            model = law.model
-            self._model = model.ToScalarType(T)
-            self._scratch = self._model.DeclareScratchContext(self)
-            n = self._n = model.n
-            self.feature_input = self.DeclareVectorInputPort("feature", 2)
-            self.state_input = self.DeclareVectorInputPort("state", 2 * n)
-            self.target_input = self.DeclareVectorInputPort("target", 9)
-            tickets = {self.input_port_ticket(p.get_index()) for p in
-                       (self.feature_input, self.state_input, self.target_input)}
-            self.desired_output = self.DeclareVectorOutputPort(
-                "desired", 2 * n, self._calc_desired, prerequisites_of_calc=tickets)
-            self.task_output = self.DeclareVectorOutputPort(
-                "task", 3, self._calc_task, prerequisites_of_calc=tickets)
-            # Drake marks every discrete state changed at each update of any (every T_c),
-            # so the cached output is recomputed though its held inputs are not new.
-            self._last = self.DeclareCacheEntry("last inputs and desired", ValueProducer(
-                allocate=lambda: AbstractValue.Make({}), calc=lambda context, value: None),
-                prerequisites_of_calc={self.nothing_ticket()})
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.law, converter=converter)
-
-        def _task(self, context, plant_context):
-            """Measured s = [I, J, d_I] (:func:`measured_task`)."""
-            return measured_task(self.law, self._model, plant_context,
-                                 self.state_input.Eval(context)[: self._n],
-                                 self.feature_input.Eval(context))
-
-        def _calc_task(self, context, output):
-            output.SetFromVector(self._task(context, self._scratch.Eval(context)))
-
-        def _calc_desired(self, context, output):
-            if T is not float:
-                output.SetFromVector(self._desired(context))
-                return
-            key = b"".join(port.Eval(context).tobytes() for port in
-                           (self.feature_input, self.state_input, self.target_input))
-            last = self._last.Eval(context)
-            if last.get("key") != key:
-                last["key"], last["desired"] = key, self._desired(context)
-            output.SetFromVector(last["desired"])
-
-        def _desired(self, context):
-            """[qdot_d, qddot_d] of CH eq. 16-18 (:func:`hybrid_command`)."""
-            return hybrid_command(self.law, self._model, self._scratch.Eval(context),
-                                  self.state_input.Eval(context),
-                                  self.target_input.Eval(context),
-                                  self.feature_input.Eval(context))
-
-    return Impl
+    def output(self, instant, x, u, scratch):
+        key = tuple(v for values in u for v in values) if self.memo else None
+        if key is not None and key == self._last[0]:
+            return self._last[1]
+        feature, state, target = (np.array(v, dtype=self.dtype) for v in u)
+        desired, task = hybrid_command(self.law, self.models[0], scratch[0], state, target,
+                                       feature)
+        outputs = [desired.tolist(), task.tolist()]
+        if self.memo:
+            self._last = (key, outputs)
+        return outputs
 
 
-HybridOuterLoop = documented_template(HybridOuterLoop_[None])
-"""The hybrid outer loop in double; ``HybridOuterLoop_[T]`` for other scalar types."""
+def hybrid_law_element(law: HybridLaw, *, name: str = "outer_loop") -> Element:
+    """CH's hybrid law (eq. 16-18) as a loop element, with the outer law's ports.
+
+    Inputs ``feature`` (the measured [I, J], px), ``state`` (the measured [q, qdot]) and
+    ``target`` ([s*, ds*/dt, d2s*/dt2]); outputs ``desired`` ([qdot_d, qddot_d]) and
+    ``task`` (the measured s = [I, J, d_I], d_I from the encoders, CH eq. 14).
+    """
+    n = law.model.n
+    return Element(name, inputs=(Port("feature", 2), Port("state", 2 * n), Port("target", 9)),
+                   outputs=(Port("desired", 2 * n), Port("task", 3)),
+                   direct=frozenset({"feature", "state", "target"}),
+                   kernel=lambda T: _LawKernel(T, law),
+                   doc="CH's resolved-rate hybrid vision/position law (CH eq. 16-18)")

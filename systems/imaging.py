@@ -57,16 +57,16 @@ def imaged_feature(P, imaging: Imaging, normal=None):
 
     Parameters
     ----------
-    P : array-like (3,)
+    P : array-like (..., 3)
         The marker's centre in the world (m); float or AutoDiffXd.
     imaging : Imaging
         The camera and the marker.
-    normal : array-like (3,), optional
+    normal : array-like (..., 3), optional
         The disc's normal in the world (needed when ``imaging.needs_normal``).
 
     Returns
     -------
-    ndarray (2,)
+    ndarray (..., 2)
         The centroid of the marker's silhouette, moved by the lens.
 
     """
@@ -74,7 +74,8 @@ def imaged_feature(P, imaging: Imaging, normal=None):
     p_C = (np.asarray(P) - np.asarray(imaging.C, dtype=float)) @ R
     fx, fy, cx, cy = imaging.intrinsics
     if imaging.marker_radius <= 0:
-        uv = np.array([fx * p_C[0] / p_C[2] + cx, fy * p_C[1] / p_C[2] + cy])
+        uv = np.stack([fx * p_C[..., 0] / p_C[..., 2] + cx,
+                       fy * p_C[..., 1] / p_C[..., 2] + cy], axis=-1)
     elif imaging.marker_shape == "ball":
         uv = sphere_image_centroid(p_C, imaging.marker_radius, fx, fy, cx, cy)
     else:

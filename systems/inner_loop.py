@@ -10,19 +10,14 @@ docs/design.md, errata), whose eigenvalues are those of [[0, I], [-Kp, -Kv]].
 """
 
 import numpy as np
-from pydrake.systems.framework import BasicVector_, LeafSystem_
-from pydrake.systems.scalar_conversion import TemplateSystem
 
 from vservo.systems.element import Element, Kernel, Port, scalar_math
 from vservo.systems.planar_dynamics import dynamics_terms
 from vservo.systems.robot_model import RobotModel
-from vservo.systems.scalars import documented_template
 
 __all__ = [
     "velocity_loop_torque",
     "inner_loop_matrix",
-    "VelocityInnerLoop",
-    "VelocityInnerLoop_",
     "inner_loop_element",
 ]
 
@@ -43,122 +38,6 @@ def inner_loop_matrix(Kp, Kv) -> np.ndarray:
     return np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(Kp), -np.diag(Kv)]])
 
 
-@TemplateSystem.define("VelocityInnerLoop_")
-def VelocityInnerLoop_(T):
-    """Scalar-generic inner loop; see :class:`VelocityInnerLoop`."""
-
-    class Impl(LeafSystem_[T]):
-        """Inverse-dynamics joint-velocity controller with integral state z (Kelly eq. 8-9).
-
-        .. pydrake_system::
-
-            name: VelocityInnerLoop
-            input_ports:
-            - state
-            - desired
-            output_ports:
-            - torque
-
-        ``state`` is the measured [q, qdot]; ``desired`` the desired joint velocity and
-        acceleration [qdot_d, qddot_d]. With ``period`` > 0 the integral z is discrete:
-        every period, at the same instants as the input samples, z gains ``period`` times
-        the velocity error of the inputs held over the past period (forward Euler), and the
-        torque is computed from z and the fresh inputs; at t = 0 the "past period" is the
-        holds' primed values, as if the loop had run one period at rest before. With
-        ``period`` = 0 z is continuous (the idealisation of the papers).
-        """
-
-        def _construct(self, model: RobotModel, Kp, Kv, period: float, converter=None):
-            """Build the inner loop.
-
-            Parameters
-            ----------
-            model : RobotModel
-                The controller's model of the robot (its M, C, g).
-            Kp : (n,) sequence of float
-                Integral gain on z, diagonal (1/s^2).
-            Kv : (n,) sequence of float
-                Proportional gain on the velocity error, diagonal (1/s).
-            period : float
-                Update period of the discrete integral (s); 0 for a continuous z.
-            converter : SystemScalarConverter, optional
-                Drake's scalar conversion (TemplateSystem passes it).
-
-            """
-            LeafSystem_[T].__init__(self, converter)
-            self.model = model
-            self.Kp = np.asarray(Kp, dtype=float)
-            self.Kv = np.asarray(Kv, dtype=float)
-            self._period = float(period)
-            self._model = model.ToScalarType(T)
-            self._scratch = self._model.DeclareScratchContext(self)
-            n = self._n = model.n
-            self.state_input = self.DeclareVectorInputPort("state", 2 * n)
-            self.desired_input = self.DeclareVectorInputPort("desired", 2 * n)
-            if period > 0:
-                self._z = self.DeclareDiscreteState(n)
-                self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update_z)
-                z_ticket = self.discrete_state_ticket(self._z)
-            else:
-                self.DeclareContinuousState(n)
-                z_ticket = self.all_state_ticket()
-            tickets = {self.input_port_ticket(p.get_index()) for p in
-                       (self.state_input, self.desired_input)}
-            self.torque_output = self.DeclareVectorOutputPort(
-                "torque", n, self._calc_torque, prerequisites_of_calc=tickets | {z_ticket})
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.model, other.Kp, other.Kv, other.period,
-                            converter=converter)
-
-        @property
-        def period(self) -> float:
-            """Update period of z (s); 0 when z is continuous."""
-            return self._period
-
-        def z(self, context):
-            """The integral state z."""
-            if self._period > 0:
-                return context.get_discrete_state(self._z).CopyToVector()
-            return context.get_continuous_state_vector().CopyToVector()
-
-        def set_z(self, context, z) -> None:
-            """Set the integral state z."""
-            if self._period > 0:
-                context.SetDiscreteState(self._z, z)
-            else:
-                context.SetContinuousState(z)
-
-        def _velocity_error(self, context):
-            n = self._n
-            return self.desired_input.Eval(context)[:n] - self.state_input.Eval(context)[n:]
-
-        def _update_z(self, context, discrete_state):
-            z = context.get_discrete_state(self._z).CopyToVector()
-            discrete_state.set_value(self._z, z + self._period * self._velocity_error(context))
-
-        def DoCalcTimeDerivatives(self, context, derivatives):
-            """dz/dt = qdot_d - qdot (Kelly eq. 9), for the continuous variant."""
-            if self._period > 0:
-                return
-            derivatives.get_mutable_vector().SetFromVector(self._velocity_error(context))
-
-        def _calc_torque(self, context, output: BasicVector_[T]):
-            n = self._n
-            x = self.state_input.Eval(context)
-            desired = self.desired_input.Eval(context)
-            M, Cqdot, g = self._model.dynamics(x[:n], x[n:], context=self._scratch.Eval(context))
-            output.SetFromVector(velocity_loop_torque(
-                M, Cqdot, g, desired[n:], desired[:n] - x[n:], self.z(context), self.Kp,
-                self.Kv))
-
-    return Impl
-
-
-VelocityInnerLoop = documented_template(VelocityInnerLoop_[None])
-"""The inner loop in double; ``VelocityInnerLoop_[T]`` for other scalar types."""
-
-
 class _InnerLoopKernel(Kernel):
     def __init__(self, T, model: RobotModel, Kp, Kv, T_c: float):
         self.planar, self.m = model.planar, scalar_math(T)
@@ -175,13 +54,15 @@ class _InnerLoopKernel(Kernel):
 
     def output(self, instant, x, u, scratch):
         n, (state, desired) = self.n, u
+        qtilde_dot = [desired[j] - state[n + j] for j in range(n)]
         if self.planar:   # the closed form of the same model (Kelly eq. 1), a fast path
             M, Cqdot, g = dynamics_terms(*state, self.planar, self.m)
-        else:
-            M, Cqdot, g = self.models[0].dynamics(state[:n], state[n:], context=scratch[0])
-        return [velocity_loop_torque(M, Cqdot, g, desired[n:],                # Kelly eq. 8
-                                     [desired[j] - state[n + j] for j in range(n)], x,
-                                     self.Kp, self.Kv)]
+            return [velocity_loop_torque(M, Cqdot, g, desired[n:], qtilde_dot, x,  # eq. 8
+                                         self.Kp, self.Kv)]
+        a = [desired[n + j] + self.Kv[j] * qtilde_dot[j] + self.Kp[j] * x[j]  # Kelly eq. 8
+             for j in range(n)]                  # by inverse dynamics: M a + C qdot + g
+        return [self.models[0].inverse_dynamics(state[:n], state[n:], a,
+                                                context=scratch[0]).tolist()]
 
 
 def inner_loop_element(model: RobotModel, Kp, Kv, T_c: float, *, continuous: bool = False,

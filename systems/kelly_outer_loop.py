@@ -12,25 +12,14 @@ so de/dt = du_d/dt - J(q) qdot. J(q) = S J_A(q) is the controller's camera model
 (Kelly eq. 5, possibly wrong on purpose) times its kinematic model J_A (eq. 3).
 """
 
-import numpy as np
 import pydrake.math as drake_math
-from pydrake.systems.framework import LeafSystem_
-from pydrake.systems.scalar_conversion import TemplateSystem
 
 from vservo.systems.element import Element, Kernel, Port, scalar_math
 from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
-from vservo.systems.planar_kinematics import (
-    jacobian_dot_terms,
-    jacobian_terms,
-    planar_jacobian,
-    planar_jacobian_dot,
-)
-from vservo.systems.scalars import documented_template
+from vservo.systems.planar_kinematics import jacobian_dot_terms, jacobian_terms
 
 __all__ = [
     "kelly_outer_law",
-    "KellyOuterLoop",
-    "KellyOuterLoop_",
     "kelly_law_element",
 ]
 
@@ -39,8 +28,8 @@ def kelly_outer_law(J, Jdot, target, feature, qdot, K, Gamma, law: str, m=drake_
     """Desired joint velocity and acceleration of Kelly eq. 11-12 (linear) or 14-15 (tanh).
 
     Written in scalars (2 x 2 algebra spelled out), so that it is cheap on floats and
-    generic in the scalar type (float, AutoDiffXd): the reference diagram's block and
-    the fast form both call it.
+    generic in the scalar type (float, AutoDiffXd): the law's element calls it
+    (:func:`kelly_law_element`).
 
     Parameters
     ----------
@@ -91,86 +80,6 @@ def kelly_outer_law(J, Jdot, target, feature, qdot, K, Gamma, law: str, m=drake_
     return (qd0, qd1), (i00 * r0 + i01 * r1, i10 * r0 + i11 * r1)        # Kelly eq. 12 / 15
 
 
-@TemplateSystem.define("KellyOuterLoop_")
-def KellyOuterLoop_(T):
-    """Scalar-generic outer loop; see :class:`KellyOuterLoop`."""
-
-    class Impl(LeafSystem_[T]):
-        """Image-based outer loop: qdot_d and qddot_d from the feature error (Kelly eq. 11-15).
-
-        .. pydrake_system::
-
-            name: KellyOuterLoop
-            input_ports:
-            - feature
-            - state
-            - target
-            output_ports:
-            - desired
-
-        ``feature`` is the measured [u, v] (px); ``state`` the measured [q, qdot] (rad,
-        rad/s); ``target`` the desired feature with its two time derivatives (px, px/s,
-        px/s^2); ``desired`` is [qdot_d, qddot_d] (rad/s, rad/s^2). In the held-velocity
-        discretisation the diagram zeroes qddot_d after this block.
-        """
-
-        def _construct(self, camera: KellyParameters, link_lengths, K, Gamma, law: str,
-                       converter=None):
-            """Build the outer loop.
-
-            Parameters
-            ----------
-            camera : KellyParameters
-                The controller's camera model (Kelly eq. 5), possibly wrong on purpose.
-            link_lengths : (2,) sequence of float
-                The controller's link lengths l1, l2 (m), for J_A(q) (Kelly eq. 3).
-            K : (2,) sequence of float
-                Outer gain, diagonal: px/s for the tanh law, 1/s for the linear law.
-            Gamma : (2,) sequence of float
-                Slope of the tanh law, diagonal (1/px); empty for the linear law.
-            law : {"tanh", "linear"}
-                Kelly eq. 14-15 or eq. 11-12.
-            converter : SystemScalarConverter, optional
-                Drake's scalar conversion (TemplateSystem passes it).
-
-            """
-            LeafSystem_[T].__init__(self, converter)
-            self.camera = camera
-            self.link_lengths = tuple(float(length) for length in link_lengths)
-            self.K = np.asarray(K, dtype=float)
-            self.Gamma = np.asarray(Gamma if len(Gamma) else [0.0, 0.0], dtype=float)
-            self.law = law
-            self._S = kelly_scale_matrix(camera)
-            self.feature_input = self.DeclareVectorInputPort("feature", 2)
-            self.state_input = self.DeclareVectorInputPort("state", 4)
-            self.target_input = self.DeclareVectorInputPort("target", 6)
-            tickets = {self.input_port_ticket(p.get_index()) for p in
-                       (self.feature_input, self.state_input, self.target_input)}
-            self.desired_output = self.DeclareVectorOutputPort(
-                "desired", 4, self._calc_desired, prerequisites_of_calc=tickets)
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.camera, other.link_lengths, other.K, other.Gamma,
-                            other.law, converter=converter)
-
-        def _calc_desired(self, context, output):
-            l1, l2 = self.link_lengths
-            x = self.state_input.Eval(context)
-            q, qdot = x[:2], x[2:]
-            J = self._S @ planar_jacobian(q, l1, l2)
-            Jdot = self._S @ planar_jacobian_dot(q, qdot, l1, l2)
-            qdot_d, qddot_d = kelly_outer_law(
-                J, Jdot, self.target_input.Eval(context), self.feature_input.Eval(context),
-                qdot, self.K, self.Gamma, self.law)
-            output.SetFromVector(np.array([*qdot_d, *qddot_d]))
-
-    return Impl
-
-
-KellyOuterLoop = documented_template(KellyOuterLoop_[None])
-"""The outer loop in double; ``KellyOuterLoop_[T]`` for other scalar types."""
-
-
 def _times(S, A):
     """The 2 x 2 product S A in scalars."""
     return ((S[0][0] * A[0][0] + S[0][1] * A[1][0], S[0][0] * A[0][1] + S[0][1] * A[1][1]),
@@ -196,7 +105,29 @@ class _KellyLawKernel(Kernel):
 
 def kelly_law_element(camera: KellyParameters, link_lengths, K, Gamma, law: str, *,
                       name: str = "outer_loop") -> Element:
-    """Kelly's outer law (eq. 11-15) as a loop element (see :class:`KellyOuterLoop`)."""
+    """Kelly's outer law (eq. 11-15) as a loop element: qdot_d, qddot_d from the image error.
+
+    Parameters
+    ----------
+    camera : KellyParameters
+        The controller's camera model (Kelly eq. 5), possibly wrong on purpose.
+    link_lengths : (2,) sequence of float
+        The controller's link lengths l1, l2 (m), for J_A(q) (Kelly eq. 3).
+    K : (2,) sequence of float
+        Outer gain, diagonal: px/s for the tanh law, 1/s for the linear law.
+    Gamma : (2,) sequence of float
+        Slope of the tanh law, diagonal (1/px); empty for the linear law.
+    law : {"tanh", "linear"}
+        Kelly eq. 14-15 or eq. 11-12.
+    name : str
+        The element's name.
+
+    Its inputs are ``feature`` (the measured [u, v], px), ``state`` (the measured
+    [q, qdot]) and ``target`` (the desired feature with its two time derivatives); its
+    output ``desired`` is [qdot_d, qddot_d] (rad/s, rad/s^2; in the held-velocity
+    discretisation the guard zeroes qddot_d after it).
+
+    """
     S = tuple(map(tuple, kelly_scale_matrix(camera).tolist()))
     lengths = tuple(float(length) for length in link_lengths)
     Gamma = tuple(Gamma) if len(Gamma) else (0.0, 0.0)

@@ -3,15 +3,19 @@
 Each move is a cubic Hermite segment with zero velocity at both ends, each dwell a
 constant segment; the inner loop follows the plan's velocity and acceleration, and its
 integral term makes it follow the plan's positions too (z = q_plan - q when the robot
-starts on the plan).
+starts on the plan). As a loop element (:func:`plan_element`) the plan gives
+[qdot, qddot] at each instant, tabulated at the control instants.
 """
 
 import dataclasses as dc
+import functools
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-__all__ = ["DwellPlan", "plan_dwell_motion"]
+from vservo.systems.element import Element, Kernel, Port
+
+__all__ = ["DwellPlan", "plan_dwell_motion", "plan_command", "plan_element"]
 
 
 @dc.dataclass
@@ -27,6 +31,16 @@ class DwellPlan:
     def duration(self) -> float:
         """End time of the plan (s)."""
         return self.trajectory.end_time()
+
+    @functools.cached_property
+    def velocity(self) -> PiecewisePolynomial:
+        """Joint velocities against time (rad/s)."""
+        return self.trajectory.derivative(1)
+
+    @functools.cached_property
+    def acceleration(self) -> PiecewisePolynomial:
+        """Joint accelerations against time (rad/s^2)."""
+        return self.velocity.MakeDerivative()
 
 
 def plan_dwell_motion(q_start, waypoints, move_s: float, dwell_s: float) -> DwellPlan:
@@ -54,3 +68,42 @@ def plan_dwell_motion(q_start, waypoints, move_s: float, dwell_s: float) -> Dwel
     samples = np.column_stack(knots)
     trajectory = PiecewisePolynomial.CubicHermite(breaks, samples, np.zeros_like(samples))
     return DwellPlan(trajectory=trajectory, dwells=dwells)
+
+
+def plan_command(plan: DwellPlan, t: float) -> list[float]:
+    """[qdot, qddot] of the plan at t; past its ends the velocity held and qddot = 0.
+
+    As Drake's ``TrajectorySource`` of the plan's velocity gives it (its derivatives
+    zeroed beyond the trajectory's limits).
+    """
+    qdot = plan.velocity.value(t).ravel().tolist()
+    if plan.trajectory.start_time() <= t <= plan.trajectory.end_time():
+        return qdot + plan.acceleration.value(t).ravel().tolist()
+    return qdot + [0.0] * len(qdot)
+
+
+class _PlanKernel(Kernel):
+    def __init__(self, plan: DwellPlan, T_c: float, table: list, after: list):
+        self.plan, self.T_c, self.end = plan, T_c, plan.duration
+        self.table, self.after = table, after
+
+    def output(self, instant, x, u, scratch):
+        t, step = instant.t, instant.step
+        if t > self.end:
+            return [self.after]
+        if step < len(self.table) and t == step * self.T_c:   # a control instant
+            return [self.table[step]]
+        return [plan_command(self.plan, t)]
+
+
+def plan_element(plan: DwellPlan, T_c: float, *, name: str = "joint_plan") -> Element:
+    """The plan as a loop element: output ``desired`` = [qdot, qddot] (:func:`plan_command`).
+
+    Its values at the control instants t = k T_c of the plan are computed once, here.
+    """
+    n = plan.trajectory.rows()
+    table = [plan_command(plan, k * T_c) for k in range(int(plan.duration / T_c) + 1)]
+    after = plan_command(plan, plan.duration + T_c)
+    return Element(name, outputs=(Port("desired", 2 * n),), timed=True,
+                   kernel=lambda T: _PlanKernel(plan, T_c, table, after),
+                   doc="the joint plan's velocity and acceleration, a trajectory of time")

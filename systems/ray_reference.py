@@ -11,12 +11,10 @@ with zero speed at both ends -- the visual constraint surface motion of CH §4-5
 import math
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem_
-from pydrake.systems.scalar_conversion import TemplateSystem
 
-from vservo.systems.scalars import documented_template, to_float
+from vservo.systems.element import Element, Kernel, Port
 
-__all__ = ["ray_reference", "RayReference", "RayReference_"]
+__all__ = ["ray_reference", "ray_reference_element"]
 
 
 def ray_reference(t: float, target_px, d0: float, travel: float, t0: float,
@@ -32,59 +30,25 @@ def ray_reference(t: float, target_px, d0: float, travel: float, t0: float,
     return np.array([target_px[0], target_px[1], d, 0.0, 0.0, d_dot, 0.0, 0.0, d_ddot])
 
 
-@TemplateSystem.define("RayReference_")
-def RayReference_(T):
-    """Scalar-generic ray reference; see :class:`RayReference`."""
+class _RayKernel(Kernel):
+    def __init__(self, target_px, d0: float, travel: float, t0: float, duration: float):
+        self.args = (target_px, d0, travel, t0, duration)
 
-    class Impl(LeafSystem_[T]):
-        """The hybrid loop's reference [s*, ds*/dt, d2s*/dt2] as a function of time.
+    def output(self, instant, x, u, scratch):
+        return [ray_reference(instant.t, *self.args).tolist()]
 
-        .. pydrake_system::
-
-            name: RayReference
-            output_ports:
-            - target
-
-        ``target`` is [s*, ds*/dt, d2s*/dt2] with s* = [I*, J*, d_I*] (px, m).
-        """
-
-        def _construct(self, target_px, d0: float, travel: float, t0: float,
-                       duration: float, converter=None):
-            """Build the reference.
-
-            Parameters
-            ----------
-            target_px : (2,) sequence of float
-                The target pixel (I*, J*).
-            d0 : float
-                The target distance d_I* along the optical axis (m).
-            travel : float
-                Distance moved out along the ray and back (m).
-            t0 : float
-                Start of the motion along the ray (s).
-            duration : float
-                Duration of the out-and-back motion (s).
-            converter : SystemScalarConverter, optional
-                Drake's scalar conversion (TemplateSystem passes it).
-
-            """
-            LeafSystem_[T].__init__(self, converter)
-            self.target_px = tuple(map(float, target_px))
-            self.d0, self.travel = float(d0), float(travel)
-            self.t0, self.duration = float(t0), float(duration)
-            self.target_output = self.DeclareVectorOutputPort(
-                "target", 9, self._calc, prerequisites_of_calc={self.time_ticket()})
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.target_px, other.d0, other.travel, other.t0,
-                            other.duration, converter=converter)
-
-        def _calc(self, context, output):
-            output.SetFromVector(ray_reference(to_float(context.get_time()), self.target_px,
-                                               self.d0, self.travel, self.t0, self.duration))
-
-    return Impl
+    def output_rows(self, times, u_rows, scratch):
+        return [np.array([ray_reference(t, *self.args) for t in times]).reshape(-1, 9)]
 
 
-RayReference = documented_template(RayReference_[None])
-"""The reference in double; ``RayReference_[T]`` for other scalar types."""
+def ray_reference_element(target_px, d0: float, travel: float, t0: float, duration: float,
+                          *, name: str = "target") -> Element:
+    """The ray reference as a loop element: ``target`` = [s*, ds*/dt, d2s*/dt2] at t.
+
+    The arguments are those of :func:`ray_reference`.
+    """
+    args = (tuple(map(float, target_px)), float(d0), float(travel), float(t0),
+            float(duration))
+    return Element(name, outputs=(Port("target", 9),), timed=True,
+                   kernel=lambda T: _RayKernel(*args),
+                   doc="the pixel held while the distance moves out and back (CH §5)")

@@ -15,7 +15,7 @@ a method uses the model's own context: fine for a script, not inside a system.
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces_
 from pydrake.systems.framework import ValueProducer
 
 from vservo.systems.robots import PlanarArmParameters, RobotParameters, make_robot_plant
@@ -38,6 +38,7 @@ class RobotModel:
         self.exact = exact
         """Whether the model is its parameter set's, without kinematic errors."""
         self._frames = {}
+        self._no_forces = MultibodyForces_[T](plant)
         self.n = plant.num_positions()
 
     @staticmethod
@@ -130,6 +131,12 @@ class RobotModel:
         context = self.set_state(q, v, context=context)
         return (self.plant.CalcMassMatrix(context), self.plant.CalcBiasTerm(context),
                 -self.plant.CalcGravityGeneralizedForces(context))
+
+    def inverse_dynamics(self, q, v, vdot, *, context=None):
+        """M(q) vdot + C(q, v) v + g(q) (Kelly eq. 1), by Drake's inverse dynamics."""
+        context = self.set_state(q, v, context=context)
+        return (self.plant.CalcInverseDynamics(context, vdot, self._no_forces)
+                - self.plant.CalcGravityGeneralizedForces(context))
 
     def position(self, q, frame: str, *, context=None):
         """World position of the origin of ``frame``."""

@@ -18,12 +18,9 @@ import math
 
 import numpy as np
 from pydrake import symbolic
-from pydrake.systems.framework import LeafSystem_
-from pydrake.systems.scalar_conversion import TemplateSystem
 
 from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.fields import excerpt
-from vservo.systems.scalars import documented_template, to_float
 
 __all__ = [
     "TargetTrajectory",
@@ -32,8 +29,6 @@ __all__ = [
     "ExpressionTarget",
     "parse_time_expression",
     "expression_target",
-    "TargetGenerator",
-    "TargetGenerator_",
     "target_element",
 ]
 
@@ -197,42 +192,6 @@ class StaticTarget(TargetTrajectory):
 def expression_target(u: str, v: str) -> TargetTrajectory:
     """A user's functions of t for u_d and v_d (derivatives by Drake's symbolic engine)."""
     return ExpressionTarget(parse_time_expression(u), parse_time_expression(v))
-
-
-@TemplateSystem.define("TargetGenerator_")
-def TargetGenerator_(T):
-    """Scalar-generic target generator; see :class:`TargetGenerator`."""
-
-    class Impl(LeafSystem_[T]):
-        """The desired feature and its derivatives as functions of time.
-
-        .. pydrake_system::
-
-            name: TargetGenerator
-            output_ports:
-            - target
-
-        ``target`` is [u_d, v_d, du_d/dt, dv_d/dt, d2u_d/dt2, d2v_d/dt2] (pixels, s).
-        """
-
-        def _construct(self, trajectory: TargetTrajectory, converter=None):
-            """Build the generator of ``trajectory`` (a :class:`TargetTrajectory`)."""
-            LeafSystem_[T].__init__(self, converter)
-            self.trajectory = trajectory
-            self.target_output = self.DeclareVectorOutputPort(
-                "target", 6, self._calc, prerequisites_of_calc={self.time_ticket()})
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.trajectory, converter=converter)
-
-        def _calc(self, context, output):
-            output.SetFromVector(self.trajectory(to_float(context.get_time())))
-
-    return Impl
-
-
-TargetGenerator = documented_template(TargetGenerator_[None])
-"""The target generator in double; ``TargetGenerator_[T]`` for other scalar types."""
 
 
 class _TargetKernel(Kernel):

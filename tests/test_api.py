@@ -266,7 +266,7 @@ def test_two_contexts_do_not_share_state(name):
         from vservo.analysis.schemes import scheme_for
 
         camera, _, task = scheme_for(scenario).analysis_models(scenario)
-        handle = vservo.MakeHybridDiagram(scenario, task, phases=False)
+        handle = vservo.MakeHybridDiagram(scenario, task, phases=False, form="reference")
     alone = [_outputs(handle, c) for c in _two_contexts(handle)]
     first, second = _two_contexts(handle)
     for _ in range(3):
@@ -315,16 +315,20 @@ def test_public_api_is_documented():
         assert "Examples" in getattr(vservo, name).__doc__, name
 
 
-def test_template_systems_show_their_signature():
+def test_elements_and_template_systems_show_their_signature():
     import inspect
 
-    from vservo.systems.inner_loop import VelocityInnerLoop
-    from vservo.systems.kelly_outer_loop import KellyOuterLoop
+    from vservo.systems.element_system import ElementSystem
+    from vservo.systems.inner_loop import inner_loop_element
+    from vservo.systems.kelly_outer_loop import kelly_law_element
 
-    assert list(inspect.signature(KellyOuterLoop).parameters) == [
-        "camera", "link_lengths", "K", "Gamma", "law"]
-    assert "Kp" in inspect.signature(VelocityInnerLoop).parameters
-    assert "Outer gain, diagonal: px/s for the tanh law" in KellyOuterLoop.__doc__
+    assert list(inspect.signature(ElementSystem).parameters) == ["element", "T_c"]
+    assert "The control period: a discrete element is updated every T_c" in \
+        ElementSystem.__doc__
+    assert list(inspect.signature(kelly_law_element).parameters) == [
+        "camera", "link_lengths", "K", "Gamma", "law", "name"]
+    assert "Kp" in inspect.signature(inner_loop_element).parameters
+    assert "Outer gain, diagonal: px/s for the tanh law" in kelly_law_element.__doc__
 
 
 def test_subpackages_list_their_modules():

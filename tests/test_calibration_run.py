@@ -16,7 +16,9 @@ from vservo.diagrams.puma_hybrid import plan_hybrid_task
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import true_robot_model
 from vservo.systems.calibration import CENTRE_SD_LIMIT, calibrate
+from vservo.systems.calibration_recorder import recorded_points, recorder_element
 from vservo.systems.ch_projection import ch_depth, ch_parameters_from_camera, ch_project
+from vservo.systems.element import Instant
 from vservo.systems.open_loop import ch_open_loop_point
 from vservo.systems.tool_ik import tool_ik
 
@@ -71,7 +73,8 @@ def test_pixel_noise_is_seeded_and_degrades_the_fit():
 
 
 def test_recorder_converts_to_autodiff():
-    loop = MakePumaCalibrationDiagram(load_scenario("puma-calibration"), camera="analytic")
+    loop = MakePumaCalibrationDiagram(load_scenario("puma-calibration"), camera="analytic",
+                                      form="reference")
     assert loop.recorder.ToAutoDiffXd().num_input_ports() == 3
 
 
@@ -218,3 +221,28 @@ def test_calibrate_warns_of_a_marginal_calibration(tmp_path, capsys):
         assert code == 0, err
         assert err.splitlines() == [f"vservo: warning: {w}" for w in result.warnings]
     assert json.loads(out)["warnings"] == list(result.warnings)
+
+
+def test_the_recorder_samples_one_period_after_each_image_arrives_inside_its_windows():
+    """It keeps the control clock: at (L + 1 + k T_v / T_c) T_c, in the windows only."""
+    s = load_scenario("puma-calibration")
+    model = true_robot_model(s)
+    windows = [(0.1, 0.2), (0.5, 0.6)]
+    kernel = recorder_element(model, "tool", windows, T_c=0.0025, steps_per_image=20,
+                              latency_steps=2).kernel(float)
+    steps = [k for k in range(400) if kernel.samples(k)]
+    assert steps == [k for k in range(3, 400, 20)
+                     if any(a <= k * 0.0025 <= b for a, b in windows)]
+    scratch = [kernel.models[0].context.Clone()]
+    x = [0.0] * 12
+    state = [*np.radians(s.robot.q0_deg), *[0.0] * 6]
+    for step, visible in ((steps[0], 1.0), (steps[0] + 1, 1.0), (steps[1], 0.0)):
+        x = kernel.update(Instant(t=step * 0.0025, step=step), x, [[300.0, 200.0], [visible],
+                                                                  state], scratch)
+    P = model.position(state[:6], "tool")
+    np.testing.assert_array_equal(x[:6], [*P, 300.0, 200.0, 1.0])
+    assert x[6:] == [0.0] * 6, "an image without the marker is not recorded"
+    _, _, counts = recorded_points([*x[:6], *x[:6]])
+    np.testing.assert_array_equal(counts, [1.0, 1.0])
+    with pytest.raises(ValueError, match=r"waypoint\(s\) \[2\]"):
+        recorded_points(x)

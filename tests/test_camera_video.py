@@ -143,7 +143,7 @@ def test_image_recorder_keeps_the_image_of_every_vision_instant():
     scene = AddScene(builder, scenario, rendered=True)
     scene.plant.SetDefaultPositions(initial_positions(scenario))
     truth = builder.AddSystem(analytic_camera(scenario))
-    builder.Connect(scene.plant.get_state_output_port(), truth.state_input)
+    builder.Connect(scene.plant.get_state_output_port(), truth.GetInputPort("state"))
     recorder = builder.AddSystem(ImageRecorder(T_V))
     builder.Connect(scene.sensor.color_image_output_port(), recorder.image_input)
     diagram = builder.Build()
@@ -155,8 +155,8 @@ def test_image_recorder_keeps_the_image_of_every_vision_instant():
     image = list(recorder.images())[-1]
     assert image.shape == (scenario.camera.height, scenario.camera.width, 3)
     disc, = find_dark_discs(image, marker_search(scenario)).discs
-    assert np.hypot(disc.u - truth.feature_output.Eval(last)[0],
-                    disc.v - truth.feature_output.Eval(last)[1]) < 0.5
+    assert np.hypot(disc.u - truth.GetOutputPort("feature").Eval(last)[0],
+                    disc.v - truth.GetOutputPort("feature").Eval(last)[1]) < 0.5
     first = next(recorder.images())
     assert not np.array_equal(first, image)
     recorder.clear()

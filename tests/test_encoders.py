@@ -1,20 +1,17 @@
-"""Joint encoders: PUMA 560 resolution, quantisation, the reading system."""
+"""Joint encoders: PUMA 560 resolution, quantisation, the encoders' element."""
 
 import math
 
 import numpy as np
 import pytest
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
-from pydrake.trajectories import PiecewisePolynomial
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 
+from vservo.systems.element import Instant
+from vservo.systems.element_system import ElementSystem
 from vservo.systems.encoders import (
     PUMA560_COUNTS_PER_DEGREE,
-    QuantisedEncoders,
-    QuantisedEncoders_,
     count_size,
+    encoder_element,
     puma560_count_sizes,
     quantise,
 )
@@ -56,74 +53,59 @@ def test_quantise_in_autodiff_has_the_value_quantised_and_the_identity_slope(pum
     np.testing.assert_array_equal(ExtractGradient(out), np.eye(6))
 
 
-def simulate_readings(counts, q0, v, duration):
-    """Read joints moving at constant velocity v from q0: (times, readings at those times).
-
-    A logger publishing at kT sees the reading taken at (k-1) T (Drake publishes before
-    the discrete updates due at the same time), and at t = 0 the initialised reading.
-    """
-    builder = DiagramBuilder()
-    times = [0.0, duration]
-    q = PiecewisePolynomial.FirstOrderHold(times, np.column_stack([q0, q0 + v * duration]))
-    source = builder.AddSystem(TrajectorySource(q, output_derivative_order=1))
-    encoders = builder.AddSystem(QuantisedEncoders(counts, PERIOD))
-    builder.Connect(source.get_output_port(), encoders.state_input)
-    logger = LogVectorOutput(encoders.measured_output, builder, publish_period=PERIOD)
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    simulator.AdvanceTo(duration)
-    log = logger.FindLog(simulator.get_context())
-    data = log.data().T
-    np.testing.assert_array_equal(data[0], data[1], "initialised reading != first reading")
-    return log.sample_times()[:-1], data[1:]
+def read(element, x, noise=None, T=float):
+    """The element's reading of [q, qdot] = x at a control instant (its update)."""
+    kernel = element.kernel(T)
+    u = [list(x)] + ([list(noise)] if noise is not None else [])
+    return kernel.update(Instant(t=0.0, step=0), [], u, [])
 
 
-def test_reading_system_quantises_and_differences(puma):
+def test_the_encoders_read_whole_counts_and_pass_the_velocities(puma):
     counts = puma560_count_sizes(puma)
-    q0 = np.array([0.1, 0.7, -1.2, 0.3, 0.5, -0.2])
-    v = np.array([0.05, -0.02, 0.01, 0.3, -0.2, 0.004])
-    times, readings = simulate_readings(counts, q0, v, 0.2)
-    n = counts.size
-    positions, velocities = readings[:, :n], readings[:, n:]
-    steps = positions / counts
-    np.testing.assert_allclose(steps, np.round(steps), rtol=0, atol=1e-6)
-    true = q0 + np.outer(times, v)
-    assert np.all(np.abs(positions - true) <= counts / 2 + 1e-12)
-    np.testing.assert_allclose(velocities[1:], np.diff(positions, axis=0) / PERIOD, atol=1e-9)
-    first = (quantise(q0, counts) - quantise(q0 - PERIOD * v, counts)) / PERIOD
-    np.testing.assert_allclose(velocities[0], first, atol=1e-9)
-    span = times[-1] + PERIOD
-    assert np.all(np.abs(velocities.mean(axis=0) - v) <= counts / span + 1e-12)
-    assert len(np.unique(velocities[:, 5])) > 1, "a slow joint's velocity jumps by counts"
+    rng = np.random.default_rng(SEED)
+    element = encoder_element(6, counts=counts)
+    for _ in range(50):
+        x = np.concatenate([rng.uniform(-3.0, 3.0, 6), rng.normal(0, 2, 6)])
+        reading = np.array(read(element, x))
+        np.testing.assert_array_equal(reading[:6], quantise(x[:6], counts))
+        np.testing.assert_array_equal(reading[6:], x[6:])
 
 
-def test_continuous_encoders_quantise_positions_and_pass_velocities(puma):
+def test_a_reading_halfway_between_counts_rounds_as_quantise_does(puma):
+    """The double reading (Python's round) and quantise (NumPy's) agree, ties included."""
     counts = puma560_count_sizes(puma)
-    encoders = QuantisedEncoders(counts, 0.0)
-    context = encoders.CreateDefaultContext()
-    x = np.array([0.1, 0.7, -1.2, 0.3, 0.5, -0.2, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
-    encoders.state_input.FixValue(context, x)
-    encoders.ExecuteInitializationEvents(context)
-    out = encoders.measured_output.Eval(context)
-    np.testing.assert_array_equal(out[:6], quantise(x[:6], counts))
-    np.testing.assert_array_equal(out[6:], x[6:])
+    element = encoder_element(6, counts=counts)
+    for k in (0.5, 1.5, 2.5, -0.5, -3.5, 1e4 + 0.5):
+        x = np.concatenate([k * counts, np.zeros(6)])
+        np.testing.assert_array_equal(read(element, x)[:6], quantise(x[:6], counts))
+        as_autodiff = read(element, [AutoDiffXd(v) for v in x], T=AutoDiffXd)
+        np.testing.assert_array_equal([v.value() for v in as_autodiff[:6]],
+                                      quantise(x[:6], counts))
 
 
-@pytest.mark.parametrize("period", [PERIOD, 0.0])
-def test_encoders_convert_to_autodiff_with_identity_slopes(puma, period):
+def test_encoder_noise_is_added_before_the_counts(puma):
     counts = puma560_count_sizes(puma)
-    encoders = QuantisedEncoders(counts, period).ToAutoDiffXd()
-    assert isinstance(encoders, QuantisedEncoders_[AutoDiffXd])
+    x = np.concatenate([np.full(6, 0.3), np.ones(6)])
+    draws = np.concatenate([np.full(6, 2.0), np.full(6, 9.0)])   # the last six unused
+    reading = read(encoder_element(6, counts=counts, noise_sd=1e-3), x, draws)
+    np.testing.assert_array_equal(reading[:6], quantise(x[:6] + 2e-3, counts))
+    np.testing.assert_array_equal(reading[6:], x[6:])
+
+
+def test_encoders_convert_to_autodiff_with_identity_slopes(puma):
+    counts = puma560_count_sizes(puma)
+    encoders = ElementSystem(encoder_element(6, counts=counts), PERIOD).ToAutoDiffXd()
     context = encoders.CreateDefaultContext()
     x = np.array([0.1, 0.7, -1.2, 0.3, 0.5, -0.2, 0.05, -0.02, 0.01, 0.3, -0.2, 0.004])
-    encoders.state_input.FixValue(context, InitializeAutoDiff(x).flatten())
+    encoders.GetInputPort("state").FixValue(context, InitializeAutoDiff(x).flatten())
     encoders.ExecuteInitializationEvents(context)
-    out = encoders.measured_output.Eval(context)
+    out = encoders.GetOutputPort("state").Eval(context)
+    np.testing.assert_array_equal(ExtractValue(out).ravel()[:6], quantise(x[:6], counts))
     np.testing.assert_allclose(ExtractGradient(out), np.eye(12), rtol=0, atol=1e-9)
 
 
 def test_bad_count_sizes_are_one_clear_error():
     with pytest.raises(ValueError, match="encoder count sizes must be positive finite"):
-        QuantisedEncoders([1e-5, 0.0], PERIOD)
-    with pytest.raises(ValueError, match="encoder period must be >= 0 s"):
-        QuantisedEncoders([1e-5], -1.0)
+        encoder_element(2, counts=[1e-5, 0.0])
+    with pytest.raises(ValueError, match="one per joint"):
+        encoder_element(2, counts=[1e-5])

@@ -16,7 +16,7 @@ from vservo.analysis.schemes import run
 from vservo.diagrams.puma import MakePumaCalibrationDiagram
 from vservo.diagrams.puma_hybrid import RunHybrid, hybrid_errors
 from vservo.diagrams.scenario import apply_overrides, load_scenario
-from vservo.diagrams.scene import analytic_camera, projection_at_start
+from vservo.diagrams.scene import marker_image, projection_at_start
 from vservo.diagrams.servo_loop import encoder_counts
 from vservo.systems.imaging import Imaging, imaged_feature
 from vservo.systems.lens_distortion import BrownConrady, distort_pixels
@@ -114,7 +114,7 @@ def test_the_centroid_bias_grows_with_the_marker():
 def test_the_encoders_read_whole_counts_and_the_plant_does_not(default):
     scenario = only(default, "encoders", size_overrides(default, "encoders", 16.0))
     counts = encoder_counts(scenario)
-    handle = MakePumaCalibrationDiagram(scenario, camera="analytic")
+    handle = MakePumaCalibrationDiagram(scenario, camera="analytic", form="reference")
     hold = handle.holds.encoders
     readings, true, velocities = [], [], []
 
@@ -124,7 +124,7 @@ def test_the_encoders_read_whole_counts_and_the_plant_does_not(default):
     simulator.Initialize()
     for t in np.arange(0.05, 1.5, 0.05):
         simulator.AdvanceTo(t)
-        readings.append(hold.get_output_port().Eval(handle.context_of(hold, context))[:6])
+        readings.append(hold.GetOutputPort("state").Eval(handle.context_of(hold, context))[:6])
         plant_context = handle.context_of(handle.plant, context)
         true.append(handle.plant.GetPositions(plant_context))
         velocities.append(handle.plant.GetVelocities(plant_context))
@@ -147,15 +147,13 @@ def test_with_coarse_encoders_the_closed_loop_settles_within_one_count(default):
     k = int(np.searchsorted(s["time"], task.t_ray)) - 1
     q = s["plant_state"][k, :6]
     counts = encoder_counts(scenario)
-    image = analytic_camera(scenario)   # the real camera of the true robot
-    context = image.CreateDefaultContext()
+    image = marker_image(scenario)   # the real camera of the true robot
     jacobian = []
     for j in range(6):
         for sign in (1, -1):
             step = np.zeros(6)
             step[j] = sign * counts[j]
-            image.state_input.FixValue(context, np.concatenate([q + step, np.zeros(6)]))
-            jacobian.append(image.feature_output.Eval(context).copy())
+            jacobian.append(image(q + step))
     footprint = sum(np.linalg.norm(jacobian[2 * j] - jacobian[2 * j + 1]) / 2 for j in range(6))
     print(f"final image error {e['final_true_image_error_px']:.3g} px, one count's "
           f"footprint {footprint:.3g} px, open loop {e['open_loop_true_image_error_px']:.3g} px")

@@ -15,14 +15,22 @@ from vservo.analysis.stability import setup
 from vservo.diagrams.handle import FusedRole
 from vservo.diagrams.kelly import MakeKellyDiagram
 from vservo.diagrams.loop_builder import state_embedding
-from vservo.diagrams.scenario import load_scenario
+from vservo.diagrams.puma import MakePumaCalibrationDiagram, RunCalibration
+from vservo.diagrams.puma_hybrid import MakeHybridDiagram, plan_hybrid_task
+from vservo.diagrams.scenario import apply_overrides, load_scenario
+from vservo.diagrams.scene import fault_plan
+from vservo.systems.ch_projection import ch_parameters_from_camera
 from vservo.systems.element import Element, Instant, Kernel, Port
+from vservo.systems.image_arrival import arrives_now
 from vservo.systems.loop import Loop
 
 EVERY_CAUSE = ["camera.distortion=[-0.2, 0.05, 0.001, -0.001, 0]", "camera.centroid_bias=true",
                "camera.feature_noise_px=0.3", "faults.encoder_noise_rad=1e-4",
                "timing.latency_steps=2", "faults.dropped_frame_rate=0.1"]
 """Every option of Kelly's loop that changes its elements, at once."""
+
+EXACT_CH = ["kinematic_error.encoder_count_scale=0", "camera.feature_noise_px=0"]
+"""What the continuous hybrid loop cannot have: encoder counts and pixel noise."""
 
 
 def both(overrides, duration):
@@ -122,8 +130,66 @@ def test_fast_and_reference_agree_with_latency_faults_and_every_cause(overrides)
     assert_same_log(*both(overrides, 2.5))
 
 
-def _random_elements(handle, rng):
-    """Put every element of a reference diagram at a random state; return its context."""
+def _kelly(overrides):
+    """(scenario, form -> handle) of kelly-circle with ``overrides``, analytic camera."""
+    scenario = load_scenario("kelly-circle", ["simulation.camera=analytic", *overrides])
+    return scenario, lambda form: MakeKellyDiagram(scenario, form=form)
+
+
+def _true_camera_task(scenario):
+    """CH's task planned with the true camera (no calibration run needed)."""
+    return plan_hybrid_task(scenario, ch_parameters_from_camera(scenario.camera))
+
+
+def _hybrid(overrides, camera="analytic"):
+    """(scenario, form -> handle) of puma-hybrid's steps 2-4 (every cause on by default)."""
+    scenario = load_scenario("puma-hybrid", [f"simulation.camera={camera}", *overrides])
+    task = _true_camera_task(scenario)
+    return scenario, lambda form: MakeHybridDiagram(scenario, task, form=form)
+
+
+def _calibration(overrides):
+    """(scenario, form -> handle) of puma-calibration's motion, analytic camera."""
+    scenario = load_scenario("puma-calibration", ["simulation.camera=analytic", *overrides])
+    return scenario, lambda form: MakePumaCalibrationDiagram(scenario, form=form)
+
+
+HYBRID_FAULTS = ["timing.latency_steps=2", "faults.dropped_frame_rate=0.2",
+                 "faults.latency_jitter_steps=2", "faults.occlusions=[[3.0, 3.4]]",
+                 "faults.garbage_frames=[{time_s: 4.0, kind: nan}]",
+                 "faults.encoder_noise_rad=1e-5", "faults.seed=3"]
+"""Every fault of the hybrid loop at once, with a latency (the jitter needs one)."""
+
+LOOPS = {"kelly held-feature": (_kelly, []),
+         "kelly held-velocity": (_kelly, ["controller.outer_loop=held-velocity",
+                                          "timing.latency_steps=2"]),
+         "kelly lens": (_kelly, EVERY_CAUSE[:2]),
+         "hybrid every cause": (_hybrid, []),
+         "hybrid latency and faults": (_hybrid, HYBRID_FAULTS),
+         "calibration": (_calibration, ["timing.latency_steps=1"])}
+"""The loops whose elements are checked one by one: how to build them, with what."""
+
+
+def _instants(scenario, handle) -> list[float]:
+    """Times to check the elements at: image instants and others; CH's after the switch
+    and at a recording instant."""
+    timing, faults = scenario.timing, fault_plan(scenario)
+    T_c, T_v, steps = timing.T_c, timing.T_v, timing.steps_per_image
+    times = [0.0, T_c, T_v, T_v + 2 * T_c, 3 * T_v + T_c]
+    times += [next(k for k in range(steps, 2 * steps)        # an image's arrival
+                   if arrives_now(k, steps, timing.latency_steps, faults)) * T_c]
+    if handle.task is not None:
+        times.append((round(handle.task.t_close / T_c) + 1) * T_c)
+    if handle.recorder is not None:
+        start, end = handle.plan.dwells[1]    # the recorder's window: its second half
+        first = timing.latency_steps + 1
+        k = int(np.ceil((0.5 * (start + end) / T_c - first) / steps))
+        times.append((first + k * steps) * T_c)
+    return times
+
+
+def _random_elements(handle, rng, t):
+    """Put every element of a reference diagram at a random state at time t; its context."""
     context = handle.CreateDefaultContext()
     x = get_state(context)
     plant = handle.context_of(handle.plant, context)
@@ -137,21 +203,20 @@ def _random_elements(handle, rng):
             now = np.asarray(block.state(own))
             block.set_state(own, now + rng.uniform(-0.1, 0.1, now.size) * (1 + abs(now)))
     assert get_state(context).size == x.size
+    context.SetTime(t)
     return context
 
 
-@pytest.mark.parametrize("overrides", [[], ["controller.outer_loop=held-velocity",
-                                            "timing.latency_steps=2"], EVERY_CAUSE[:2]],
-                         ids=["held-feature", "held-velocity", "lens"])
-def test_each_element_updates_and_outputs_as_its_kernel_at_random_states(overrides):
+@pytest.mark.parametrize("loop", list(LOOPS))
+def test_each_element_updates_and_outputs_as_its_kernel_at_random_states(loop):
     """Element by element: the reference block's update and outputs are its kernel's."""
-    scenario = load_scenario("kelly-circle", ["simulation.camera=analytic", *overrides])
-    handle = MakeKellyDiagram(scenario, form="reference")
+    make, overrides = LOOPS[loop]
+    scenario, build = make(overrides)
+    handle = build("reference")
     rng = np.random.default_rng(7)
-    for trial in range(5):
-        context = _random_elements(handle, rng)
-        context.SetTime(trial * scenario.timing.T_v + (trial % 2) * scenario.timing.T_c)
-        t = context.get_time()
+    sampled = set()
+    for t in _instants(scenario, handle):
+        context = _random_elements(handle, rng, t)
         instant = Instant(t=t, step=round(t / scenario.timing.T_c))
         for element in handle.loop.elements:
             block = handle.blocks[element.name]
@@ -167,28 +232,31 @@ def test_each_element_updates_and_outputs_as_its_kernel_at_random_states(overrid
                                               outputs[k], err_msg=f"{element.name}.{port.name}")
             if element.state:
                 update = block.EvalUniquePeriodicDiscreteUpdate(own).get_vector()
-                np.testing.assert_array_equal(update.CopyToVector(),
-                                              kernel.update(instant, x, u, scratch),
+                new = kernel.update(instant, x, u, scratch)
+                np.testing.assert_array_equal(update.CopyToVector(), new,
                                               err_msg=f"{element.name} update")
+                if not kernel.samples(instant.step):
+                    assert new is x, f"{element.name} changes where it does not sample"
+                elif new != x:
+                    sampled.add(element.name)
+    stateful = {e.name for e in handle.loop.elements if e.state}
+    assert sampled == stateful, f"never sampled at these instants: {stateful - sampled}"
 
 
-@pytest.mark.parametrize("overrides", [[], ["controller.outer_loop=held-velocity",
-                                            "timing.latency_steps=2"]],
-                         ids=["held-feature", "held-velocity"])
-def test_the_fused_step_is_every_element_stepped_at_random_states(overrides):
+@pytest.mark.parametrize("loop", [name for name in LOOPS if "lens" not in name])
+def test_the_fused_step_is_every_element_stepped_at_random_states(loop):
     """The fused block's update at a state = every reference element's update at it."""
-    scenario = load_scenario("kelly-circle", ["simulation.camera=analytic", *overrides])
-    reference = MakeKellyDiagram(scenario, form="reference")
-    fused = MakeKellyDiagram(scenario, form="fast")
+    make, overrides = LOOPS[loop]
+    scenario, build = make(overrides)
+    reference, fused = build("reference"), build("fast")
     assert fused.form == "fast" and isinstance(fused.inner_loop, FusedRole)
     loop, block = fused.loop, fused.fast_loop
     layout = loop.layout()
     rng = np.random.default_rng(11)
-    for trial in range(5):
-        context = _random_elements(reference, rng)
-        context.SetTime(trial * scenario.timing.T_v + scenario.timing.T_c * (trial % 3))
-        fused_context = fused.diagram.CreateDefaultContext()
-        fused_context.SetTime(context.get_time())
+    for t in _instants(scenario, reference):
+        context = _random_elements(reference, rng, t)
+        fused_context = fused.CreateDefaultContext()    # its noise seeded as the reference's
+        fused_context.SetTime(t)
         plant = reference.context_of(reference.plant, context)
         fused_plant = fused.context_of(fused.plant, fused_context)
         fused.plant.SetPositionsAndVelocities(
@@ -292,53 +360,83 @@ def test_fast_and_reference_agree_with_the_rendered_camera():
     assert_same_log(reference, fast)
 
 
-@pytest.fixture(scope="module")
-def hybrid_task():
-    """The default puma-hybrid (every cause of error on) and a task from its calibration."""
-    from vservo.diagrams.puma_hybrid import RunHybrid, plan_hybrid_task
-
-    scenario = load_scenario("puma-hybrid", ["simulation.camera=analytic"])
-    calibration = RunHybrid(scenario).calibration
-    return scenario, plan_hybrid_task(scenario, calibration.result.params)
+def assert_same_hybrid_run(overrides, camera="analytic", duration=None):
+    """The hybrid run's two forms: every logged signal within 1e-9 over the whole run."""
+    scenario, build = _hybrid(overrides, camera)
+    reference, fast = build("reference"), build("fast")
+    assert fast.form == "fast" and reference.form == "reference", fast.form_note
+    duration = duration or fast.task.t_end
+    a, b = vservo.simulate(reference, duration), vservo.simulate(fast, duration)
+    assert a.completed and b.completed, (a.stop_reason, b.stop_reason)
+    assert_same_log(a, b)
+    return a
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("overrides", [[], ["timing.latency_steps=3"]],
-                         ids=["every-cause", "latency"])
-def test_fast_and_reference_hybrid_runs_agree(hybrid_task, overrides):
-    from vservo.diagrams.puma_hybrid import MakeHybridDiagram
-
-    scenario, task = hybrid_task   # the task does not depend on the latency
-    scenario = load_scenario("puma-hybrid", ["simulation.camera=analytic", *overrides])
-    fast = MakeHybridDiagram(scenario, task)
-    reference = MakeHybridDiagram(scenario, task, form="reference")
-    assert fast.form == "fast" and reference.form == "reference"
-    a, b = vservo.simulate(reference, task.t_end), vservo.simulate(fast, task.t_end)
-    assert a.completed and b.completed, (a.stop_reason, b.stop_reason)
-    assert set(b.signals) == set(a.signals)
-    for key in a.signals:   # feature, feature_true, task (px) among them
-        np.testing.assert_allclose(b.signals[key], a.signals[key], rtol=0, atol=1e-9,
-                                   err_msg=key)
+@pytest.mark.parametrize("overrides", [[], ["timing.latency_steps=3"], HYBRID_FAULTS],
+                         ids=["every-cause", "latency", "faults"])
+def test_fast_and_reference_hybrid_runs_agree(overrides):
+    """Every cause on (encoder counts, pixel noise, lens, silhouette, a PUMA as built)."""
+    log = assert_same_hybrid_run(overrides)
+    if overrides is HYBRID_FAULTS:
+        assert log.control["visible"].min() == 0.0, "images were lost"
 
 
-@pytest.mark.parametrize("overrides, options, why", [
-    (["faults.dropped_frame_rate=0.1"], {}, "no faults"),
-    ([], {"phases": False}, "whole sequence")], ids=["faults", "no-phases"])
-def test_the_hybrid_reference_form_stands_in_and_says_why(hybrid_task, overrides, options,
-                                                           why):
-    from vservo.diagrams.puma_hybrid import MakeHybridDiagram
-
-    scenario, task = hybrid_task
-    if overrides:
-        scenario = load_scenario("puma-hybrid", ["simulation.camera=analytic", *overrides])
-    handle = MakeHybridDiagram(scenario, task, **options)
-    assert handle.form == "reference" and why in handle.form_note
+@pytest.mark.slow
+@pytest.mark.rendering
+def test_fast_and_reference_hybrid_runs_agree_with_the_rendered_camera():
+    """The marker rendered and extracted, a dark frame among the images: 3 s of the run."""
+    log = assert_same_hybrid_run(["faults.garbage_frames=[{time_s: 1.0, kind: dark}]"],
+                                 camera="rendered", duration=3.0)
+    assert log.control["visible"].min() == 0.0, "the dark frame is lost in both"
 
 
-def test_hybrid_fast_form_converts_to_autodiff(hybrid_task):
-    from vservo.diagrams.puma_hybrid_fast import MakeFastHybridDiagram
+@pytest.mark.slow
+def test_fast_and_reference_calibration_runs_agree():
+    scenario = load_scenario("puma-calibration", ["simulation.camera=analytic",
+                                                  "calibration.noise_px=0.3",
+                                                  "timing.latency_steps=1"])
+    runs = {form: RunCalibration(apply_overrides(scenario, [f"simulation.form={form}"]))
+            for form in ("reference", "fast")}
+    assert runs["fast"].handle.form == "fast"
+    assert_same_log(runs["reference"].log, runs["fast"].log)
+    for got, want in zip(runs["fast"].points, runs["reference"].points, strict=True):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
 
-    _, task = hybrid_task      # pixel noise off: Drake's RandomSource is double only
-    quiet = load_scenario("puma-hybrid", ["simulation.camera=analytic",
-                                          "camera.feature_noise_px=0"])
-    assert advance_in_autodiff(MakeFastHybridDiagram(quiet, task)) == pytest.approx(0.01)
+
+def test_the_hybrid_loop_runs_fused_but_for_its_one_rule():
+    """Faults, latency, the rendered camera, the loop alone run fused; the continuous
+    loop and a user's block with a state of its own run as the reference, saying why."""
+    scenario, build = _hybrid(HYBRID_FAULTS)
+    assert build("fast").form == "fast"
+    rendered = load_scenario("puma-hybrid", ["simulation.camera=rendered"])
+    task = _true_camera_task(rendered)
+    for handle in (MakeHybridDiagram(rendered, task, form="fast"),
+                   MakeHybridDiagram(scenario, task, phases=False, form="fast")):
+        assert handle.form == "fast", handle.form_note
+    exact = load_scenario("puma-hybrid", [*EXACT_CH, "simulation.camera=analytic"])
+    continuous = MakeHybridDiagram(exact, _true_camera_task(exact), sampling="continuous",
+                                   form="fast")
+    assert continuous.form == "reference" and "continuous" in continuous.form_note
+    assert continuous.form_note == "reference form: " + continuous.loop.fused_refusal()
+
+
+def test_hybrid_fast_form_converts_to_autodiff():
+    quiet = load_scenario("puma-hybrid", ["simulation.camera=analytic",  # Drake's
+                                          "camera.feature_noise_px=0"])   # RandomSource:
+    fast = MakeHybridDiagram(quiet, _true_camera_task(quiet), form="fast")  # double only
+    assert fast.form == "fast" and advance_in_autodiff(fast) == pytest.approx(0.01)
+
+
+def test_both_hybrid_forms_have_the_same_roles_and_columns():
+    _, build = _hybrid([])
+    reference, fused = build("reference"), build("fast")
+    assert set(reference.blocks) == set(fused.blocks)
+    assert reference.outputs == fused.outputs
+    for role in ("inner_loop", "outer_loop", "truth", "target_source", "guard",
+                 "phase_switch", "plan_source"):
+        ref, fast = getattr(reference, role), getattr(fused, role)
+        assert ref.get_name() == fast.get_name(), role
+        assert "inside the fused block" in str(fast)
+    for hold in ("encoders", "vision", "image_state", "plan", "phase"):
+        assert getattr(fused.holds, hold) is not None, hold

@@ -56,8 +56,9 @@ def test_the_analytic_camera_sees_only_inside_the_image_and_in_front():
     context = camera.CreateDefaultContext()
 
     def seen(q):
-        camera.state_input.FixValue(context, np.concatenate([np.radians(q), [0.0, 0.0]]))
-        return camera.visible_output.Eval(context)[0], camera.feature_output.Eval(context)
+        camera.GetInputPort("state").FixValue(context, np.concatenate([np.radians(q), [0.0, 0.0]]))
+        return (camera.GetOutputPort("visible").Eval(context)[0],
+                camera.GetOutputPort("feature").Eval(context))
 
     visible, feature = seen(scenario.robot.q0_deg)
     assert visible == 1.0
@@ -69,9 +70,9 @@ def test_the_analytic_camera_sees_only_inside_the_image_and_in_front():
                                             "camera.look_at=[0.56673, -0.64652, -1.0]"])
     camera = analytic_camera(behind)
     context = camera.CreateDefaultContext()
-    camera.state_input.FixValue(context, np.concatenate([np.radians(behind.robot.q0_deg),
-                                                         [0.0, 0.0]]))
-    assert camera.visible_output.Eval(context)[0] == 0.0
+    camera.GetInputPort("state").FixValue(
+        context, np.concatenate([np.radians(behind.robot.q0_deg), [0.0, 0.0]]))
+    assert camera.GetOutputPort("visible").Eval(context)[0] == 0.0
 
 
 @pytest.mark.slow

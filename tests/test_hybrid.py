@@ -5,6 +5,8 @@ import re
 import numpy as np
 import pytest
 import scipy.linalg
+from pydrake.autodiffutils import AutoDiffXd, ExtractValue
+from pydrake.systems.primitives import TrajectorySource
 
 from vservo.analysis.budget import CAUSES
 from vservo.diagrams.puma import puma_controller_model
@@ -20,7 +22,12 @@ from vservo.systems.ch_projection import (
     ch_parameters_from_camera,
     perturb_ch_parameters,
 )
-from vservo.systems.hybrid_control import HybridLaw, HybridOuterLoop, damped_least_squares
+from vservo.systems.element import Instant
+from vservo.systems.element_system import ElementSystem
+from vservo.systems.hybrid_control import HybridLaw, damped_least_squares, hybrid_law_element
+from vservo.systems.motion_plan import plan_element
+from vservo.systems.phase_switch import phase_element, switch_element
+from vservo.systems.ray_reference import ray_reference, ray_reference_element
 
 EXACT_MODELS = [o for cause in CAUSES for o in cause.off]
 """Every cause of error off (CH §4's three reasons and the deliberate ones)."""
@@ -120,9 +127,22 @@ def test_damped_least_squares_is_exact_away_from_singularities():
 def test_hybrid_loop_converts_to_autodiff():
     s = load_scenario("puma-hybrid")
     truth = ch_parameters_from_camera(s.camera)
-    law = HybridOuterLoop(HybridLaw(puma_controller_model(s), "tool", truth, 4.0, 4.0,
-                                    np.eye(3), 0.02))
-    assert law.ToAutoDiffXd().num_output_ports() == 2
+    law = ElementSystem(hybrid_law_element(HybridLaw(puma_controller_model(s), "tool", truth,
+                                                     4.0, 4.0, np.eye(3), 0.02)), 0.0025)
+    ad = law.ToAutoDiffXd()
+    inputs = {"feature": [300.0, 200.0], "target": [310.0, 190.0, 1.6, *[0.0] * 6],
+              "state": [*np.radians(s.robot.q0_deg), *[0.01] * 6]}
+    values = []
+    for system in (law, ad):
+        context = system.CreateDefaultContext()
+        for name, value in inputs.items():
+            system.GetInputPort(name).FixValue(context, np.array(value, dtype=float)
+                                               if system is law else
+                                               [AutoDiffXd(v) for v in value])
+        values.append([ExtractValue(system.GetOutputPort(p).Eval(context)).ravel()
+                       for p in ("desired", "task")])
+    for a, b in zip(*values, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
 @pytest.mark.slow
@@ -135,3 +155,40 @@ def test_run_json_keys(vservo_json, tmp_path):
     assert data["final_error_px"] <= load_scenario("puma-hybrid").hybrid.tolerance_px
     for name in ("log.npz", "calibration.json", "errors.png", "image_path.png", "path_3d.png"):
         assert (tmp_path / name).is_file()
+
+
+def test_the_joint_plan_is_drakes_trajectory_source_at_and_between_the_instants():
+    """Tabulated at the control instants; elsewhere, and past the plan, the same values."""
+    s = load_scenario("puma-hybrid")
+    task = plan_hybrid_task(s, ch_parameters_from_camera(s.camera))
+    T_c = s.timing.T_c
+    kernel = plan_element(task.plan, T_c).kernel(float)
+    source = TrajectorySource(task.plan.trajectory.derivative(1), output_derivative_order=1)
+    context = source.CreateDefaultContext()
+    for t in [*(k * T_c for k in range(0, 1200, 7)), 0.3337, task.plan.duration,
+              task.plan.duration + 1e-9, 5.0]:
+        context.SetTime(t)
+        expected = source.get_output_port().Eval(context)
+        got = kernel.output(Instant(t=t, step=round(t / T_c)), [], [], [])[0]
+        np.testing.assert_array_equal(got, expected, err_msg=f"t = {t}")
+
+
+def test_the_phase_switches_at_its_time_and_the_switch_follows_it():
+    phase = phase_element(2.5).kernel(float)
+    values = [phase.output(Instant(t=t, step=0), [], [], [])[0][0]
+              for t in (0.0, np.nextafter(2.5, 0.0), 2.5, 9.0)]
+    assert values == [0.0, 0.0, 1.0, 1.0]
+    switch = switch_element(2).kernel(float)
+    for value, expected in ((0.0, [1.0, 2.0]), (1.0, [3.0, 4.0])):
+        out = switch.output(Instant(t=0.0, step=0), [], [[1.0, 2.0], [3.0, 4.0], [value]], [])
+        assert out == [expected]
+
+
+def test_the_ray_reference_element_is_the_reference_at_once_and_row_by_row():
+    args = ((300.0, 200.0), 1.6, 0.25, 5.5, 6.0)
+    kernel = ray_reference_element(*args).kernel(float)
+    times = np.linspace(0.0, 14.0, 57)
+    rows = kernel.output_rows(times, [], [])[0]
+    for t, row in zip(times, rows, strict=True):
+        np.testing.assert_array_equal(row, ray_reference(t, *args))
+        np.testing.assert_array_equal(kernel.output(Instant(t=t, step=0), [], [], [])[0], row)

@@ -22,17 +22,18 @@ from vservo.diagrams.kelly import (
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import apply_overrides, load_scenario
 from vservo.diagrams.scene import robot_parameters
+from vservo.systems.element_system import ElementSystem
 from vservo.systems.friction import add_coulomb_friction, smooth_coulomb_torque
-from vservo.systems.inner_loop import VelocityInnerLoop
-from vservo.systems.kelly_outer_loop import KellyOuterLoop, kelly_outer_law
+from vservo.systems.inner_loop import inner_loop_element
+from vservo.systems.kelly_outer_loop import kelly_law_element, kelly_outer_law
 from vservo.systems.planar_kinematics import planar_jacobian, planar_jacobian_dot
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.robots import add_robot, load_parameters
 from vservo.systems.target import (
     CircleTarget,
-    TargetGenerator,
     expression_target,
     parse_time_expression,
+    target_element,
 )
 
 
@@ -115,20 +116,22 @@ def test_outer_law_gives_the_commanded_image_velocity():
 def test_systems_convert_to_autodiff():
     s = load_scenario("kelly-static")
     model = RobotModel.build(robot_parameters(s))
-    systems = [VelocityInnerLoop(model, [1600, 1600], [100, 100], 0.0025),
-               VelocityInnerLoop(model, [1600, 1600], [100, 100], 0.0),
-               KellyOuterLoop(controller_camera(s), [.45, .45], [120, 120], [.04, .04], "tanh"),
-               TargetGenerator(CircleTarget([220, 220], 55))]
+    elements = [inner_loop_element(model, [1600, 1600], [100, 100], 0.0025),
+                inner_loop_element(model, [1600, 1600], [100, 100], 0.0025, continuous=True),
+                kelly_law_element(controller_camera(s), [.45, .45], [120, 120], [.04, .04],
+                                  "tanh"),
+                target_element(CircleTarget([220, 220], 55))]
+    systems = [ElementSystem(element, 0.0025) for element in elements]
     for system in systems:
         ad = system.ToAutoDiffXd()
         assert ad.num_output_ports() == system.num_output_ports()
     outer = systems[2].ToAutoDiffXd()
     context = outer.CreateDefaultContext()
     x = InitializeAutoDiff(np.array([0.17, 1.22, 0.0, 0.0])).flatten()
-    outer.state_input.FixValue(context, x)
-    outer.feature_input.FixValue(context, [AutoDiffXd(230.0)] * 2)
-    outer.target_input.FixValue(context, [AutoDiffXd(220.0)] * 6)
-    qdot_d = outer.desired_output.Eval(context)[:2]
+    outer.GetInputPort("state").FixValue(context, x)
+    outer.GetInputPort("feature").FixValue(context, [AutoDiffXd(230.0)] * 2)
+    outer.GetInputPort("target").FixValue(context, [AutoDiffXd(220.0)] * 6)
+    qdot_d = outer.GetOutputPort("desired").Eval(context)[:2]
     assert np.all(np.isfinite(ExtractValue(qdot_d))) and ExtractGradient(qdot_d).shape == (2, 4)
 
 

@@ -17,7 +17,7 @@ PAPER_BLOCKS = {"kelly": {"plant", "inner_loop", "outer_loop", "target", "analyt
                           "encoders", "command_guard"},
                 "puma-calibration": {"plant", "inner_loop", "joint_plan", "analytic_camera",
                                      "encoders", "calibration_recorder"},
-                "puma-hybrid": {"plant", "inner_loop", "hybrid_loop", "reference",
+                "puma-hybrid": {"plant", "inner_loop", "outer_loop", "target",
                                 "analytic_camera", "encoders", "phase_switch", "joint_plan"}}
 """The blocks of each scheme's diagram in the papers (Kelly Fig. 1; CH §3-5)."""
 

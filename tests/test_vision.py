@@ -17,6 +17,7 @@ from vservo.diagrams.scenario import apply_overrides, load_scenario
 from vservo.diagrams.scene import (
     analytic_camera,
     kelly_camera_parameters,
+    marker_image,
     marker_search,
     true_robot_model,
 )
@@ -29,7 +30,8 @@ from vservo.systems.ch_projection import (
     ch_parameters_from_camera,
     ch_project,
 )
-from vservo.systems.feature_extractor import FeatureExtractor
+from vservo.systems.element_system import ElementSystem
+from vservo.systems.feature_extractor import extractor_element
 from vservo.systems.kelly_camera import kelly_image_jacobian, kelly_project
 from vservo.systems.lens_distortion import CCD_16MM
 from vservo.systems.planar_kinematics import (
@@ -171,8 +173,8 @@ def test_analytic_camera_converts_to_autodiff(kelly):
     for system, x in ((camera, np.r_[q, 0, 0]),
                       (ad, InitializeAutoDiff(np.r_[q, 0.0, 0.0]).flatten())):
         context = system.CreateDefaultContext()
-        system.state_input.FixValue(context, x)
-        feature = system.feature_output.Eval(context)
+        system.GetInputPort("state").FixValue(context, x)
+        feature = system.GetOutputPort("feature").Eval(context)
         values = ExtractValue(feature).flatten() if system is ad else feature
         np.testing.assert_allclose(values, [262.0, 81.0], atol=1e-9)
     grad = ExtractGradient(feature)[:, :2]
@@ -260,27 +262,24 @@ def test_rendered_feature_matches_the_analytic_projection(scene, engine, kelly, 
     print(f"{scene} {engine}: {len(errors)} views, RMS {rms:.3f} px, worst {worst:.3f} px")
     assert rms <= 0.25 and worst <= 0.75
     if scene == "puma-lens":
-        pinhole = analytic_camera(puma)
-        context = pinhole.CreateDefaultContext()
-        moved = []
-        for q, analytic in zip(configurations, seen, strict=True):
-            pinhole.state_input.FixValue(context, np.concatenate([q, np.zeros_like(q)]))
-            moved.append(np.linalg.norm(analytic - pinhole.feature_output.Eval(context)))
+        pinhole = marker_image(puma)
+        moved = [np.linalg.norm(analytic - pinhole(q))
+                 for q, analytic in zip(configurations, seen, strict=True)]
         assert math.sqrt(np.mean(np.square(moved))) > 4 * rms, "the lens moved the features"
 
 
 def run_extractor(images, search, initial=(100.0, 100.0)):
-    extractor = FeatureExtractor(0.05, 1, search, initial)
+    extractor = ElementSystem(extractor_element(0.05, 1, search, initial), 0.05)
     context = extractor.CreateDefaultContext()
     states = []
     for image in images:
         frame = ImageRgba8U(image.shape[1], image.shape[0])
         frame.mutable_data[:] = image
-        extractor.image_input.FixValue(context, frame)
+        extractor.GetInputPort("color_image").FixValue(context, frame)
         update = extractor.EvalUniquePeriodicDiscreteUpdate(context)
         context.SetDiscreteState(update.get_vector().get_value())
-        states.append((extractor.feature_output.Eval(context).copy(),
-                       extractor.visible_output.Eval(context)[0]))
+        states.append((extractor.GetOutputPort("feature").Eval(context).copy(),
+                       extractor.GetOutputPort("visible").Eval(context)[0]))
     return states
 
 
