@@ -163,8 +163,9 @@ class ServoDiagram:
     fast_loop: object = None
     """The fused form's block, or None."""
     derive: object = None
-    """The fused form: ``derive(logged)`` turns the logs of its exported ports into the
-    reference diagram's columns (the module docstring's table)."""
+    """The fused form: ``derive(logged, names=None)`` turns the logs of its exported ports
+    into the reference diagram's columns (the module docstring's table; only ``names``
+    when given)."""
     visualizer: object = None
     """The MeshcatVisualizer showing the scene, or None."""
     image_recorder: object = None
@@ -256,7 +257,7 @@ class ServoDiagram:
             return {name: self.diagram.GetOutputPort(name).Eval(own) for name in names}
         row = {port: self.diagram.GetOutputPort(port).Eval(own)[np.newaxis, :]
                for port in self.ports}
-        derived = self.derive({"time": np.array([own.get_time()]), **row})
+        derived = self.derive({"time": np.array([own.get_time()]), **row}, names)
         return {name: derived[name][0] for name in names}
 
     @property

@@ -112,7 +112,7 @@ def _require(needed: dict, given: dict, what: str) -> None:
         raise ValueError(f"the loop needs the {what}(s) {', '.join(missing)}")
 
 
-def loop_columns(loop: Loop, raw: dict) -> dict:
+def loop_columns(loop: Loop, raw: dict, names=None) -> dict:
     """The reference diagram's exported signals, from the fused form's logged ports.
 
     Parameters
@@ -121,6 +121,8 @@ def loop_columns(loop: Loop, raw: dict) -> dict:
         The loop the fused block ran.
     raw : dict
         ``time`` and the logs of :func:`fused_raw_ports` (rows are samples).
+    names : collection of str, optional
+        Only these signals (all of them by default).
 
     Kept signals are read from the logged state; the others (which read the robot, the
     time or a loop input) are computed at each logged sample from the logged state,
@@ -130,19 +132,20 @@ def loop_columns(loop: Loop, raw: dict) -> dict:
     time, x = raw["time"], raw["controller_state"]
     layout = loop.layout()
     out = {"time": time}
-    for name, source in loop.exports.items():
+    exports = {name: source for name, source in loop.exports.items()
+               if names is None or name in names}
+    for name, source in exports.items():
         if source.kind != "element":
             out[name] = raw[f"{source.kind}_{source.name}"]
-    for name, source in loop.exports.items():
+    for name, source in exports.items():
         if f"kept.{source}" in layout:
             out[name] = x[:, layout[f"kept.{source}"]]
-    evaluated = [(n, s) for n, s in loop.evaluated() if s.kind == "element"]
+    evaluated = [(n, s) for n, s in loop.evaluated() if s.kind == "element" and n in exports]
     program = loop.program(float) if evaluated else None
-    scratch = (program.scratch_by_element([m.context.Clone() for m in program.models])
-               if evaluated else [])
-    by_rows = []
+    scratch = program.offline_scratch if evaluated else []
+    by_rows, at_once = [], {}
     for name, source in evaluated:
-        rows = _rows_at_once(loop, program, source, raw, scratch)
+        rows = _rows_at_once(loop, program, source, raw, scratch, at_once)
         if rows is None:
             by_rows.append((name, source))
         else:
@@ -164,18 +167,22 @@ def loop_columns(loop: Loop, raw: dict) -> dict:
     return out
 
 
-def _rows_at_once(loop: Loop, program: LoopProgram, source, raw: dict, scratch):
+def _rows_at_once(loop: Loop, program: LoopProgram, source, raw: dict, scratch,
+                  at_once: dict):
     """A stateless element's output over every logged row at once, or None.
 
     For an element that reads only the robot and the loop's inputs, when its kernel
-    vectorises (:meth:`Kernel.output_rows`).
+    vectorises (:meth:`Kernel.output_rows`); ``at_once`` keeps each element's outputs
+    for its other ports.
     """
     i = loop.index[source.name]
     element = loop.elements[i]
     if element.state or any(s.kind == "element" for s in loop.sources[i]):
         return None
-    u_rows = [raw[f"{s.kind}_{s.name}"] for s in loop.sources[i]]
-    outputs = program.kernels[i].output_rows(raw["time"], u_rows, scratch[i])
+    if i not in at_once:
+        u_rows = [raw[f"{s.kind}_{s.name}"] for s in loop.sources[i]]
+        at_once[i] = program.kernels[i].output_rows(raw["time"], u_rows, scratch[i])
+    outputs = at_once[i]
     if outputs is None:
         return None
     return np.asarray(outputs[[p.name for p in element.outputs].index(source.port)], float)

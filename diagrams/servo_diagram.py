@@ -91,7 +91,8 @@ def MakeLoopDiagram(scenario, loop: Loop, *, form: str, camera: str, sampling: s
         discretisation=discretisation, plant=plant, scene_graph=scene.scene_graph,
         params=robot_parameters(scenario), blocks=blocks, loop=loop, sensor=scene.sensor,
         form=form, form_note=note, fast_loop=block,
-        derive=None if block is None else (lambda raw: loop_columns(loop, raw)),
+        derive=None if block is None else (
+            lambda raw, names=None: loop_columns(loop, raw, names)),
         visualizer=scene.visualizer, image_recorder=scene.recorder, renderer=scene.renderer,
         **handle)
 

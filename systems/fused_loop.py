@@ -15,7 +15,7 @@ reference diagram's state follows from the element list too.
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from vservo.systems.element import Instant
@@ -59,7 +59,12 @@ def FusedLoop_(T):
                                 "(an image)")
             self.loop = loop
             self._program = program = loop.program(T)
-            self._scratch = [m.DeclareScratchContext(self) for m in program.models]
+            self._scratch = self.DeclareCacheEntry(   # the models' contexts, by element
+                "scratch contexts", ValueProducer(
+                    allocate=lambda: AbstractValue.Make(program.scratch_by_element(
+                        [m.context.Clone() for m in program.models])),
+                    calc=lambda context, value: None),
+                prerequisites_of_calc={self.nothing_ticket()})
             self._plant = {name: self.DeclareVectorInputPort(f"plant_{name}", size)
                            for name, size in loop.plant.items()}
             self._inputs = {}
@@ -110,8 +115,8 @@ def FusedLoop_(T):
             """Compute the kept signals and the actuation from the elements' states."""
             x = context.get_discrete_state(self._x).CopyToVector()
             program = self._program
-            scratch = program.scratch_by_element([e.Eval(context) for e in self._scratch])
-            kept, actuation = program.kept_from(list(x[:program.size]), scratch)
+            kept, actuation = program.kept_from(list(x[:program.size]),
+                                                self._scratch.Eval(context))
             x[program.size:] = kept
             context.SetDiscreteState(self._x, x)
             context.SetDiscreteState(self._u, actuation)
@@ -122,11 +127,12 @@ def FusedLoop_(T):
             instant = Instant(t=t, step=0 if first else control_step(t, self.loop.T_c),
                               first=first)
             x = context.get_discrete_state(self._x).CopyToVector().tolist()
-            plant = {name: port.Eval(context).tolist() for name, port in self._plant.items()}
+            plant = {name: self._plant[name].Eval(context).tolist()
+                     for name in program.plant_read}
             inputs = {name: (port.Eval(context).tolist() if self.loop.inputs[name]
                              else lambda port=port: port.Eval(context))   # read when needed
                       for name, port in self._inputs.items()}
-            scratch = program.scratch_by_element([e.Eval(context) for e in self._scratch])
+            scratch = self._scratch.Eval(context)
             if first:
                 x, actuation = program.start(instant, program.states(x), plant, inputs, scratch)
             else:

@@ -33,7 +33,6 @@ __all__ = [
     "damped_least_squares",
     "hybrid_jacobian_rate",
     "HybridLaw",
-    "measured_task",
     "hybrid_command",
     "hybrid_law_element",
 ]
@@ -52,7 +51,8 @@ def damped_least_squares(J, damping: float, threshold: float = 0.05):
     sigma_min of J is below ``threshold``, else 0 (the exact inverse). Joint velocities
     are this matrix times a spatial velocity.
     """
-    values = np.array([[to_float(x) for x in row] for row in J])
+    values = (np.array([[to_float(x) for x in row] for row in J]) if J.dtype == object
+              else J)
     sigma_min = np.linalg.svd(values, compute_uv=False)[-1]
     mu2 = damping**2 * (1.0 - (sigma_min / threshold) ** 2) if sigma_min < threshold else 0.0
     return J.T @ inv(J @ J.T + mu2 * np.eye(J.shape[0]))
@@ -86,16 +86,6 @@ class HybridLaw:
     """Largest damping of the damped least-squares solution."""
 
 
-def measured_task(law: HybridLaw, model: RobotModel, plant_context, q, feature):
-    """Measured s = [I, J, d_I]: vision for I, J; encoders for d_I (CH eq. 14).
-
-    ``model`` is ``law.model`` in the scalar type of ``q`` and ``plant_context`` its
-    context.
-    """
-    P = model.position(q, law.frame, context=plant_context)
-    return np.array([feature[0], feature[1], P @ law.camera.a - law.camera.C_a])
-
-
 def hybrid_command(law: HybridLaw, model: RobotModel, plant_context, x, reference, feature):
     """[qdot_d, qddot_d] of CH eq. 16-18, and the measured s = [I, J, d_I] it acted on.
 
@@ -115,21 +105,21 @@ def hybrid_command(law: HybridLaw, model: RobotModel, plant_context, x, referenc
     Returns
     -------
     (array, array)
-        [qdot_d, qddot_d] and s (:func:`measured_task`).
+        [qdot_d, qddot_d], and s = [I, J, d_I]: vision for I, J, the encoders for d_I
+        (CH eq. 14).
 
     """
     camera, gain, k_R = law.camera, law.gain, law.orientation_gain
-    n, frame = len(x) // 2, law.frame
-    q, qdot = x[:n], x[n:]
-    s = measured_task(law, model, plant_context, q, feature)
+    n = len(x) // 2
+    X, J_G, bias = model.frame_motion(x[:n], x[n:], law.frame, context=plant_context)
+    s = np.array([feature[0], feature[1], X.translation() @ camera.a - camera.C_a])
+    qdot = x[n:]
     e = reference[:3] - s
     J_CH = ch_hybrid_jacobian(s[0], s[1], s[2], camera)                  # CH eq. 18
     J_CH_inv = inv(J_CH)
     w_task = reference[3:6] + gain * e
     v = J_CH_inv @ w_task                                   # CH eq. 16-18, resolved rate
-    R = model.pose(q, frame, context=plant_context).rotation().matrix()
-    w = k_R * orientation_error(law.R_ref, R)
-    J_G = model.spatial_jacobian(q, frame, context=plant_context)
+    w = k_R * orientation_error(law.R_ref, X.rotation().matrix())
     J_G_inv = damped_least_squares(J_G, law.damping)
     qdot_d = J_G_inv @ np.concatenate([w, v])
     V_now = J_G @ qdot                                      # [w; p_dot] of the tool
@@ -139,7 +129,6 @@ def hybrid_command(law: HybridLaw, model: RobotModel, plant_context, x, referenc
     v_dot = J_CH_inv @ (reference[6:9] + gain * e_dot) - J_CH_inv @ (
         J_CH_dot @ (J_CH_inv @ w_task))
     w_dot = -k_R * V_now[:3]
-    bias = model.spatial_bias(q, qdot, frame, context=plant_context)
     qddot_d = J_G_inv @ (np.concatenate([w_dot, v_dot]) - bias)
     return np.concatenate([qdot_d, qddot_d]), s
 

@@ -19,6 +19,7 @@ then the kept signals are computed from the fresh state.
 """
 
 import dataclasses as dc
+import functools
 
 from vservo.systems.element import Element, Instant, Port
 from vservo.systems.system_element import has_state
@@ -263,12 +264,21 @@ class LoopProgram:
         self._direct = [tuple(p.name in e.direct for p in e.inputs) for e in loop.elements]
         self._discrete = [i for i in loop.order if loop.elements[i].state
                           and loop.elements[i].rate == "discrete"]
+        self.plant_read = [name for name in loop.plant
+                           if any(s.kind == "plant" and s.name == name
+                                  for row in loop.sources for s in row)]
+        """The robot's ports the elements read (an exported one is logged, not read)."""
         self.update = self._compile()
 
     @property
     def models(self) -> list:
         """Every kernel's RobotModels, in order (one scratch context each)."""
         return [m for k in self.kernels for m in k.models]
+
+    @functools.cached_property
+    def offline_scratch(self) -> list[list]:
+        """Scratch contexts by element, for evaluating outside a block (a log's rows)."""
+        return self.scratch_by_element([m.context.Clone() for m in self.models])
 
     def scratch_by_element(self, scratch: list) -> list[list]:
         """Split the scratch contexts of :attr:`models` by element."""
@@ -351,7 +361,7 @@ class LoopProgram:
             lines.append(f"k{j} = x[{start}:{start + size}]")
             known[source] = f"k{j}"
             start += size
-        for name in loop.plant:
+        for name in self.plant_read:
             lines.append(f"p_{name} = plant[{name!r}]")
         for name in loop.inputs:
             lines.append(f"i_{name} = inputs[{name!r}]")

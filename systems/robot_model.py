@@ -39,6 +39,7 @@ class RobotModel:
         """Whether the model is its parameter set's, without kinematic errors."""
         self._frames = {}
         self._no_forces = MultibodyForces_[T](plant)
+        self._offset = bool(np.any(self.joint_offsets))
         self.n = plant.num_positions()
 
     @staticmethod
@@ -111,7 +112,8 @@ class RobotModel:
     def set_state(self, q, v=None, *, context=None):
         """Set the configuration to q (+ encoder offsets) and velocity to v; return the context."""
         context = self.context if context is None else context
-        q = np.asarray(q) + self.joint_offsets
+        if self._offset:
+            q = np.asarray(q) + self.joint_offsets
         if v is None:
             self.plant.SetPositions(context, q)
         else:
@@ -153,11 +155,18 @@ class RobotModel:
             self.set_state(q, context=context), JacobianWrtVariable.kV, self.frame(frame),
             np.zeros(3), world, world)
 
-    def spatial_bias(self, q, v, frame: str, *, context=None):
-        """Bias spatial acceleration Jdot(q, v) v of ``frame`` in the world (6,)."""
-        world = self.plant.world_frame()
-        bias = self.plant.CalcBiasSpatialAcceleration(
-            self.set_state(q, v, context=context), JacobianWrtVariable.kV, self.frame(frame),
-            np.zeros(3), world, world)
-        return np.concatenate([bias.rotational(), bias.translational()])
+    def frame_motion(self, q, v, frame: str, *, context=None):
+        """Pose, spatial-velocity Jacobian and bias acceleration of ``frame``, at once.
+
+        The world pose (RigidTransform), [w; v]'s Jacobian (6 x n) and Jdot(q, v) v
+        (6,), from one setting of the state.
+        """
+        context = self.set_state(q, v, context=context)
+        world, F = self.plant.world_frame(), self.frame(frame)
+        J = self.plant.CalcJacobianSpatialVelocity(context, JacobianWrtVariable.kV, F,
+                                                   np.zeros(3), world, world)
+        bias = self.plant.CalcBiasSpatialAcceleration(context, JacobianWrtVariable.kV, F,
+                                                      np.zeros(3), world, world)
+        return (F.CalcPoseInWorld(context), J,
+                np.concatenate([bias.rotational(), bias.translational()]))
 
