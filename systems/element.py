@@ -46,9 +46,8 @@ class Port:
     """For an abstract port, a model value (e.g. ``ImageRgba8U()``)."""
 
 
-@dc.dataclass(frozen=True)
-class Instant:
-    """When an element is updated: a control instant t = step T_c."""
+class Instant(typing.NamedTuple):
+    """When an element is updated: a control instant t = step T_c (a tuple: made often)."""
 
     t: float
     """Time (s), as a float."""

@@ -77,6 +77,8 @@ def FusedLoop_(T):
             initial = [v for e in loop.elements for v in e.default_state]
             initial += [0.0] * (self._size - len(initial))
             self._x = self.DeclareDiscreteState(BasicVector_[T](np.array(initial)))
+            self._read_x = ((lambda vector: vector.get_value().tolist()) if T is float
+                            else (lambda vector: vector.CopyToVector().tolist()))
             self._u = self.DeclareDiscreteState(BasicVector_[T](np.zeros(actuation)))
             self.DeclarePeriodicDiscreteUpdateEvent(loop.T_c, 0.0, self._update)
             self.DeclareInitializationDiscreteUpdateEvent(self._start)
@@ -123,10 +125,9 @@ def FusedLoop_(T):
 
         def _run(self, context, discrete_state, first: bool) -> None:
             program = self._program
-            t = to_float(context.get_time())
-            instant = Instant(t=t, step=0 if first else control_step(t, self.loop.T_c),
-                              first=first)
-            x = context.get_discrete_state(self._x).CopyToVector().tolist()
+            t = context.get_time() if T is float else to_float(context.get_time())
+            instant = Instant(t, 0 if first else control_step(t, self.loop.T_c), first)
+            x = self._read_x(context.get_discrete_state(self._x))
             plant = {name: self._plant[name].Eval(context).tolist()
                      for name in program.plant_read}
             inputs = {name: (port.Eval(context).tolist() if self.loop.inputs[name]

@@ -117,7 +117,7 @@ class RobotModel:
         if v is None:
             self.plant.SetPositions(context, q)
         else:
-            self.plant.SetPositionsAndVelocities(context, np.concatenate([q, v]))
+            self.plant.SetPositionsAndVelocities(context, [*q, *v])
         return context
 
     def mass_matrix(self, q, *, context=None):
