@@ -13,7 +13,12 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from vservo.diagrams.handle import Equilibrium
-from vservo.diagrams.kelly import kelly_controller_model
+from vservo.diagrams.kelly import (
+    controller_pinhole,
+    kelly_controller_model,
+    law_posture,
+    paper_setting,
+)
 from vservo.diagrams.puma import puma_controller_model
 from vservo.diagrams.puma_hybrid import HybridTask
 from vservo.diagrams.scenario_types import KellyScenario, PumaHybridScenario
@@ -24,6 +29,7 @@ from vservo.diagrams.scene import (
     true_robot_model,
 )
 from vservo.systems.hybrid_control import orientation_error
+from vservo.systems.image_jacobian import image_jacobian
 from vservo.systems.kelly_camera import kelly_scale_matrix
 from vservo.systems.robot_model import RobotModel
 
@@ -67,6 +73,9 @@ def kelly_equilibrium(scenario: KellyScenario) -> Equilibrium:
     """
     if scenario.target.kind != "static":
         raise ValueError("an equilibrium needs a static target (target.kind: static)")
+    model = kelly_controller_model(scenario)
+    if not paper_setting(scenario, model):
+        return _general_equilibrium(scenario, model)
     p = kelly_camera_parameters(scenario)
     params = robot_parameters(scenario)
     l1, l2 = (k.length for k in params.links)
@@ -84,8 +93,33 @@ def kelly_equilibrium(scenario: KellyScenario) -> Equilibrium:
         image, target = _measured_image(scenario), np.asarray(scenario.target.center_px)
         q = least_squares(lambda q: image(q) - target, q, xtol=1e-15, ftol=1e-15,
                           gtol=1e-15).x
-    z = _integral_at_rest(kelly_controller_model(scenario), true_robot_model(scenario), q,
-                          scenario.inner_loop.Kp)
+    z = _integral_at_rest(model, true_robot_model(scenario), q, scenario.inner_loop.Kp)
+    return Equilibrium(q=q, z=z)
+
+
+def _general_equilibrium(scenario: KellyScenario, model: RobotModel) -> Equilibrium:
+    """The rest point of Kelly's law on the general image Jacobian, from q(0).
+
+    The measured feature on the target (2 equations) and the null-space posture task at
+    rest, N(q) (q_N - q) = 0 (the remaining n - 2; none for 2 joints): the configuration
+    nearest the posture, in the controller's metric, among those imaging the target.
+    """
+    image, target = _measured_image(scenario), np.asarray(scenario.target.center_px)
+    camera, frame = controller_pinhole(scenario), model.params.tool_frame
+    posture = law_posture(scenario)
+
+    def residual(q):
+        J = image_jacobian(model, model.context, frame, camera, q)[1]
+        N = np.eye(len(q)) - np.linalg.pinv(J) @ J
+        return np.concatenate([image(q) - target, 1e3 * (N @ (posture - q))])
+
+    q0 = np.radians(scenario.robot.q0_deg)
+    solution = least_squares(residual, q0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    if np.max(np.abs(solution.fun)) > 1e-6:
+        raise ValueError(f"the target {scenario.target.center_px} px has no rest point of the "
+                         "loop near q(0) (out of the arm's reach, or behind it)")
+    q = solution.x
+    z = _integral_at_rest(model, true_robot_model(scenario), q, scenario.inner_loop.Kp)
     return Equilibrium(q=q, z=z)
 
 

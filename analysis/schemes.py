@@ -23,7 +23,10 @@ from vservo.diagrams.kelly import (
     MakeKellyDiagram,
     MakeServoDiagram,
     controller_camera,
+    controller_pinhole,
+    kelly_controller_model,
     kelly_law,
+    paper_setting,
 )
 from vservo.diagrams.puma import MakePumaCalibrationDiagram, RunCalibration
 from vservo.diagrams.puma_hybrid import (
@@ -45,14 +48,17 @@ from vservo.diagrams.replay import (
 )
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario import apply_overrides, scenario_to_data
-from vservo.diagrams.scene import kelly_camera_parameters, robot_parameters
+from vservo.diagrams.scene import kelly_camera_parameters, robot_parameters, true_robot_model
+from vservo.diagrams.servo_loop import LoopSetting
 from vservo.systems.ch_projection import (
     ch_hybrid_jacobian,
     ch_parameters_from_camera,
     perturb_ch_parameters,
 )
+from vservo.systems.element import Instant
+from vservo.systems.image_jacobian import image_jacobian
 from vservo.systems.inner_loop import inner_loop_matrix
-from vservo.systems.kelly_camera import kelly_scale_matrix
+from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
 from vservo.systems.open_loop import ch_open_loop_point
 
 __all__ = ["Scheme", "SchemeRun", "KellyScheme", "CalibrationScheme", "HybridScheme",
@@ -300,11 +306,16 @@ class KellyScheme(Scheme):
         return scenario
 
     def analysis_models(self, scenario):
-        """The controller's Kelly eq. 5 parameters, the true ones; no task."""
-        return controller_camera(scenario), kelly_camera_parameters(scenario), None
+        """The controller's camera model and the true camera; no task.
+
+        Kelly eq. 5's parameters in the paper's setting, pinholes of any pose otherwise.
+        """
+        if paper_setting(scenario, kelly_controller_model(scenario)):
+            return controller_camera(scenario), kelly_camera_parameters(scenario), None
+        return controller_pinhole(scenario), ch_parameters_from_camera(scenario.camera), None
 
     def equilibrium(self, scenario, task) -> Equilibrium:
-        """Feature on the target, arm at rest (elbow as at q(0))."""
+        """Feature on the target, arm at rest (elbow as at q(0); the posture for n > 2)."""
         return kelly_equilibrium(scenario)
 
     def build_analytic(self, scenario, sampling: str, *, task=None,
@@ -314,21 +325,42 @@ class KellyScheme(Scheme):
                                 camera="analytic", sampling=sampling)
 
     def closed_form(self, scenario, camera, truth) -> np.ndarray:
-        """Kelly eq. 13: [[0, I], [-Kp, -Kv]] and -K Gamma S_true S_est^-1."""
+        """Kelly eq. 13: [[0, I], [-Kp, -Kv]] and the image block, at the equilibrium.
+
+        Kelly eq. 13's argument: in (z, qtilde_dot, q) the loop is block-triangular, the
+        inner loop's block and the kinematic loop's, dq/dt = qdot_d(q) (ideal velocity
+        tracking). For 2 joints its image error obeys de/dt = -J_true J_est^-1 K Gamma e
+        (-K Gamma for exact models; J_true J_est^-1 = S_true S_est^-1 in the paper's
+        setting). For more than 2 joints the kinematic loop's eigenvalues are -K Gamma
+        (the image error, exact models) and n - 2 of the null-space posture task, found
+        from its Jacobian d qdot_d / dq at the equilibrium (:func:`_kinematic_loop`).
+        """
         inner = np.linalg.eigvals(inner_loop_matrix(scenario.inner_loop.Kp,
                                                     scenario.inner_loop.Kv))
-        # With a camera error the image block is -K Gamma S_true S_est^-1 (ideal tracking).
-        M = kelly_scale_matrix(truth) @ np.linalg.inv(kelly_scale_matrix(camera))
-        outer = np.linalg.eigvals(-np.diag(self.nominal_gain(scenario)) @ M)
-        return np.concatenate([inner, outer])
+        q = kelly_equilibrium(scenario).q
+        model, truth_model = kelly_controller_model(scenario), true_robot_model(scenario)
+        frame = model.params.tool_frame
+        truth_camera = ch_parameters_from_camera(scenario.camera)
+        J_true = image_jacobian(truth_model, truth_model.context, frame, truth_camera, q)[1]
+        if isinstance(camera, KellyParameters):   # the paper's: J_est = S_est J_A(q)
+            J_est = kelly_scale_matrix(camera) @ np.linalg.solve(
+                kelly_scale_matrix(truth), J_true)
+        else:
+            J_est = image_jacobian(model, model.context, frame, camera, q)[1]
+        gain = np.diag(self.nominal_gain(scenario))
+        if len(q) == 2:
+            return np.concatenate([inner, np.linalg.eigvals(-J_true @ np.linalg.inv(J_est)
+                                                            @ gain)])
+        return np.concatenate([inner, np.linalg.eigvals(_kinematic_loop(scenario, q))])
 
     def exact_models(self, scenario):
         """No camera error, a pin-hole lens, the robot's own model, no friction."""
+        own_model = (["robot.controller_model="] if scenario.robot.from_file else
+                     [f"controller.model_preset={scenario.robot.preset}"])
         return apply_overrides(scenario, [
             "camera.distortion=[]", "camera.centroid_bias=false",
             "controller.camera_error.theta_deg=0", "controller.camera_error.alpha_scale=1",
-            "controller.camera_error.depth_scale=1",
-            f"controller.model_preset={scenario.robot.preset}",
+            "controller.camera_error.depth_scale=1", *own_model,
             "robot.viscous_friction=false", "robot.coulomb_friction=false"])
 
     def nominal_gain(self, scenario) -> np.ndarray:
@@ -556,6 +588,30 @@ class HybridScheme(Scheme):
     def json_camera_error(self, scenario) -> dict:
         """``hybrid.calibration_error``."""
         return scenario_to_data(scenario)["hybrid"]["calibration_error"]
+
+
+def _kinematic_loop(scenario, q) -> np.ndarray:
+    """D qdot_d / dq at q of Kelly's law under ideal velocity tracking (central differences).
+
+    The law sees the true image of q, the static target, and the arm at rest.
+    """
+    setting = LoopSetting(scenario=scenario, discretisation="continuous",
+                          model=kelly_controller_model(scenario))
+    law, robot = kelly_law(setting).kernel(float), true_robot_model(scenario)
+    truth = ch_parameters_from_camera(scenario.camera)
+    target = [*scenario.target.center_px, 0.0, 0.0, 0.0, 0.0]
+    scratch = [m.context.Clone() for m in law.models]
+    n = len(q)
+
+    def velocity(q):
+        feature = image_jacobian(robot, robot.context, robot.params.tool_frame, truth, q)[0]
+        desired = law.output(Instant(0.0, 0), [], [list(feature), [*q, *np.zeros(n)], target],
+                             scratch)[0]
+        return np.array(desired[:n])
+
+    steps = [1e-6 * max(1.0, abs(x)) for x in q]
+    return np.column_stack([(velocity(q + h * e) - velocity(q - h * e)) / (2 * h)
+                            for h, e in zip(steps, np.eye(n), strict=True)])
 
 
 def _reference_only(scenario) -> str:

@@ -18,6 +18,11 @@ idealisation the paper's eq. 13 is about (reference form only).
 :func:`MakeKellyDiagram` is that with Kelly's law, in the scenario's form.
 """
 
+import dataclasses as dc
+import math
+
+import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
@@ -41,7 +46,9 @@ from vservo.diagrams.scene import (
     robot_parameters,
 )
 from vservo.diagrams.servo_loop import LoopSetting, require_ports
+from vservo.systems.ch_projection import CHParameters, ch_parameters_from_camera
 from vservo.systems.element import Element
+from vservo.systems.image_jacobian import general_law_element, image_jacobian
 from vservo.systems.kelly_camera import KellyParameters
 from vservo.systems.kelly_outer_loop import kelly_law_element
 from vservo.systems.noise import AddDraws
@@ -64,6 +71,9 @@ __all__ = [
     "kelly_controller_model",
     "make_target",
     "controller_camera",
+    "controller_pinhole",
+    "paper_setting",
+    "law_posture",
     "as_element",
     "KELLY_OUTPUTS",
 ]
@@ -89,9 +99,16 @@ def controller_camera(scenario: KellyScenario) -> KellyParameters:
 
 
 def kelly_controller_model(scenario: KellyScenario) -> RobotModel:
-    """The controller's model of M, C, g and the kinematics: ``controller.model_preset``."""
-    preset = scenario.controller.model_preset or scenario.robot.preset or None
-    return RobotModel.build(load_parameters(scenario.robot.model, preset))
+    """The controller's model of M, C, g and the kinematics.
+
+    A named model's ``controller.model_preset`` (the robot's preset by default), or a
+    robot file's ``robot.controller_model`` (the robot's file by default).
+    """
+    robot = scenario.robot
+    if robot.from_file:
+        return RobotModel.build(robot.controller_description())
+    preset = scenario.controller.model_preset or robot.preset or None
+    return RobotModel.build(load_parameters(robot.model, preset))
 
 
 def kelly_discretisation(scenario: KellyScenario, sampling: str) -> str:
@@ -99,12 +116,70 @@ def kelly_discretisation(scenario: KellyScenario, sampling: str) -> str:
     return "continuous" if sampling == "continuous" else scenario.controller.outer_loop
 
 
+def paper_setting(scenario: KellyScenario, model: RobotModel) -> bool:
+    """Whether the loop is the paper's: the planar arm, the camera's axis normal to its plane.
+
+    Then Kelly eq. 5 is the camera model and eq. 10 the image Jacobian; otherwise the
+    general image Jacobian (:mod:`vservo.systems.image_jacobian`) is.
+    """
+    if model.planar is None:
+        return False
+    try:
+        kelly_camera_parameters(scenario)
+    except ValueError:   # Kelly eq. 5 needs the optical axis normal to the arm's plane
+        return False
+    return True
+
+
+def controller_pinhole(scenario: KellyScenario) -> CHParameters:
+    """The controller's camera as a pinhole of any pose (CH eq. 8), with its errors.
+
+    The true camera turned by ``camera_error.theta_deg`` about its optical axis, its
+    focal lengths times ``alpha_scale``, and moved along its axis so that the marker's
+    depth at q(0) is ``depth_scale`` times the true one: Kelly's three errors, for any pose.
+    """
+    error, camera = scenario.controller.camera_error, scenario.camera
+    depth = scenario.marker_depth_range()[0]
+    axis = camera.R_WC[:, 2]
+    wrong = dc.replace(camera, fx=camera.fx * error.alpha_scale,
+                       fy=camera.fy * error.alpha_scale,
+                       position=(camera.C + (1.0 - error.depth_scale) * depth * axis).tolist(),
+                       rpy_deg=_turned_about_axis(camera.R_WC, error.theta_deg))
+    return ch_parameters_from_camera(wrong)
+
+
+def _turned_about_axis(R_WC, theta_deg: float) -> list[float]:
+    """Roll-pitch-yaw (deg) of the camera frame turned by theta about its optical axis."""
+    R = RotationMatrix(R_WC) @ RotationMatrix.MakeZRotation(math.radians(theta_deg))
+    return np.degrees(RollPitchYaw(R).vector()).tolist()
+
+
+def law_posture(scenario: KellyScenario) -> np.ndarray:
+    """The null-space task's posture q_N (rad): ``controller.posture_deg``, or q(0)."""
+    return np.radians(scenario.controller.posture_deg or scenario.robot.q0_deg)
+
+
 def kelly_law(setting: LoopSetting) -> Element:
-    """Kelly's outer law (eq. 11-15) for a loop: the scenario's gains and camera model."""
-    control = setting.scenario.controller
-    return kelly_law_element(controller_camera(setting.scenario),
-                             [k.length for k in setting.model.params.links], control.K,
-                             control.Gamma, control.law)
+    """Kelly's outer law (eq. 11-15) for a loop: the scenario's gains and camera model.
+
+    In the paper's setting (:func:`paper_setting`) the law of eq. 11-15 with Kelly eq. 5's
+    camera; otherwise the same law on the general image Jacobian, with its null-space
+    posture task for more than 2 joints (vservo's generalisation).
+    """
+    scenario, model = setting.scenario, setting.model
+    control = scenario.controller
+    if paper_setting(scenario, model):
+        return kelly_law_element(controller_camera(scenario),
+                                 [k.length for k in model.params.links], control.K,
+                                 control.Gamma, control.law)
+    camera = controller_pinhole(scenario)
+    frame = model.params.tool_frame
+    q0 = np.radians(scenario.robot.q0_deg)
+    J = image_jacobian(model, model.context, frame, camera, q0)[1]
+    sigma = control.limit_fraction * float(np.linalg.svd(J, compute_uv=False)[-1])
+    return general_law_element(model, frame, camera, control.K, control.Gamma, control.law,
+                               null_gain=control.null_space_gain,
+                               posture=law_posture(scenario), sigma_min=sigma)
 
 
 def as_element(block, role: str, inputs, outputs) -> Element:

@@ -155,6 +155,8 @@ def kelly_loop(setting, *, law, target, sampling: str, camera: str = "analytic",
                "feature_age": age, "torque_commanded": "inner_loop.torque",
                "torque": "plant.net_actuation", "tool_position": "analytic_camera.position",
                "target": "target.target", "desired": "command_guard.desired"}
+    if any(p.name == "limited" for p in law.outputs):   # the general law says when it limits
+        exports["command_limited"] = f"{law.name}.limited"
     return Loop(elements, wires, actuation="inner_loop.torque", exports=exports,
                 plant={"state": 2 * n, "net_actuation": n}, inputs=inputs, T_c=timing.T_c)
 

@@ -11,6 +11,7 @@ fields; every message names the offending key.
 import dataclasses as dc
 import math
 
+import numpy as np
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
 from vservo.diagrams.schema_docs import documented_schema
@@ -27,8 +28,9 @@ from vservo.systems.fields import (
     excerpt,
     within,
 )
-from vservo.systems.kelly_camera import kelly_parameters_from_camera
 from vservo.systems.rendered_camera import RENDER_ENGINES
+from vservo.systems.robot_file import arm_from_file, is_robot_file
+from vservo.systems.robot_model import RobotModel
 from vservo.systems.robots import MODEL_NAMES, list_presets, load_parameters
 from vservo.systems.target import parse_time_expression
 
@@ -74,22 +76,49 @@ def _parameters(model: str, preset: str, model_key: str, preset_key: str):
     Raises FieldError naming the key that is wrong.
     """
     _require(model in MODEL_NAMES, model_key,
-             f"unknown model {excerpt(model)} (known: {', '.join(MODEL_NAMES)})")
+             f"unknown model {excerpt(model)} (known: {', '.join(MODEL_NAMES)}, or the path "
+             "of a .urdf or .sdf file)")
     known = list_presets(model)
     _require(not preset or preset in known, preset_key, f"unknown preset {excerpt(preset)} "
              f"of model '{model}' (known: {', '.join(known)})")
-    return load_parameters(model, preset or None)
+    try:
+        return load_parameters(model, preset or None)
+    except ValueError as e:   # the set contradicts its description
+        raise FieldError(preset_key, str(e)) from None
 
 
 @documented_schema
 @dc.dataclass
 class RobotConfig:
-    """The simulated robot: which model and preset, where it starts, what friction it has."""
+    """The simulated robot: which model and preset, where it starts, what friction it has.
+
+    ``model`` is a named model (``cicese``, ``puma560``) or a robot description file of
+    your own (URDF or SDFormat; a path, or a ``package://`` URI found through
+    ``package_paths``): its kinematics, dynamics, joint limits, effort limits and damping
+    are read from the file. A file needs ``marker_frame`` (and, if the marker is not at
+    that frame's origin, ``marker_offset_m``); ``controller_model`` gives the controller
+    a second file (a model error).
+    """
 
     model: str = "cicese"
-    """Robot model name (``cicese``, ``puma560``)."""
+    """Robot model name (``cicese``, ``puma560``), or a URDF/SDF file."""
     preset: str = ""
-    """Parameter set of the model; empty for the model's default."""
+    """Parameter set of a named model; empty for the model's default."""
+    package_paths: list[str] = dc.field(default_factory=list)
+    """Folders holding ``package.xml`` files, for ``package://`` URIs (a file model)."""
+    marker_frame: str = ""
+    """The file's frame that carries the marker (a file model)."""
+    marker_offset_m: list[float] = within(ANY, factory=list)
+    """The marker's centre in ``marker_frame`` (m); empty: its origin (a file model)."""
+    base_frame: str = ""
+    """The file's frame welded to the world; empty: its first body (a file model)."""
+    gravity: list[float] = within(ANY, factory=list)
+    """Gravity in the world frame (m/s^2); empty: [0, 0, -9.81] (a file model)."""
+    marker_diameter_m: float = within(POSITIVE, 0.02)
+    """Diameter of the dark ball drawn at the marker for the rendered camera (m; a file
+    model: a named model has its own marker)."""
+    controller_model: str = ""
+    """The controller's own description file (a file model); empty: the robot's file."""
     q0_deg: list[float] = within(ANY, factory=list)
     """Initial joint positions (deg)."""
     qdot0_deg: list[float] = within(ANY, factory=list)
@@ -103,13 +132,65 @@ class RobotConfig:
     torque_limits: bool = True
     """Saturate the actuators at the published torque limits."""
 
+    @property
+    def from_file(self) -> bool:
+        """Whether ``model`` is a description file of the user's."""
+        return is_robot_file(self.model)
+
+    def description(self, key: str = "robot", model: str | None = None):
+        """The robot's parameters: a published set, or the arm its file describes.
+
+        ``model`` reads another file with the same marker (the controller's). Raises
+        FieldError naming the key that is wrong.
+        """
+        if not self.from_file:
+            return _parameters(self.model, self.preset, f"{key}.model", f"{key}.preset")
+        source = model or self.model
+        _require(not self.preset, f"{key}.preset", "a robot file has no presets: its numbers "
+                 "are the file's")
+        for name, size in (("marker_offset_m", 3), ("gravity", 3)):
+            if getattr(self, name):
+                _require_length(getattr(self, name), size, f"{key}.{name}")
+        try:
+            return arm_from_file(source, package_paths=self.package_paths,
+                                 marker_frame=self.marker_frame,
+                                 marker_offset=self.marker_offset_m or (0.0, 0.0, 0.0),
+                                 base_frame=self.base_frame,
+                                 gravity=self.gravity or (0.0, 0.0, -9.81),
+                                 marker_diameter=self.marker_diameter_m)
+        except ValueError as e:
+            which = f"{key}.controller_model" if model else f"{key}.model"
+            if "robot.marker_frame" in str(e) or "robot.base_frame" in str(e):
+                which = f"{key}.marker_frame" if "marker_frame" in str(e) else \
+                    f"{key}.base_frame"
+            raise FieldError(which, str(e)) from None
+
+    def controller_description(self, key: str = "robot"):
+        """The controller's model of the robot: ``controller_model``, or the robot's."""
+        if self.controller_model:
+            _require(self.from_file, f"{key}.controller_model", "a second file is for a "
+                     "robot from a file (a named model takes a preset: controller.model_preset)")
+            return self.description(key, self.controller_model)
+        return self.description(key)
+
     def validate(self, key: str = "robot") -> None:
         """Check the values against the robot model they name."""
-        params = _parameters(self.model, self.preset, f"{key}.model", f"{key}.preset")
+        if not self.from_file:
+            for name in ("marker_frame", "base_frame", "controller_model"):
+                _require(not getattr(self, name), f"{key}.{name}",
+                         f"is for a robot from a file; '{self.model}' has its own")
+            _require(not self.package_paths and not self.marker_offset_m and not self.gravity,
+                     f"{key}.model", f"'{self.model}' is a named model: package_paths, "
+                     "marker_offset_m and gravity are for a robot from a file")
+        params = self.description(key)
         n = params.num_joints
         _require_length(self.q0_deg, n, f"{key}.q0_deg")
         if self.qdot0_deg:
             _require_length(self.qdot0_deg, n, f"{key}.qdot0_deg")
+        if self.controller_model:
+            other = self.controller_description(key)
+            _require(other.num_joints == n, f"{key}.controller_model",
+                     f"has {other.num_joints} joints, the robot {n}")
         lower, upper = params.joint_limits
         for i, x in enumerate(self.q0_deg):
             _require(math.degrees(lower[i]) <= x <= math.degrees(upper[i]), f"{key}.q0_deg",
@@ -324,9 +405,18 @@ class KellyController:
     """Controller's own model of M, C, g and of the arm's kinematics; empty: the robot's."""
     camera_error: CameraModelError = dc.field(default_factory=CameraModelError)
     """How the controller's camera model differs from the true camera."""
+    null_space_gain: float = within(NON_NEGATIVE, 1.0)
+    """Gain k_N of the joint-posture task in the null space of J(q) (1/s): vservo's
+    generalisation of Kelly eq. 11-15 to arms of more than 2 joints."""
+    posture_deg: list[float] = within(ANY, factory=list)
+    """The posture q_N of the null-space task (deg); empty: the robot's q(0)."""
+    limit_fraction: float = within(FRACTION, 0.05)
+    """Near a singularity the command is limited (damped least squares) where the
+    smallest singular value of J(q) falls below this fraction of its value at q(0)
+    (the general image Jacobian; 0: never)."""
 
-    def validate(self, key: str = "controller") -> None:
-        """Check the law, the gains and the discretisation."""
+    def validate(self, n: int = 2, key: str = "controller") -> None:
+        """Check the law, the gains and the discretisation, for an arm of ``n`` joints."""
         _require(self.law in ("tanh", "linear"), f"{key}.law",
                  f"must be 'tanh' or 'linear', got {excerpt(self.law)}")
         _require_length(self.K, 2, f"{key}.K")
@@ -334,6 +424,8 @@ class KellyController:
             _require_length(self.Gamma, 2, f"{key}.Gamma")
         _require(self.outer_loop in ("held-feature", "held-velocity"), f"{key}.outer_loop",
                  f"must be 'held-feature' or 'held-velocity', got {excerpt(self.outer_loop)}")
+        if self.posture_deg:
+            _require_length(self.posture_deg, n, f"{key}.posture_deg")
 
 
 @documented_schema
@@ -415,29 +507,72 @@ class KellyScenario:
     """Faults injected into the vision chain and the encoders (off by default)."""
 
     def marker_depth_range(self) -> tuple[float, float]:
-        """Nearest and farthest distance of the marker along the optical axis (m)."""
-        params = load_parameters(self.robot.model, self.robot.preset or None)
-        depth = kelly_parameters_from_camera(self.camera, params.marker_offset).o_C[2]
+        """Nearest and farthest distance of the marker along the optical axis (m).
+
+        Its depth at q(0): the planar arm's marker stays in one plane, parallel to the
+        image for the paper's camera.
+        """
+        depth = _marker_depth(self, _marker_at_start(self.robot))
         return depth, depth
 
     def validate(self) -> None:
         """Check every number, then every section."""
         check_fields(self)
         self.robot.validate()
-        _require(self.robot.model == "cicese", "robot.model",
-                 "the Kelly scheme is for the planar arm 'cicese'")
+        params = self.robot.description()
+        _require(params.num_joints >= 2, "robot.model", "Kelly's scheme needs an arm of at "
+                 f"least 2 joints (the image feature has 2 coordinates), got "
+                 f"{params.num_joints}")
         if self.controller.model_preset:
+            _require(not self.robot.from_file, "controller.model_preset", "a robot file "
+                     "takes a second file for the controller: robot.controller_model")
             _parameters(self.robot.model, self.controller.model_preset, "robot.model",
                         "controller.model_preset")
+        _place_camera(self)
         self.camera.validate()
-        self.inner_loop.validate(2)
-        self.controller.validate()
+        self.inner_loop.validate(params.num_joints)
+        self.controller.validate(params.num_joints)
         self.target.validate()
         self.target.validate_in_image(self.camera)
+        _require_marker_in_view(self)
         self.timing.validate()
         self.simulation.validate()
         _validate_start_speed(self)
         self.faults.validate("faults", self.timing)
+
+
+def _marker_at_start(robot: RobotConfig) -> np.ndarray:
+    """The marker's world position at the robot's q(0) (m)."""
+    params = robot.description()
+    return RobotModel.build(params).position(np.radians(robot.q0_deg), params.tool_frame)
+
+
+def _marker_depth(scenario, point) -> float:
+    """Distance of a point from the camera's optical centre along its axis (m)."""
+    camera = scenario.camera
+    return float((np.asarray(point) - camera.C) @ camera.R_WC[:, 2])
+
+
+def _place_camera(scenario) -> None:
+    """Aim the camera at the marker at q(0) when ``camera.aim_distance_m`` says so."""
+    if scenario.camera.aim_distance_m > 0:
+        scenario.camera = scenario.camera.aimed_at(_marker_at_start(scenario.robot),
+                                                   scenario.camera.aim_distance_m)
+
+
+def _require_marker_in_view(scenario) -> None:
+    """Refuse a camera that does not see the marker at q(0), saying where it projects."""
+    camera, point = scenario.camera, _marker_at_start(scenario.robot)
+    depth = _marker_depth(scenario, point)
+    keys = ("camera.position", "camera.look_at", "camera.rpy_deg", "robot.q0_deg",
+            "robot.model", "robot.preset")
+    _require(depth > 0, "camera", f"the marker at q(0), at {np.round(point, 3).tolist()} m, "
+             f"is {-depth:.3f} m behind the camera", also=keys)
+    u, v = camera.project(point)
+    _require(-0.5 <= u <= camera.width - 0.5 and -0.5 <= v <= camera.height - 0.5, "camera",
+             f"the marker at q(0) projects to ({u:.1f}, {v:.1f}) px, outside the "
+             f"{camera.width} x {camera.height} image (place the camera with "
+             "camera.aim_distance_m, or change robot.q0_deg)", also=keys)
 
 
 @documented_schema

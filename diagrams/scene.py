@@ -29,7 +29,7 @@ from vservo.systems.kelly_camera import KellyParameters, kelly_parameters_from_c
 from vservo.systems.lens_distortion import BrownConrady, LensDistortion
 from vservo.systems.rendered_camera import EngineChoice, add_rendered_camera, add_renderer
 from vservo.systems.robot_model import RobotModel
-from vservo.systems.robots import RobotParameters, add_robot, load_parameters
+from vservo.systems.robots import RobotParameters, add_robot
 
 __all__ = [
     "Scene",
@@ -76,8 +76,8 @@ class Scene:
 
 
 def nominal_parameters(scenario: Scenario) -> RobotParameters:
-    """The published parameter set of the scenario's robot: what its controller knows."""
-    return load_parameters(scenario.robot.model, scenario.robot.preset or None)
+    """The published set of the scenario's robot, or its file: what its controller knows."""
+    return scenario.robot.description()
 
 
 def robot_parameters(scenario: Scenario) -> RobotParameters:

@@ -14,7 +14,7 @@ The camera frame C has x along u (right), y along v (down) and z along the optic
 import dataclasses as dc
 
 import numpy as np
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.sensors import CameraInfo
 
 from vservo.systems.fields import (
@@ -67,6 +67,14 @@ class CameraConfig:
     """A world point on the optical axis (m)."""
     up: list[float] = within(ANY, factory=lambda: [0.0, 1.0, 0.0])
     """A world direction that appears upwards (towards -v) in the image."""
+    rpy_deg: list[float] = within(ANY, factory=list)
+    """The camera frame's roll, pitch and yaw in the world (deg; Drake's RollPitchYaw of
+    the frame with x along u, y along v, z along the optical axis); when given, it sets
+    the orientation instead of ``look_at`` and ``up``."""
+    aim_distance_m: float = within(NON_NEGATIVE, 0.0)
+    """When > 0: place the camera this far from the marker at q(0), looking at it, along
+    its viewing direction as given (from ``look_at`` to ``position``, or ``rpy_deg``);
+    ``position`` and ``look_at`` are then set at load (m)."""
     distortion: list[float] = within(ANY, factory=list)
     """Lens distortion (k1, k2, p1, p2, k3), OpenCV's Brown-Conrady coefficients; empty
     for a pin-hole lens."""
@@ -88,6 +96,11 @@ class CameraConfig:
             if len(getattr(self, name)) != 3:
                 raise FieldError(f"{key}.{name}", "must be 3 numbers, got "
                                  f"{len(getattr(self, name))}")
+        if self.rpy_deg and len(self.rpy_deg) != 3:
+            raise FieldError(f"{key}.rpy_deg", "must be 3 numbers (roll, pitch, yaw), or "
+                             f"empty for look_at and up; got {len(self.rpy_deg)}")
+        if self.rpy_deg:
+            return self._validate_lens(key)
         axis = np.subtract(self.look_at, self.position)
         if np.linalg.norm(axis) < 1e-9:
             raise FieldError(f"{key}.look_at", "must differ from the camera's position",
@@ -95,6 +108,9 @@ class CameraConfig:
         if np.linalg.norm(np.cross(axis, self.up)) < 1e-9 * np.linalg.norm(axis):
             raise FieldError(f"{key}.up", "must not be parallel to the optical axis",
                              also=(f"{key}.position", f"{key}.look_at"))
+        self._validate_lens(key)
+
+    def _validate_lens(self, key: str) -> None:
         if self.distortion and len(self.distortion) != 5:
             raise FieldError(f"{key}.distortion", "must be 5 numbers (k1, k2, p1, p2, k3), "
                              f"or empty for none; got {len(self.distortion)}")
@@ -112,7 +128,20 @@ class CameraConfig:
     @property
     def R_WC(self) -> np.ndarray:
         """Rotation of the camera frame in the world: columns x_C (u), y_C (v), z_C (axis)."""
+        if self.rpy_deg:
+            return RollPitchYaw(np.radians(self.rpy_deg)).ToRotationMatrix().matrix()
         return camera_rotation(self.position, self.look_at, self.up)
+
+    def aimed_at(self, point, distance: float) -> "CameraConfig":
+        """The camera moved to look at ``point`` from ``distance``, along its own view.
+
+        Its viewing direction (the optical axis as given) and ``up`` are kept; the
+        position becomes ``point - distance z_C`` and ``look_at`` the point.
+        """
+        axis = self.R_WC[:, 2]
+        point = np.asarray(point, dtype=float)
+        return dc.replace(self, position=(point - distance * axis).tolist(),
+                          look_at=point.tolist())
 
     @property
     def X_WC(self) -> RigidTransform:

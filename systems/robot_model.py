@@ -146,6 +146,20 @@ class RobotModel:
             self.set_state(q, context=context), JacobianWrtVariable.kV, self.frame(frame),
             np.zeros(3), world, world)
 
+    def translational_jacobian(self, q, frame: str, *, context=None):
+        """Jacobian J_P (3 x n) of the world position of ``frame``'s origin."""
+        world = self.plant.world_frame()
+        return self.plant.CalcJacobianTranslationalVelocity(
+            self.set_state(q, context=context), JacobianWrtVariable.kV, self.frame(frame),
+            np.zeros(3), world, world)
+
+    def translational_bias(self, q, v, frame: str, *, context=None):
+        """Bias acceleration Jdot_P(q, v) v of ``frame``'s origin in the world (3,)."""
+        world = self.plant.world_frame()
+        return self.plant.CalcBiasTranslationalAcceleration(
+            self.set_state(q, v, context=context), JacobianWrtVariable.kV, self.frame(frame),
+            np.zeros(3), world, world).ravel()
+
     def spatial_bias(self, q, v, frame: str, *, context=None):
         """Bias spatial acceleration Jdot(q, v) v of ``frame`` in the world (6,)."""
         world = self.plant.world_frame()

@@ -7,7 +7,9 @@ numbers with their source; the URDF it names carries the same numbers for Drake.
 """
 
 
+import copy
 import dataclasses as dc
+import functools
 import math
 import re
 from pathlib import Path
@@ -19,6 +21,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
 from vservo.models import MODELS_DIR, PACKAGE_XML
+from vservo.systems.robot_file import ArmFromFile, add_arm_from_file
 
 __all__ = [
     "PlanarLink",
@@ -34,6 +37,8 @@ __all__ = [
     "make_robot_plant",
     "parse_configuration",
     "check_joint_limits",
+    "read_preset",
+    "check_against_description",
 ]
 
 
@@ -250,8 +255,8 @@ class PumaParameters(_Common):
         return head, rows
 
 
-RobotParameters = PlanarArmParameters | PumaParameters
-"""Either parameter set."""
+RobotParameters = PlanarArmParameters | PumaParameters | ArmFromFile
+"""A robot's parameters: a published set, or an arm read from its own file."""
 
 _SCHEMAS: dict[str, tuple[type, str]] = {
     "cicese": (PlanarArmParameters, "reyes-kelly"),
@@ -305,7 +310,87 @@ def load_parameters(model: str, preset: str | None = None) -> RobotParameters:
     if not path.is_file():
         raise ValueError(f"unknown preset '{preset}' of model '{model}' "
                          f"(known: {', '.join(list_presets(model))})")
-    return yaml_load_typed(schema=_SCHEMAS[model][0], filename=str(path))
+    return read_preset(path, _SCHEMAS[model][0])
+
+
+@functools.lru_cache(maxsize=16)
+def _read_preset(path: str, schema: type, stamp: float):
+    params = yaml_load_typed(schema=schema, filename=path)
+    check_against_description(params, Path(path).name)
+    return params
+
+
+def read_preset(path, schema: type) -> RobotParameters:
+    """A parameter set from its YAML file, checked against the description it names.
+
+    Raises
+    ------
+    ValueError
+        One line naming a number of the set that its URDF contradicts, and both values
+        (:func:`check_against_description`).
+
+    """
+    path = Path(path)
+    return copy.deepcopy(_read_preset(str(path), schema, path.stat().st_mtime))
+
+
+_TOLERANCE = 1e-6
+"""Relative difference between a published number and its description's beyond which
+the two contradict each other."""
+
+
+def check_against_description(params: RobotParameters, source: str) -> None:
+    """Raise ValueError when the parameter set and the URDF it names disagree on a number.
+
+    Geometry and dynamics live in the description; the published set states the same
+    numbers with their source. Compared: the link lengths, centres of mass, masses,
+    inertias, damping, torque limits and joint limits of the planar arm; the joint
+    origins (DH table), masses and joint limits of the PUMA.
+    """
+    plant = make_robot_plant(params)
+    checks = []
+    if isinstance(params, PlanarArmParameters):
+        tip = plant.GetFrameByName(params.flange_frame).GetFixedPoseInBodyFrame()
+        for i, link in enumerate(params.links):
+            body = plant.GetBodyByName(f"link{i + 1}")
+            length = (np.linalg.norm(plant.GetJointByName("joint2").frame_on_parent()
+                                     .GetFixedPoseInBodyFrame().translation()) if i == 0
+                      else np.linalg.norm(tip.translation()))
+            inertia = body.default_rotational_inertia().CopyToFullMatrix3()[2, 2]
+            joint = plant.GetJointByName(f"joint{i + 1}")
+            checks += [(f"links[{i}].length", link.length, length, "m"),
+                       (f"links[{i}].com", link.com, np.linalg.norm(body.default_com()), "m"),
+                       (f"links[{i}].mass", link.mass, body.default_mass(), "kg"),
+                       (f"links[{i}].inertia", link.inertia,
+                        inertia - body.default_mass() * link.com ** 2, "kg m^2"),
+                       (f"links[{i}].viscous", link.viscous, joint.default_damping(), "N m s"),
+                       (f"links[{i}].lower_deg", link.lower_deg,
+                        math.degrees(joint.position_lower_limits()[0]), "deg"),
+                       (f"links[{i}].upper_deg", link.upper_deg,
+                        math.degrees(joint.position_upper_limits()[0]), "deg")]
+        efforts = [plant.get_joint_actuator(a).effort_limit()
+                   for a in plant.GetJointActuatorIndices()]
+        checks += [(f"links[{i}].torque_limit", link.torque_limit, effort, "N m")
+                   for i, (link, effort) in enumerate(zip(params.links, efforts, strict=True))]
+    else:
+        for i, (joint, X) in enumerate(zip(params.joints, params.joint_origins(),
+                                           strict=True)):
+            urdf = plant.GetJointByName(f"joint{i + 1}")
+            have = urdf.frame_on_parent().GetFixedPoseInBodyFrame()
+            for k, axis in enumerate("xyz"):
+                checks.append((f"joints[{i}] origin {axis} (DH a, d)", X.translation()[k],
+                               have.translation()[k], "m"))
+            angle = X.rotation().InvertAndCompose(have.rotation()).ToAngleAxis().angle()
+            checks.append((f"joints[{i}] origin rotation (DH alpha, offset)", 0.0, angle,
+                           "rad"))
+            checks += [(f"joints[{i}].lower_deg", joint.lower_deg,
+                        math.degrees(urdf.position_lower_limits()[0]), "deg"),
+                       (f"joints[{i}].upper_deg", joint.upper_deg,
+                        math.degrees(urdf.position_upper_limits()[0]), "deg")]
+    for key, published, described, unit in checks:
+        if not abs(published - described) <= _TOLERANCE * max(1.0, abs(described)):
+            raise ValueError(f"{source}: {key} = {published:.6g} {unit}, but its description "
+                             f"{Path(params.urdf).name} has {described:.6g} {unit}")
 
 
 def add_robot(plant: MultibodyPlant, params: RobotParameters, *, viscous: bool = True):
@@ -315,8 +400,8 @@ def add_robot(plant: MultibodyPlant, params: RobotParameters, *, viscous: bool =
     ----------
     plant : MultibodyPlant
         Not yet finalised.
-    params : PlanarArmParameters or PumaParameters
-        The parameter set whose URDF to load.
+    params : PlanarArmParameters, PumaParameters or ArmFromFile
+        The parameter set whose URDF to load, or an arm from its own file.
     viscous : bool
         Keep the joint damping (viscous friction) of the description; False zeroes it.
 
@@ -325,6 +410,8 @@ def add_robot(plant: MultibodyPlant, params: RobotParameters, *, viscous: bool =
     ModelInstanceIndex
 
     """
+    if isinstance(params, ArmFromFile):
+        return add_arm_from_file(plant, params, viscous=viscous)
     parser = Parser(plant)
     parser.package_map().AddPackageXml(str(PACKAGE_XML))
     if getattr(params, "as_built", False):

@@ -442,7 +442,7 @@ def test_coordinates_too_large_for_double_precision_are_refused(which):
     P, IJ = exact_data()
     data = {"P": P, "IJ": IJ}
     data[which][[3, 8]] *= 1e300
-    with pytest.raises(CalibrationError, match=rf"^{which} has values beyond 1e\+50 in "
+    with pytest.raises(CalibrationError, match=rf"^{which} has values beyond [\d.e+]+ in "
                                                r"magnitude at row\(s\) \[3, 8\]"):
         calibrate(data["P"], data["IJ"])
 

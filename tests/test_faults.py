@@ -1,5 +1,7 @@
 """A run's health and the faults it can be given: nothing wrong is reported as right."""
 
+import copy
+import dataclasses as dc
 import json
 
 import numpy as np
@@ -65,8 +67,11 @@ def test_the_analytic_camera_sees_only_inside_the_image_and_in_front():
     width, height = scenario.camera.width, scenario.camera.height
     assert not (0 <= feature[0] < width and 0 <= feature[1] < height)
     assert visible == 0.0
-    behind = load_scenario("kelly-circle", ["camera.position=[0.56673, -0.64652, -0.5]",
-                                            "camera.look_at=[0.56673, -0.64652, -1.0]"])
+    # A scenario whose camera is behind the marker at q(0) is refused at load
+    # (tests/test_own_setup.py); the camera itself still says it cannot see it.
+    behind = copy.deepcopy(scenario)
+    behind.camera = dc.replace(scenario.camera, position=[0.56673, -0.64652, -0.5],
+                               look_at=[0.56673, -0.64652, -1.0])
     camera = analytic_camera(behind)
     context = camera.CreateDefaultContext()
     camera.state_input.FixValue(context, np.concatenate([np.radians(behind.robot.q0_deg),

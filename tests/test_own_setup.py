@@ -1,0 +1,214 @@
+"""A researcher's own set-up: an arm from a URDF the test writes, a camera of any pose."""
+
+import math
+import shutil
+
+import numpy as np
+import pytest
+from pydrake.math import RollPitchYaw, RotationMatrix
+
+import vservo
+from vservo.analysis.analyze import analyze
+from vservo.analysis.stability import setup
+from vservo.diagrams.scenario import ScenarioError, load_scenario
+from vservo.models import MODELS_DIR
+from vservo.systems.robots import PlanarArmParameters, read_preset
+
+THREE_JOINTS = """<?xml version="1.0"?>
+<robot name="arm3">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0 -0.15 0"/><mass value="3"/>
+    <inertia ixx="0.03" iyy="0.03" izz="0.03" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0 -0.12 0"/><mass value="2"/>
+    <inertia ixx="0.02" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l3"><inertial><origin xyz="0 -0.08 0"/><mass value="1"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 0 1"/><limit lower="-3.1" upper="3.1" effort="80"/>
+    <dynamics damping="0.5"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 -0.3 0"/><axis xyz="0 0 1"/><limit lower="-3.1" upper="3.1" effort="40"/>
+    <dynamics damping="0.3"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0 -0.25 0"/><axis xyz="0 0 1"/><limit lower="-3.1" upper="3.1" effort="20"/>
+    <dynamics damping="0.1"/></joint>
+  <frame name="tool" link="l3" xyz="0 -0.16 0"/>
+</robot>
+"""
+"""A three-joint planar arm of the test's own, in the vertical plane z = 0."""
+
+
+def own_arm(path, scenario: str, extra=()):
+    """kelly-circle or kelly-static on the three-joint arm, the camera aimed at its marker."""
+    urdf = path / "arm3.urdf"
+    urdf.write_text(THREE_JOINTS)
+    return load_scenario(scenario, [
+        f"robot.model={urdf}", "robot.preset=", "robot.marker_frame=tool",
+        "robot.marker_offset_m=[0, 0, 0.02]", "robot.gravity=[0, -9.81, 0]",
+        "robot.q0_deg=[10, 40, 30]", "robot.coulomb_friction=false",
+        "inner_loop.Kp=[900, 900, 900]", "inner_loop.Kv=[60, 60, 60]",
+        "camera.aim_distance_m=0.64", "simulation.camera=analytic", *extra])
+
+
+@pytest.fixture(scope="module")
+def arm3_analysis(tmp_path_factory):
+    scenario = own_arm(tmp_path_factory.mktemp("arm3"), "kelly-static")
+    return scenario, analyze(scenario)
+
+
+def test_the_arm_is_read_from_its_file(tmp_path):
+    scenario = own_arm(tmp_path, "kelly-static")
+    arm = scenario.robot.description()
+    assert arm.joint_names == ("j1", "j2", "j3")
+    np.testing.assert_allclose(arm.torque_limits, [80, 40, 20])
+    np.testing.assert_allclose(arm.viscous, [0.5, 0.3, 0.1])
+    np.testing.assert_allclose(arm.joint_limits[1], [3.1] * 3)
+
+
+@pytest.mark.slow
+def test_a_three_joint_arm_tracks_kellys_circle(tmp_path):
+    scenario = own_arm(tmp_path, "kelly-circle", ["simulation.duration=6"])
+    loop = vservo.MakeKellyDiagram(scenario)
+    assert loop.form == "fast"
+    log = vservo.simulate(loop)
+    assert log.status == "ok", log.stop_reason
+    s = log.control
+    error = np.linalg.norm(s["target"][:, :2] - s["feature_true"], axis=1)
+    tail = s["time"] > s["time"][-1] - 3.0
+    target = scenario.target
+    # A feature held for T_v lags a target moving at r w px/s by up to r w T_v.
+    bound = target.radius_px * target.omega * scenario.timing.T_v
+    assert np.sqrt(np.mean(error[tail] ** 2)) < bound
+    assert np.max(s["command_limited"]) == 0.0, "far from singular: never limited"
+
+
+@pytest.mark.slow
+def test_the_three_joint_arms_continuous_linearisation_is_its_central_differences(
+        arm3_analysis):
+    scenario, result = arm3_analysis
+    handle, context = setup(scenario).at_equilibrium("continuous")
+    x0 = context.get_continuous_state_vector().CopyToVector()
+
+    def rate(x):
+        trial = context.Clone()
+        trial.SetContinuousState(x)
+        return handle.diagram.EvalTimeDerivatives(trial).CopyToVector()
+
+    columns = []
+    for i in range(len(x0)):
+        h = 1e-6 * max(1.0, abs(x0[i]))
+        step = np.zeros_like(x0)
+        step[i] = h
+        columns.append((rate(x0 + step) - rate(x0 - step)) / (2 * h))
+    differences = np.column_stack(columns)
+    A = result.continuous.A
+    assert result.continuous.method.startswith("Linearize")
+    assert np.max(np.abs(A - differences)) < 1e-6 * max(1.0, np.max(np.abs(A)))
+
+
+@pytest.mark.slow
+def test_the_three_joint_arms_image_eigenvalues_are_minus_k_gamma(arm3_analysis):
+    scenario, result = arm3_analysis
+    c = scenario.controller
+    eigenvalues = result.exact.eigenvalues     # exact models (friction off): Kelly eq. 13
+    for k_gamma in np.multiply(c.K, c.Gamma):
+        assert np.min(np.abs(eigenvalues - (-k_gamma))) < 1e-6 * k_gamma
+    assert result.exact.max_rel_error < 1e-6, "the whole spectrum is the closed form's"
+
+
+@pytest.mark.slow
+def test_the_three_joint_arms_lifted_map_by_autodiff_is_its_central_differences(
+        arm3_analysis):
+    _, result = arm3_analysis
+    assert result.sampled.fd_agreement < 1e-6
+    assert result.sampled.spectral_radius < 1
+
+
+def tilted(degrees: float) -> list[str]:
+    """The paper's camera turned about its own x axis, still aimed at the marker."""
+    camera = load_scenario("kelly-static").camera
+    R = RotationMatrix(camera.R_WC) @ RotationMatrix.MakeXRotation(math.radians(degrees))
+    rpy = np.degrees(RollPitchYaw(R).vector()).tolist()
+    return [f"camera.rpy_deg={rpy}", f"camera.aim_distance_m={camera.position[2] - 0.02}"]
+
+
+@pytest.mark.slow
+def test_a_camera_tilted_15_degrees_is_simulated_and_analysed():
+    scenario = load_scenario("kelly-static", [*tilted(15), "simulation.camera=analytic",
+                                              "simulation.duration=3"])
+    axis = scenario.camera.R_WC[:, 2]
+    assert math.degrees(math.acos(-axis[2])) == pytest.approx(15, abs=1e-9)
+    log = vservo.simulate(vservo.MakeKellyDiagram(scenario))
+    assert log.status == "ok"
+    error = log.control["target"][-1, :2] - log.control["feature_true"][-1]
+    assert np.linalg.norm(error) < 1.0
+    result = analyze(scenario)
+    c = scenario.controller
+    for k_gamma in np.multiply(c.K, c.Gamma):
+        assert np.min(np.abs(result.exact.eigenvalues + k_gamma)) < 1e-9 * k_gamma
+    assert 0 < result.sampled.spectral_radius < 1
+
+
+def test_the_general_image_jacobian_of_the_papers_camera_is_kelly_eq_5():
+    """For the planar arm and the normal camera the general law is Kelly's, at any state."""
+    from vservo.diagrams.kelly import controller_pinhole, kelly_controller_model, kelly_law
+    from vservo.diagrams.servo_loop import LoopSetting
+    from vservo.systems.element import Instant
+    from vservo.systems.image_jacobian import general_law_element
+
+    scenario = load_scenario("kelly-circle")
+    model = kelly_controller_model(scenario)
+    setting = LoopSetting(scenario=scenario, discretisation="held-feature", model=model)
+    paper = kelly_law(setting).kernel(float)
+    c = scenario.controller
+    general = general_law_element(model, "marker", controller_pinhole(scenario), c.K, c.Gamma,
+                                  c.law, null_gain=1.0, posture=[0, 0],
+                                  sigma_min=0.0).kernel(float)
+    scratch = [model.context.Clone()]
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        u = [list(rng.uniform(100, 300, 2)),
+             [*rng.uniform(0.2, 1.2, 2), *rng.uniform(-1, 1, 2)],
+             list(rng.uniform(-50, 300, 6))]
+        want = paper.output(Instant(0.0, 0), [], u, [])[0]
+        got = general.output(Instant(0.0, 0), [], u, scratch)[0]
+        np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-11)
+
+
+def test_a_preset_that_contradicts_its_description_is_refused_naming_both(tmp_path):
+    text = (MODELS_DIR / "cicese" / "reyes-kelly.yaml").read_text()
+    assert "length: 0.45" in text
+    wrong = tmp_path / "wrong.yaml"
+    wrong.write_text(text.replace("length: 0.45", "length: 0.50", 1))
+    with pytest.raises(ValueError, match=r"links\[0\]\.length = 0\.5 m, but its description "
+                                         r"cicese_reyes_kelly\.urdf has 0\.45 m"):
+        read_preset(wrong, PlanarArmParameters)
+    shutil.copy(MODELS_DIR / "cicese" / "reyes-kelly.yaml", tmp_path / "right.yaml")
+    assert read_preset(tmp_path / "right.yaml", PlanarArmParameters).links[0].length == 0.45
+
+
+def test_a_marker_outside_the_image_at_the_start_is_refused_saying_where():
+    with pytest.raises(ScenarioError, match=r"the marker at q\(0\) projects to \(-16\.6, "
+                                            r"-197\.6\) px, outside the 640 x 480 image"):
+        load_scenario("kelly-circle", ["robot.preset=pelican"])
+    behind = load_scenario("kelly-circle").camera
+    with pytest.raises(ScenarioError, match="behind the camera"):
+        load_scenario("kelly-circle", [f"camera.look_at={[*behind.position[:2], 2.0]}"])
+
+
+@pytest.mark.parametrize("overrides, key", [
+    (["robot.model=/nowhere/arm.urdf", "robot.preset="], "robot.model"),
+    (["robot.model=ARM", "robot.preset=", "robot.marker_frame=nothere"], "robot.marker_frame"),
+    (["robot.model=ARM", "robot.preset="], "robot.marker_frame"),
+    (["robot.model=ARM"], "robot.preset"),
+    (["robot.marker_frame=tool"], "robot.marker_frame"),
+], ids=["no-file", "no-frame", "frame-missing", "preset-of-a-file", "frame-of-a-name"])
+def test_a_robot_file_the_scenario_cannot_use_is_one_line_naming_the_key(tmp_path,
+                                                                         overrides, key):
+    urdf = tmp_path / "arm3.urdf"
+    urdf.write_text(THREE_JOINTS)
+    overrides = [o.replace("ARM", str(urdf)) for o in overrides]
+    with pytest.raises(ScenarioError) as error:
+        load_scenario("kelly-static", [*overrides, "robot.q0_deg=[10, 40, 30]"])
+    message = str(error.value)
+    assert f"{key}:" in message and "\n" not in message, message
