@@ -218,9 +218,12 @@ def _read(model, package_paths, marker_frame, marker_offset, base_frame, gravity
 
 
 def _declared_efforts(path: str) -> dict:
-    """The effort limit the file declares for each joint (URDF ``<limit effort>``, SDF
-    ``<axis><limit><effort>``), for joints without a transmission that Drake would make
-    an actuator of; a joint without one is absent."""
+    """The effort limit the file declares for each joint, by name.
+
+    URDF ``<limit effort>`` and SDF ``<axis><limit><effort>``: Drake makes actuators
+    only of joints with a transmission, so vservo reads the others' itself. A joint that
+    declares none is absent.
+    """
     root = ElementTree.parse(path).getroot()
     out = {}
     for joint in root.iter("joint"):
