@@ -125,6 +125,8 @@ class Analysis:
         """The outer law analysed, in words: the scheme's (by its paper) or a user's."""
         if self.setup.closed_form_known:
             return f"{self.setup.scheme.paper}'s outer law"
+        if self.setup.factory is not None:
+            return f"the loop of the diagram built by '{law_name(self.setup.factory)}'"
         return f"the outer law '{law_name(self.setup.outer_loop)}'"
 
 
@@ -134,13 +136,15 @@ def law_name(factory) -> str:
     return name if len(name) <= 60 else name[:57] + "..."
 
 
-def analyze(scenario: Scenario, *, outer_loop=None, differences: bool = True) -> Analysis:
-    """Analyse a closed-loop scenario (a moving target is made static).
+def analyze(scenario, *, outer_loop=None, differences: bool = True) -> Analysis:
+    """Analyse a closed-loop scenario (a moving target is made static), or your diagram.
 
     Parameters
     ----------
-    scenario : Scenario
-        A ``kelly`` or ``puma-hybrid`` scenario.
+    scenario : Scenario or callable
+        A ``kelly`` or ``puma-hybrid`` scenario; or ``factory(sampling)`` building and
+        attaching a diagram of your own composed around the loop (``AddServoLoop``),
+        which is linearised and lifted whole (:func:`vservo.analysis.stability.setup`).
     outer_loop : callable, optional
         A user's outer-law factory in place of the scheme's (see
         :mod:`vservo.diagrams.outer_loop`): no closed form is then assumed.
@@ -168,7 +172,7 @@ def analyze(scenario: Scenario, *, outer_loop=None, differences: bool = True) ->
     steps, latency = timing.steps_per_image, timing.latency_steps
     composed = {s.discretisation: sampled.composed}
     for other in s.scheme.discretisations:
-        if other not in composed:
+        if other not in composed and s.factory is None:   # a user's diagram is as built
             composed[other] = composed_loop(s.with_discretisation(other))
     unit = float(np.max(s.scheme.nominal_gain(s.scenario))) if s.closed_form_known else 1.0
     largest = {name: unit * largest_stable_gain(loop, steps, latency=latency)

@@ -24,6 +24,7 @@ import dataclasses as dc
 
 import numpy as np
 from pydrake.systems.analysis import DiscreteTimeApproximation
+from pydrake.systems.framework import PortDataType
 from pydrake.systems.primitives import Linearize, LinearSystem
 
 from vservo.analysis.blocks import block_jacobians, update_jacobians
@@ -80,15 +81,19 @@ def loop_blocks(handle, context) -> LoopBlocks:
         The diagram's context at the operating point.
 
     """
-    plant = handle.plant
+    plant, robot = handle.plant, handle.robot
     plant_context = handle.context_of(plant, context)
     fixed = plant.CreateDefaultContext()
     fixed.SetTimeStateAndParametersFrom(plant_context)
-    plant.get_actuation_input_port().FixValue(
-        fixed, plant.get_actuation_input_port().Eval(plant_context))
-    linear = Linearize(plant, fixed,
-                       input_port_index=plant.get_actuation_input_port().get_index(),
-                       output_port_index=plant.get_state_output_port().get_index())
+    for i in range(plant.num_input_ports()):   # the torque, and a user's constant forces
+        port = plant.get_input_port(i)
+        if port.get_data_type() == PortDataType.kVectorValued and port.HasValue(plant_context):
+            port.FixValue(fixed, port.Eval(plant_context))
+    actuation = (plant.get_actuation_input_port() if robot is None
+                 else plant.get_actuation_input_port(robot))
+    state = plant.get_state_output_port() if robot is None else plant.get_state_output_port(robot)
+    linear = Linearize(plant, fixed, input_port_index=actuation.get_index(),
+                       output_port_index=state.get_index())
     camera = handle.camera_model or handle.truth
     (C_h,), _ = block_jacobians(camera, handle.context_of(camera, context),
                                 [camera.GetInputPort("state")], camera.GetOutputPort("feature"))

@@ -75,11 +75,18 @@ class AnalysisSetup:
     """CH: the planned task the hybrid diagram holds."""
     outer_loop: object = None
     """A user's outer-law factory, or None for the scheme's own law."""
+    factory: object = None
+    """``factory(sampling)``: a diagram of the user's own, composed around the loop
+    (``AddServoLoop``) and attached, for ``continuous`` and ``multirate``; None: the
+    scheme's diagram."""
 
     @property
     def closed_form_known(self) -> bool:
-        """Whether the papers' closed forms describe this loop (the scheme's own law)."""
-        return self.outer_loop is None
+        """Whether the papers' closed forms describe this loop.
+
+        The scheme's own law, in the scheme's own diagram.
+        """
+        return self.outer_loop is None and self.factory is None
 
     @property
     def discretisation(self) -> str:
@@ -88,6 +95,8 @@ class AnalysisSetup:
 
     def build(self, sampling: str) -> ServoDiagram:
         """The analytic-camera diagram of the loop (``multirate`` or ``continuous``)."""
+        if self.factory is not None:
+            return self.factory(sampling)
         return self.scheme.build_analytic(self.scenario, sampling, task=self.task,
                                           outer_loop=self.outer_loop)
 
@@ -108,13 +117,19 @@ class AnalysisSetup:
                      outer_loop=self.outer_loop)
 
 
-def setup(scenario: Scenario, *, outer_loop=None) -> AnalysisSetup:
-    """Prepare a closed-loop scenario for analysis (a moving target is made static).
+def setup(scenario, *, outer_loop=None) -> AnalysisSetup:
+    """Prepare a closed-loop scenario, or a diagram of your own, for analysis.
 
     Parameters
     ----------
-    scenario : Scenario
-        A ``kelly`` or ``puma-hybrid`` scenario.
+    scenario : Scenario or callable
+        A ``kelly`` or ``puma-hybrid`` scenario (a moving target is made static); or
+        ``factory(sampling)``, which builds and attaches a diagram of your own composed
+        around the loop (``AddServoLoop``, an analytic camera, a static target) for
+        ``sampling`` ``continuous`` and ``multirate``: the whole diagram, your blocks
+        included, is linearised and lifted, at the scheme's rest point with the
+        integral that holds the arm still in your diagram (a constant disturbance
+        included).
     outer_loop : callable, optional
         A user's outer-law factory (see :mod:`vservo.diagrams.outer_loop`) in place of the
         scheme's own law. The equilibrium is the scheme's (feature on the target, arm at
@@ -126,6 +141,8 @@ def setup(scenario: Scenario, *, outer_loop=None) -> AnalysisSetup:
         For a scenario kind without a closed loop to analyse.
 
     """
+    if callable(scenario) and not dc.is_dataclass(scenario):
+        return _composed_setup(scenario)
     scheme = scheme_for(scenario)
     if not scheme.analysable:
         raise scheme.not_analysable(scenario)
@@ -134,6 +151,50 @@ def setup(scenario: Scenario, *, outer_loop=None) -> AnalysisSetup:
     return AnalysisSetup(scenario=scenario, scheme=scheme,
                          equilibrium=scheme.equilibrium(scenario, task), camera=camera,
                          truth=truth, task=task, outer_loop=outer_loop)
+
+
+def _composed_setup(factory) -> AnalysisSetup:
+    """The setup of a diagram of the user's own (see :func:`setup`)."""
+    handle = factory("continuous")
+    scenario, scheme = handle.scenario, scheme_for(handle.scenario)
+    if not scheme.analysable:
+        raise scheme.not_analysable(scenario)
+    if scenario.target.kind != "static":
+        raise ValueError("a diagram of your own is analysed about a rest point: build it with "
+                         "a static target (target.kind: static)")
+    camera, truth, task = scheme.analysis_models(scenario)
+    equilibrium = scheme.equilibrium(scenario, task)
+    return AnalysisSetup(scenario=scenario, scheme=scheme,
+                         equilibrium=_holding_integral(handle, equilibrium), camera=camera,
+                         truth=truth, task=task, factory=factory)
+
+
+def _holding_integral(handle: ServoDiagram, equilibrium: Equilibrium) -> Equilibrium:
+    """The rest point with the integral z that holds the arm still in ``handle``'s diagram.
+
+    The arm's acceleration at rest is affine in z (Kelly eq. 8), so one Newton step on
+    central differences finds it, whatever constant forces the user's blocks add.
+    """
+    context = handle.diagram.CreateDefaultContext()
+    plant = handle.plant
+
+    def acceleration(z):
+        handle.set_equilibrium(context, Equilibrium(q=equilibrium.q, z=z))
+        x_dot = plant.EvalTimeDerivatives(handle.context_of(plant, context)).CopyToVector()
+        v_dot = x_dot[plant.num_positions():]
+        return v_dot if handle.robot is None else plant.GetVelocitiesFromArray(handle.robot,
+                                                                                v_dot)
+
+    z0 = np.asarray(equilibrium.z, dtype=float)
+    a0 = acceleration(z0)
+    columns = []
+    for j in range(len(z0)):
+        h = 1e-6 * max(1.0, abs(z0[j]))
+        step = np.zeros_like(z0)
+        step[j] = h
+        columns.append((acceleration(z0 + step) - acceleration(z0 - step)) / (2 * h))
+    z = z0 - np.linalg.solve(np.column_stack(columns), a0)
+    return Equilibrium(q=equilibrium.q, z=z)
 
 
 def without_disturbances(scenario: Scenario) -> Scenario:

@@ -194,6 +194,30 @@ class ServoDiagram:
     analytic camera."""
     logged: object = None
     """The runner's (diagram with loggers, loggers), built on first use and reused."""
+    loggers: object = None
+    """The loop's own loggers, in its diagram (every control instant and the log period),
+    or None: the runner then wraps the diagram with loggers on its exported ports."""
+    robot: object = None
+    """The robot's model instance in ``plant`` (None: the plant holds the robot only)."""
+    disturbance_input: object = None
+    """The input of a generalised force on the robot (N m): the plant's
+    ``applied_generalized_force`` port; unconnected, none."""
+    target_input: object = None
+    """The loop's input of an external target (``target.kind: external``), or None."""
+    exported: dict = dc.field(default_factory=dict)
+    """The loop's logged signals: name -> output port (for the caller to export)."""
+
+    def attach(self, diagram) -> "ServoDiagram":
+        """Use ``diagram``, built from the builder the loop was added to, as the root.
+
+        Returns the handle. The handle's helpers (initial state, equilibrium, signals) and
+        the runner then work on contexts of ``diagram``.
+        """
+        if not any(system is self.plant for system in _subsystems(diagram)):
+            raise ValueError(f"the diagram '{diagram.get_name()}' does not hold this loop's "
+                             "robot: attach the diagram built from the loop's builder")
+        self.diagram = diagram
+        return self
 
     def block(self, role: str):
         """The block (or :class:`FusedRole`) of a role or element name, or None."""
@@ -277,12 +301,17 @@ class ServoDiagram:
 
     def signals_now(self, context, names) -> dict:
         """The current values of logged signals (name -> value) from the root ``context``."""
-        own = self.context_of(self.diagram, context)
+        if self.exported:   # the loop's own ports, wherever its diagram is composed
+            raw = {name: port.Eval(self.context_of(port.get_system(), context))
+                   for name, port in self.exported.items()}
+        else:
+            own = self.context_of(self.diagram, context)
+            raw = {name: self.diagram.GetOutputPort(name).Eval(own) for name in self.ports}
         if self.derive is None:
-            return {name: self.diagram.GetOutputPort(name).Eval(own) for name in names}
-        row = {port: self.diagram.GetOutputPort(port).Eval(own)[np.newaxis, :]
-               for port in self.ports}
-        derived = self.derive({"time": np.array([own.get_time()]), **row})
+            return {name: raw[name] for name in names}
+        time = self.context_of(self.plant, context).get_time()
+        derived = self.derive({"time": np.array([time]),
+                               **{name: value[np.newaxis, :] for name, value in raw.items()}})
         return {name: derived[name][0] for name in names}
 
     @property
@@ -317,16 +346,22 @@ class ServoDiagram:
         if self.random_seed is not None:
             self.diagram.SetRandomContext(self.context_of(self.diagram, context),
                                           RandomGenerator(self.random_seed))
-        plant_context = self.context_of(self.plant, context)
-        self.plant.SetPositions(plant_context, self.initial_positions)
-        self.plant.SetVelocities(plant_context, self.initial_velocities)
+        self._set_robot(context, self.initial_positions, self.initial_velocities)
         self.prime(context)
+
+    def _set_robot(self, context, q, v) -> None:
+        """Put the robot (only) at q, v in the root ``context``."""
+        plant_context = self.context_of(self.plant, context)
+        if self.robot is None:
+            self.plant.SetPositions(plant_context, q)
+            self.plant.SetVelocities(plant_context, v)
+        else:
+            self.plant.SetPositions(plant_context, self.robot, q)
+            self.plant.SetVelocities(plant_context, self.robot, v)
 
     def set_equilibrium(self, context, equilibrium: Equilibrium) -> None:
         """Put ``context`` at a rest point: arm at q*, still; integral at z*; primed."""
-        plant_context = self.context_of(self.plant, context)
-        self.plant.SetPositions(plant_context, equilibrium.q)
-        self.plant.SetVelocities(plant_context, np.zeros_like(equilibrium.q))
+        self._set_robot(context, equilibrium.q, np.zeros_like(equilibrium.q))
         self.set_element_state(context, "inner_loop", equilibrium.z)
         self.prime(context)
 
@@ -365,3 +400,11 @@ class ServoDiagram:
                 hold.SetVectorState(own, hold.get_input_port().Eval(own))
             else:  # a vservo hold: its start again, now that its source has started
                 hold.ExecuteInitializationEvents(own)
+
+
+def _subsystems(diagram):
+    """Every system inside ``diagram``, at any depth."""
+    for system in diagram.GetSystems():
+        yield system
+        if hasattr(system, "GetSystems"):
+            yield from _subsystems(system)

@@ -47,7 +47,10 @@ def divergence(handle, context) -> str | None:
 
     """
     limits = handle.scenario.simulation.health
-    x = handle.plant.get_state_output_port().Eval(handle.context_of(handle.plant, context))
+    plant = handle.plant
+    port = (plant.get_state_output_port() if handle.robot is None
+            else plant.get_state_output_port(handle.robot))
+    x = port.Eval(handle.context_of(plant, context))
     if not np.all(np.isfinite(x)):
         return "the state is not finite"
     n = len(x) // 2

@@ -24,7 +24,7 @@ import math
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import ConstantVectorSource, PassThrough
 
 from vservo.diagrams.handle import FusedRole, ServoDiagram
 from vservo.diagrams.kelly_loop import LOG_COLUMNS, kelly_loop
@@ -35,6 +35,7 @@ from vservo.diagrams.loop_builder import (
     loop_columns,
     reference_port,
 )
+from vservo.diagrams.runner import AddLoopLoggers
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import KellyScenario, TargetConfig
 from vservo.diagrams.scene import (
@@ -64,6 +65,7 @@ from vservo.systems.target import (
 )
 
 __all__ = [
+    "AddServoLoop",
     "MakeServoDiagram",
     "MakeKellyDiagram",
     "kelly_law",
@@ -201,17 +203,33 @@ def as_element(block, role: str, inputs, outputs) -> Element:
     return system_element(block, role)
 
 
-def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
-                     camera: str | None = None, sampling: str | None = None,
-                     camera_model=None, extractor=None, form: str = "reference",
-                     meshcat=None, record_images: bool = False) -> ServoDiagram:
-    """Build the servo loop of a ``kelly`` scenario around an outer law, in either form.
+def AddServoLoop(builder, scenario: KellyScenario, *, plant=None, scene_graph=None,
+                 robot=None, outer_loop=kelly_law, camera: str | None = None,
+                 sampling: str | None = None, camera_model=None, extractor=None,
+                 form: str = "reference", meshcat=None,
+                 record_images: bool = False) -> ServoDiagram:
+    """Add the whole servo loop of a ``kelly`` scenario to the caller's ``builder``.
+
+    Drake's way of composing (as ``AddMultibodyPlantSceneGraph``): the robot (in a plant
+    of its own, or the caller's), the camera, the loop in either form and its loggers go
+    into ``builder``; the caller adds and connects its own systems -- a disturbance on the
+    robot, its own target source, a logger -- builds the diagram, and ``attach`` es it to
+    the handle. The handle's helpers (initial state, equilibrium, signals), the runner
+    (:func:`vservo.diagrams.runner.simulate`) and the analysis then work on the caller's
+    whole diagram.
 
     Parameters
     ----------
+    builder : DiagramBuilder
+        The caller's builder.
     scenario : KellyScenario
         The scenario (validated here); its ``simulation.camera`` and
         ``simulation.sampling`` are the defaults of the options below.
+    plant, scene_graph, robot : optional
+        The caller's own continuous MultibodyPlant (finalised) and SceneGraph, in which
+        :func:`vservo.diagrams.scene.AddRobot` put the robot as the model instance
+        ``robot`` -- so that the caller can add a table, a second robot or contact.
+        Without them the loop has a plant of its own.
     outer_loop : callable
         ``outer_loop(setting)`` returns the outer law: a system with inputs ``feature``,
         ``state``, ``target`` and output ``desired`` (:mod:`vservo.diagrams.outer_loop`),
@@ -236,15 +254,10 @@ def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
     Returns
     -------
     ServoDiagram
-        Its diagram is named after the scenario; its log has the columns
-        ``KELLY_OUTPUTS``.
-
-    Examples
-    --------
-    >>> from vservo.diagrams.scenario import load_scenario
-    >>> loop = MakeServoDiagram(load_scenario("kelly-static"), camera="analytic")
-    >>> loop.discretisation, loop.outer_loop.get_name()
-    ('held-feature', 'outer_loop')
+        Its ``diagram`` is None until :meth:`ServoDiagram.attach`; its
+        ``disturbance_input`` (generalised force on the robot, N m; unconnected: none)
+        and, with ``target.kind: external``, its ``target_input`` (6: the target and
+        two derivatives) are the loop's inputs for the caller to connect.
 
     """
     check_scenario(scenario, KellyScenario)
@@ -266,48 +279,95 @@ def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
     found = (None if extractor is None else
              as_element(extractor(setting), "feature_extractor", ("color_image",),
                         ("feature", "visible")))
-    loop = kelly_loop(setting, law=law, target=target_element(make_target(scenario.target)),
-                      sampling=sampling, camera=camera, camera_model=measuring,
-                      extractor=found)
+    external = scenario.target.kind == "external"
+    target = (None if external else target_element(make_target(scenario.target)))
+    loop = kelly_loop(setting, law=law, target=target, sampling=sampling, camera=camera,
+                      camera_model=measuring, extractor=found)
     note = "reference form: asked for"
     if form == "fast":
         why = loop.fused_refusal()
         form, note = ("fast", "fast form: the loop in one fused block") if why is None else \
             ("reference", f"reference form: {why}")
-    builder = DiagramBuilder()
     scene = AddScene(builder, scenario, rendered=camera == "rendered", meshcat=meshcat,
-                     record_images=record_images)
-    plant = scene.plant
-    plant.SetDefaultPositions(initial_positions(scenario))
-    robot = {"state": plant.get_state_output_port(),
-             "net_actuation": plant.get_net_actuation_output_port()}
-    inputs = _loop_inputs(builder, loop, scenario, scene)
-    actuation = plant.get_actuation_input_port()
+                     record_images=record_images, plant=plant, scene_graph=scene_graph,
+                     robot=robot)
+    plant, robot = scene.plant, scene.robot
+    plant.SetDefaultPositions(robot, initial_positions(scenario))
+    ports = {"state": plant.get_state_output_port(robot),
+             "net_actuation": plant.get_net_actuation_output_port(robot)}
+    inputs, target_input = _loop_inputs(builder, loop, scenario, scene)
+    actuation = plant.get_actuation_input_port(robot)
     if form == "fast":
-        block = AddFusedLoop(builder, loop, plant=robot, inputs=inputs, actuation=actuation)
-        for name, port in fused_raw_ports(loop, block, robot, inputs).items():
-            builder.ExportOutput(port, name)
+        block = AddFusedLoop(builder, loop, plant=ports, inputs=inputs, actuation=actuation)
+        logged = fused_raw_ports(loop, block, ports, inputs)
         blocks = {e.name: FusedRole(e, block) for e in loop.elements}
     else:
         block = None
-        blocks = AddReferenceLoop(builder, loop, plant=robot, inputs=inputs,
+        blocks = AddReferenceLoop(builder, loop, plant=ports, inputs=inputs,
                                   actuation=actuation)
-        for name, source in loop.exports.items():
-            builder.ExportOutput(reference_port(blocks, source, robot, inputs), name)
-    diagram = builder.Build()
-    diagram.set_name(scenario.name or "kelly")
+        logged = {name: reference_port(blocks, source, ports, inputs)
+                  for name, source in loop.exports.items()}
     return ServoDiagram(
-        diagram=diagram, scenario=scenario, camera=camera, sampling=sampling,
+        diagram=None, scenario=scenario, camera=camera, sampling=sampling,
         discretisation=discretisation, plant=plant, scene_graph=scene.scene_graph,
         params=robot_parameters(scenario), blocks=blocks, loop=loop, sensor=scene.sensor,
         random_seed=noise_seed(scenario), form=form, form_note=note, fast_loop=block,
         derive=None if block is None else (lambda raw: loop_columns(loop, raw)),
-        visualizer=scene.visualizer, image_recorder=scene.recorder, renderer=scene.renderer)
+        visualizer=scene.visualizer, image_recorder=scene.recorder, renderer=scene.renderer,
+        loggers=AddLoopLoggers(builder, logged, scenario), robot=robot,
+        disturbance_input=plant.get_applied_generalized_force_input_port(),
+        target_input=target_input, exported=logged)
 
 
-def _loop_inputs(builder, loop, scenario, scene) -> dict:
-    """The sources of the loop's inputs: the rendered image, the noise draws, a zero."""
-    timing, inputs = scenario.timing, {}
+def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
+                     camera: str | None = None, sampling: str | None = None,
+                     camera_model=None, extractor=None, form: str = "reference",
+                     meshcat=None, record_images: bool = False) -> ServoDiagram:
+    """Build the servo loop of a ``kelly`` scenario around an outer law, in either form.
+
+    The loop of :func:`AddServoLoop` in a diagram of its own, named after the scenario,
+    which exports the loop's signals (output ports, the columns of its log in the
+    reference form) and its inputs: ``disturbance`` (a generalised force on the robot,
+    N m; unconnected, none) and, for ``target.kind: external``, ``target``. The
+    parameters are :func:`AddServoLoop`'s.
+
+    Returns
+    -------
+    ServoDiagram
+        Its log has the columns ``KELLY_OUTPUTS``.
+
+    Examples
+    --------
+    >>> from vservo.diagrams.scenario import load_scenario
+    >>> loop = MakeServoDiagram(load_scenario("kelly-static"), camera="analytic")
+    >>> loop.discretisation, loop.outer_loop.get_name()
+    ('held-feature', 'outer_loop')
+
+    """
+    builder = DiagramBuilder()
+    loop = AddServoLoop(builder, scenario, outer_loop=outer_loop, camera=camera,
+                        sampling=sampling, camera_model=camera_model, extractor=extractor,
+                        form=form, meshcat=meshcat, record_images=record_images)
+    for name, port in loop.exported.items():
+        builder.ExportOutput(port, name)
+    builder.ExportInput(loop.disturbance_input, "disturbance")
+    if loop.target_input is not None:
+        builder.ExportInput(loop.target_input, "target")
+    diagram = builder.Build()
+    diagram.set_name(scenario.name or "kelly")
+    return loop.attach(diagram)
+
+
+def _loop_inputs(builder, loop, scenario, scene) -> tuple[dict, object]:
+    """The sources of the loop's inputs, and the input port of an external target.
+
+    The rendered image, the noise draws, a zero; the target's input is None without one.
+    """
+    timing, inputs, target_input = scenario.timing, {}, None
+    if "target" in loop.inputs:   # the caller's target, through a named pass-through
+        through = builder.AddSystem(PassThrough(6))
+        through.set_name("external_target")
+        inputs["target"], target_input = through.get_output_port(), through.get_input_port()
     if "color_image" in loop.inputs:
         inputs["color_image"] = lens_image(builder, scenario, scene.sensor)
     if "feature_noise" in loop.inputs:
@@ -319,7 +379,7 @@ def _loop_inputs(builder, loop, scenario, scene) -> dict:
         zero = builder.AddSystem(ConstantVectorSource([0.0]))
         zero.set_name("no_feature_age")
         inputs["no_feature_age"] = zero.get_output_port()
-    return inputs
+    return inputs, target_input
 
 
 def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,

@@ -50,8 +50,8 @@ def kelly_loop(setting, *, law, target, sampling: str, camera: str = "analytic",
         The scenario, its discretisation and the controller's model.
     law : Element
         The outer law (inputs ``feature``, ``state``, ``target``; output ``desired``).
-    target : Element
-        The target (output ``target``).
+    target : Element or None
+        The target (output ``target``); None: the loop's input ``target``, the caller's.
     sampling : {"multirate", "continuous"}
         The real loop, or its continuous idealisation.
     camera : {"analytic", "rendered"}
@@ -62,8 +62,9 @@ def kelly_loop(setting, *, law, target, sampling: str, camera: str = "analytic",
         ``visible``) or feature extractor (input ``color_image``, outputs ``feature``,
         ``visible``, ``feature_age``); vservo's by default.
 
-    The loop's inputs: ``color_image`` (rendered), ``feature_noise`` (standard normal
-    draws at T_v, with ``camera.feature_noise_px``), ``encoder_noise`` (at T_c, with
+    The loop's inputs: ``target`` (the caller's, when ``target`` is None), ``color_image``
+    (rendered), ``feature_noise`` (standard normal draws at T_v, with
+    ``camera.feature_noise_px``), ``encoder_noise`` (at T_c, with
     ``faults.encoder_noise_rad``), ``no_feature_age`` (the continuous loop's zero).
 
     """
@@ -83,7 +84,12 @@ def kelly_loop(setting, *, law, target, sampling: str, camera: str = "analytic",
     inner = inner_loop_element(setting.model, scenario.inner_loop.Kp, scenario.inner_loop.Kv,
                                timing.T_c, continuous=not multirate)
     guard = guard_element(2 * n, scenario.faults.feature_timeout_s, held_velocity)
-    elements, inputs = [target, truth], {}
+    elements, inputs = [truth], {}
+    if target is None:   # the caller's own target, a loop input
+        inputs["target"], goal = 6, "input.target"
+    else:
+        elements.insert(0, target)
+        goal = "target.target"
     wires = {"analytic_camera.state": "plant.state"}
     measured, seen = "analytic_camera.feature", "analytic_camera.visible"
     if camera_model is not None:
@@ -95,7 +101,7 @@ def kelly_loop(setting, *, law, target, sampling: str, camera: str = "analytic",
     if not multirate:
         _refuse_sampled_only(scenario)
         feature, visible, state_source = measured, seen, "plant.state"
-        law_state, law_target, age = "plant.state", "target.target", "input.no_feature_age"
+        law_state, law_target, age = "plant.state", goal, "input.no_feature_age"
         inputs["no_feature_age"] = 1
     else:
         sigma = scenario.faults.encoder_noise_rad
@@ -139,11 +145,11 @@ def kelly_loop(setting, *, law, target, sampling: str, camera: str = "analytic",
             elements.append(image_arrival_element(
                 {"state": 2 * n, "target": 6}, steps_per_image=timing.steps_per_image,
                 latency_steps=timing.latency_steps, faults=faults, name="image_time"))
-            wires.update({"image_time.state": "plant.state", "image_time.target": "target.target"})
+            wires.update({"image_time.state": "plant.state", "image_time.target": goal})
             law_state, law_target = "image_time.state", "image_time.target"
         else:
             elements.append(sample_hold_element("target", 6, name="target_hold"))
-            wires["target_hold.target"] = "target.target"
+            wires["target_hold.target"] = goal
             law_state, law_target = "encoders.state", "target_hold.target"
     elements += [law, guard, inner]
     wires.update({f"{law.name}.feature": feature, f"{law.name}.state": law_state,
@@ -154,7 +160,7 @@ def kelly_loop(setting, *, law, target, sampling: str, camera: str = "analytic",
                "feature_true": "analytic_camera.feature", "visible": visible,
                "feature_age": age, "torque_commanded": "inner_loop.torque",
                "torque": "plant.net_actuation", "tool_position": "analytic_camera.position",
-               "target": "target.target", "desired": "command_guard.desired"}
+               "target": goal, "desired": "command_guard.desired"}
     if any(p.name == "limited" for p in law.outputs):   # the general law says when it limits
         exports["command_limited"] = f"{law.name}.limited"
     return Loop(elements, wires, actuation="inner_loop.torque", exports=exports,

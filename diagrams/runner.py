@@ -29,7 +29,7 @@ from tqdm import tqdm
 from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.health import divergence, judge
 
-__all__ = ["RunLog", "simulate"]
+__all__ = ["RunLog", "simulate", "AddLoopLoggers"]
 
 
 @dc.dataclass
@@ -157,6 +157,10 @@ def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None
                disable=not progress, mininterval=0.5, leave=False,
                bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s simulated [{elapsed}<{remaining}]")
     start = time.perf_counter()
+    if handle.target_input is not None and not handle.target_input.HasValue(
+            handle.context_of(handle.target_input.get_system(), context)):
+        raise ValueError("target.kind is external: connect the loop's target input (or fix "
+                         "the diagram's input 'target') before simulating")
     try:
         handle.set_initial_state(context)  # runs the initialization events (not again)
         simulator.Initialize(InitializeParams(suppress_initialization_events=True))
@@ -217,23 +221,41 @@ class _Loggers:
     """The log period in control periods (when ``log`` is None)."""
 
 
+def AddLoopLoggers(builder, ports: dict, scenario) -> _Loggers:
+    """Loggers of a loop's signals in ``builder``: every control instant, and the log period.
+
+    ``ports`` maps each logged name to its output port. The log at
+    ``simulation.log_period`` is every m-th row of the control log when the period is
+    m T_c (no second logger then).
+    """
+    T_c, period = scenario.timing.T_c, scenario.simulation.log_period
+
+    def loggers(every: float) -> dict:
+        return {name: LogVectorOutput(port, builder, every) for name, port in ports.items()}
+
+    every = round(period / T_c)
+    multiple = every >= 1 and abs(period - every * T_c) <= 1e-9 * period
+    return _Loggers(control=loggers(T_c), log=None if multiple else loggers(period),
+                    every=every)
+
+
 def _logged(handle: ServoDiagram):
-    """The handle's diagram with loggers on every exported port (built once per handle)."""
+    """The handle's root diagram and its loggers.
+
+    A loop built with its loggers inside (:func:`AddLoopLoggers`) is its own root; any
+    other diagram is wrapped, once, with loggers on its exported ports.
+    """
+    if handle.loggers is not None:
+        if handle.diagram is None:
+            raise ValueError("the loop is part of a diagram still being built: build it, "
+                             "then loop.attach(diagram)")
+        return handle.diagram, handle.loggers
     if handle.logged is None:
         diagram = handle.diagram
         builder = DiagramBuilder()
         builder.AddSystem(diagram)
-        scenario = handle.scenario
-        T_c, period = scenario.timing.T_c, scenario.simulation.log_period
-
-        def loggers(every: float) -> dict:
-            return {name: LogVectorOutput(diagram.GetOutputPort(name), builder, every)
-                    for name in handle.ports}
-
-        every = round(period / T_c)
-        multiple = every >= 1 and abs(period - every * T_c) <= 1e-9 * period
-        logs = _Loggers(control=loggers(T_c), log=None if multiple else loggers(period),
-                        every=every)
+        logs = AddLoopLoggers(builder, {name: diagram.GetOutputPort(name)
+                                        for name in handle.ports}, handle.scenario)
         root = builder.Build()
         root.set_name(f"{diagram.get_name()}_logged")
         handle.logged = (root, logs)

@@ -435,7 +435,8 @@ class TargetConfig:
 
     kind: str = "circle"
     """``circle``: centre + radius (sin t, cos t); ``static``: the point ``center_px``;
-    ``expression``: the functions of t in ``u`` and ``v``."""
+    ``expression``: the functions of t in ``u`` and ``v``; ``external``: the loop's input
+    ``target``, from a system of your own (a diagram composed with ``AddServoLoop``)."""
     center_px: list[float] = within(ANY, factory=lambda: [220.0, 220.0])
     """Centre of the circle, or the static point (px)."""
     radius_px: float = within(NON_NEGATIVE, 55.0)
@@ -453,7 +454,7 @@ class TargetConfig:
         An expression's values are not checked (they are functions of time; at load
         they are checked for being defined and finite at t = 0).
         """
-        if self.kind == "expression":
+        if self.kind in ("expression", "external"):
             return
         reach = self.radius_px if self.kind == "circle" else 0.0
         u, v = self.center_px
@@ -465,8 +466,9 @@ class TargetConfig:
 
     def validate(self, key: str = "target") -> None:
         """Check the kind and its values."""
-        _require(self.kind in ("circle", "static", "expression"), f"{key}.kind",
-                 f"must be 'circle', 'static' or 'expression', got {excerpt(self.kind)}")
+        _require(self.kind in ("circle", "static", "expression", "external"), f"{key}.kind",
+                 "must be 'circle', 'static', 'expression' or 'external', got "
+                 f"{excerpt(self.kind)}")
         _require_length(self.center_px, 2, f"{key}.center_px")
         if self.kind == "expression":
             for axis in ("u", "v"):

@@ -34,6 +34,7 @@ from vservo.systems.robots import RobotParameters, add_robot
 __all__ = [
     "Scene",
     "AddScene",
+    "AddRobot",
     "projection_at_start",
     "analytic_camera",
     "camera_imaging",
@@ -73,6 +74,8 @@ class Scene:
     """The ImageRecorder of the rendered images, or None."""
     visualizer: object = None
     """The MeshcatVisualizer, or None."""
+    robot: object = None
+    """The robot's model instance in ``plant`` (which may hold the caller's models too)."""
 
 
 def nominal_parameters(scenario: Scenario) -> RobotParameters:
@@ -99,29 +102,52 @@ def true_robot_model(scenario: Scenario) -> RobotModel:
     return RobotModel.build(robot_parameters(scenario))
 
 
-def AddScene(builder, scenario: Scenario, *, rendered: bool, meshcat=None,
-             record_images: bool = False) -> Scene:
-    """Add the scenario's robot (and, if ``rendered``, its camera) to ``builder``.
+def AddRobot(plant, scenario: Scenario):
+    """Add the scenario's robot to an unfinalised plant; its model instance.
 
-    The robot has the scenario's friction: viscous as joint damping, Coulomb as the
-    smooth model of ``vservo.systems.friction``; its actuators keep the URDF's effort
-    limits only when ``robot.torque_limits`` is on. The plant is finalised; its state
-    port is ``plant.get_state_output_port()``. With ``meshcat`` a MeshcatVisualizer
-    shows (and can record) the scene; with ``record_images`` (rendered only) an
-    ImageRecorder keeps the image of every vision instant.
+    The robot has the scenario's friction -- viscous as joint damping, Coulomb as the
+    smooth model of ``vservo.systems.friction`` -- and its actuators keep their effort
+    limits only when ``robot.torque_limits`` is on. The caller may add models of its own
+    to the same plant (a table, a second robot) before finalising it.
     """
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-    plant.set_name("plant")
     params = robot_parameters(scenario)
-    add_robot(plant, params, viscous=scenario.robot.viscous_friction)
+    instance = add_robot(plant, params, viscous=scenario.robot.viscous_friction)
     if not scenario.robot.torque_limits:
         # The URDF's effort limits would clamp the actuation inside the plant.
-        for index in range(plant.num_actuators()):
-            plant.get_mutable_joint_actuator(JointActuatorIndex(index)).set_effort_limit(
-                float("inf"))
-    if scenario.robot.coulomb_friction:
-        add_coulomb_friction(plant, params.coulomb, scenario.robot.coulomb_velocity)
-    plant.Finalize()
+        for index in range(plant.num_actuators()):   # (indices by instance need Finalize)
+            actuator = plant.get_mutable_joint_actuator(JointActuatorIndex(index))
+            if actuator.model_instance() == instance:
+                actuator.set_effort_limit(float("inf"))
+    if scenario.robot.coulomb_friction and np.any(params.coulomb):
+        add_coulomb_friction(plant, params.coulomb, scenario.robot.coulomb_velocity,
+                             model_instance=instance)
+    return instance
+
+
+def AddScene(builder, scenario: Scenario, *, rendered: bool, meshcat=None,
+             record_images: bool = False, plant=None, scene_graph=None,
+             robot=None) -> Scene:
+    """Add the scenario's robot (and, if ``rendered``, its camera) to ``builder``.
+
+    Without ``plant``, a continuous MultibodyPlant and its SceneGraph holding the robot
+    (:func:`AddRobot`), finalised. With ``plant`` (finalised) and its ``scene_graph``, the
+    caller's, in which :func:`AddRobot` put the robot as the model instance ``robot``.
+    With ``meshcat`` a MeshcatVisualizer shows (and can record) the scene; with
+    ``record_images`` (rendered only) an ImageRecorder keeps the image of every vision
+    instant.
+    """
+    params = robot_parameters(scenario)
+    if plant is None:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
+        plant.set_name("plant")
+        robot = AddRobot(plant, scenario)
+        plant.Finalize()
+    elif robot is None or not plant.is_finalized() or scene_graph is None:
+        raise ValueError("a loop around your own plant needs it finalised, its scene_graph, "
+                         "and the robot's model instance (robot = AddRobot(plant, scenario))")
+    if plant.time_step() > 0:
+        raise ValueError("vservo's robot is continuous (MultibodyPlant time_step 0): the loop "
+                         "samples it itself at T_c")
     sensor = renderer = recorder = visualizer = None
     if rendered:
         renderer = add_renderer(scene_graph, scenario.simulation.renderer)
@@ -134,7 +160,7 @@ def AddScene(builder, scenario: Scenario, *, rendered: bool, meshcat=None,
         visualizer = AddReplayVisualizer(builder, scene_graph, meshcat,
                                          gravity=plant.gravity_field().gravity_vector())
     return Scene(plant=plant, scene_graph=scene_graph, params=params, sensor=sensor,
-                 renderer=renderer, recorder=recorder, visualizer=visualizer)
+                 renderer=renderer, recorder=recorder, visualizer=visualizer, robot=robot)
 
 
 def camera_imaging(scenario: Scenario) -> Imaging | None:

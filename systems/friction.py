@@ -23,7 +23,7 @@ def smooth_coulomb_torque(qdot, fc, v_s):
     return -np.asarray(fc) * np.tanh(np.asarray(qdot) / v_s)
 
 
-def add_coulomb_friction(plant, fc, v_s: float, joint_names=None) -> None:
+def add_coulomb_friction(plant, fc, v_s: float, joint_names=None, model_instance=None) -> None:
     """Add :func:`smooth_coulomb_torque` to the joints of an unfinalised plant.
 
     Parameters
@@ -36,6 +36,8 @@ def add_coulomb_friction(plant, fc, v_s: float, joint_names=None) -> None:
         Velocity scale of the smoothing (rad/s).
     joint_names : list of str, optional
         The joints, in order; ``joint1``, ``joint2``, ... by default.
+    model_instance : ModelInstanceIndex, optional
+        The robot's instance, where the plant holds other models too.
 
     """
     names = joint_names or [f"joint{i}" for i in range(1, len(fc) + 1)]
@@ -44,4 +46,6 @@ def add_coulomb_friction(plant, fc, v_s: float, joint_names=None) -> None:
                                  dynamic_friction_torque=float(level),
                                  static_friction_torque=0.0, viscous_friction=0.0,
                                  catch_width=0.0, catch_torque=0.0, motion_threshold=v_s)
-        plant.AddForceElement(DoorHinge(plant.GetJointByName(name), config))
+        joint = (plant.GetJointByName(name) if model_instance is None
+                 else plant.GetJointByName(name, model_instance))
+        plant.AddForceElement(DoorHinge(joint, config))

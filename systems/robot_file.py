@@ -22,7 +22,7 @@ from pydrake.geometry import Sphere
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import FixedOffsetFrame
+from pydrake.multibody.tree import FixedOffsetFrame, JointActuatorIndex
 
 __all__ = ["ArmFromFile", "is_robot_file", "arm_from_file", "add_arm_from_file",
            "MARKER_FRAME"]
@@ -264,8 +264,8 @@ def _add(plant, arm: ArmFromFile, *, viscous: bool):
         joint = plant.get_joint(index)
         if joint.num_velocities() == 1 and not viscous:
             joint.set_default_damping(0.0)
-    actuated = {plant.get_joint_actuator(a).joint().index()
-                for a in plant.GetJointActuatorIndices(instance)}
+    actuated = {plant.get_joint_actuator(JointActuatorIndex(a)).joint().index()
+                for a in range(plant.num_actuators())}   # (by instance only once finalised)
     efforts = _declared_efforts(arm.path)
     for index in plant.GetJointIndices(instance):
         joint = plant.get_joint(index)
