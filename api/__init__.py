@@ -17,6 +17,15 @@ The main entry points (each has a docstring with an example)::
     loop = vservo.MakeServoDiagram(scenario, outer_loop=my_law_factory)
     result = vservo.analyze(scenario, outer_loop=my_law_factory)
 
+    # the loop inside your own diagram (your arm: robot.model=path/to/arm.urdf)
+    builder = DiagramBuilder()
+    loop = vservo.AddServoLoop(builder, scenario)          # loop.disturbance_input, ...
+    loop.attach(builder.Build())
+    log = vservo.simulate(loop, 2.0)
+
+    # checks for your own pytest files
+    from vservo.testing import assert_stable, assert_tracks
+
     estimate = vservo.calibrate(P, IJ)                         # CH eq. 9-12
     point = vservo.open_loop_point(I, J, d, estimate.params)   # CH eq. 15
 
@@ -34,6 +43,8 @@ __all__ = [
     "check_scenario",
     "list_scenarios",
     "explain_scenario",
+    "AddServoLoop",
+    "AddRobot",
     "MakeServoDiagram",
     "MakeKellyDiagram",
     "MakeHybridDiagram",
@@ -65,6 +76,8 @@ _WHERE = {
     "check_scenario": "vservo.diagrams.scenario",
     "list_scenarios": "vservo.diagrams.scenario",
     "explain_scenario": "vservo.diagrams.schema_docs",
+    "AddServoLoop": "vservo.diagrams.kelly",
+    "AddRobot": "vservo.diagrams.scene",
     "MakeServoDiagram": "vservo.diagrams.kelly",
     "MakeKellyDiagram": "vservo.diagrams.kelly",
     "MakeHybridDiagram": "vservo.diagrams.puma_hybrid",

@@ -8,8 +8,9 @@ from pathlib import Path
 import pytest
 
 FOLDER = Path(__file__).parents[1] / "examples"
-EXAMPLES = ["calibrate_and_position.py", "kelly_gains.py", "monte_carlo_camera_error.py",
-            "proportional_law.py", "vision_period_latency.py"]
+EXAMPLES = ["calibrate_and_position.py", "composed_disturbance.py", "kelly_gains.py",
+            "monte_carlo_camera_error.py", "proportional_law.py", "three_joint_arm.py",
+            "tilted_camera.py", "vision_period_latency.py"]
 """Every script of examples/, by name: each is run below."""
 
 
