@@ -1,4 +1,4 @@
-"""Summary figures of a Kelly run: the error, the torques, how well it tracks.
+"""Summary figures of an image-based run: the error, the torques, how well it tracks.
 
 Feature errors are measured on the true image position of the tip (the analytic
 projection of the simulated arm, ``feature_true``), not on the held feature the
@@ -11,7 +11,7 @@ import numpy as np
 
 from vservo.diagrams.runner import RunLog
 
-__all__ = ["kelly_summary", "feature_error", "TAIL_S"]
+__all__ = ["image_summary", "feature_error", "TAIL_S"]
 
 TAIL_S = 3.0
 """The RMS error is taken over the last this many seconds of a run."""
@@ -22,7 +22,7 @@ def feature_error(signals: dict) -> np.ndarray:
     return signals["target"][:, :2] - signals["feature_true"]
 
 
-def kelly_summary(log: RunLog, torque_limits) -> dict:
+def image_summary(log: RunLog, torque_limits) -> dict:
     """Return the run's figures of merit (the numbers of ``vservo run --json``).
 
     ``max_abs_torque_Nm`` is of the torque the robot applied; a run that logged nothing

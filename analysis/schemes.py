@@ -10,17 +10,17 @@ scenario's type; a new scheme is one more class here and one more entry in
 """
 
 import dataclasses as dc
+import sys
 
 import numpy as np
 
 from vservo.analysis.equilibrium import hybrid_equilibrium, kelly_equilibrium
 from vservo.analysis.hybrid_figures import save_hybrid_figures
 from vservo.analysis.run_figures import save_kelly_figures
-from vservo.analysis.run_summary import kelly_summary
+from vservo.analysis.run_summary import TAIL_S, image_summary
 from vservo.diagrams.handle import Equilibrium, ServoDiagram
 from vservo.diagrams.health import STATUSES
 from vservo.diagrams.kelly import (
-    MakeKellyDiagram,
     MakeServoDiagram,
     controller_camera,
     controller_pinhole,
@@ -48,6 +48,12 @@ from vservo.diagrams.replay import (
 )
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario import apply_overrides, scenario_to_data
+from vservo.diagrams.scenario_types import (
+    KellyScenario,
+    PumaCalibrationScenario,
+    PumaHybridScenario,
+    register_scenario_kind,
+)
 from vservo.diagrams.scene import kelly_camera_parameters, robot_parameters, true_robot_model
 from vservo.diagrams.servo_loop import LoopSetting
 from vservo.systems.ch_projection import (
@@ -62,7 +68,7 @@ from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
 from vservo.systems.open_loop import ch_open_loop_point
 
 __all__ = ["Scheme", "SchemeRun", "KellyScheme", "CalibrationScheme", "HybridScheme",
-           "SCHEMES", "scheme_for", "run"]
+           "SCHEMES", "scheme_for", "run", "register_scheme", "plugin_files"]
 
 
 @dc.dataclass
@@ -123,36 +129,60 @@ class SchemeRun:
 
 
 class Scheme:
-    """What a scheme does; subclasses fill in their parts (see the module docstring)."""
+    """What a scheme does: the small interface run, analysis, sweeps, reports and the CLI use.
+
+    A scheme of your own subclasses it and fills in, at least, ``kind``, ``schema`` and
+    :meth:`build` (its diagram, either form); :meth:`equilibrium` and ``analysable`` for
+    the analysis. Everything else has a default that works for any loop that logs the
+    handle's columns; :func:`register_scheme` makes it known to vservo.
+    """
 
     kind: str = ""
     """The scenario ``kind`` this scheme runs."""
+    schema: type = None
+    """The dataclass its scenarios are loaded into (a section ``timing`` and
+    ``simulation`` as the stock schemas have them; ``validate()`` checks it)."""
     paper: str = ""
-    """How its paper is cited (``Kelly``, ``CH``)."""
-    primary_metric: str = ""
+    """How its paper is cited (``Kelly``, ``CH``); empty for a scheme of your own."""
+    primary_metric: str = "final_feature_error_px"
     """The summary value by which a sweep's worst row is chosen."""
+    metrics: dict = {}
+    """The summary values a sweep's rows hold, and what each is (``sweep-plot``)."""
     analysable: bool = False
     """Whether it has a closed loop to linearise."""
-    discretisations: tuple[str, ...] = ()
+    discretisations: tuple[str, ...] = ("held-feature",)
     """The outer-loop discretisations of its multirate loop."""
     camera_errors: dict = {}
     """Camera-model errors mapped by the analysis: name -> (scenario key, label)."""
+    takes_duration: bool = True
+    """Whether ``vservo run --duration`` sets its simulated time (else its phases do)."""
 
-    def run(self, scenario, *, progress: bool = False, **media) -> SchemeRun:
-        """Simulate the scenario as ``vservo run`` does.
-
-        ``media`` may hold ``meshcat`` (show and record the run there),
-        ``record_images`` (keep the rendered images) and ``realtime_rate``.
-        """
+    def build(self, scenario, *, outer_loop=None, camera=None, sampling=None, form=None,
+              **media) -> ServoDiagram:
+        """The scenario's diagram (``form``: ``simulation.form`` by default)."""
         raise NotImplementedError
+
+    def run(self, scenario, *, progress: bool = False, outer_loop=None, meshcat=None,
+            record_images: bool = False, realtime_rate: float = 0.0) -> SchemeRun:
+        """Simulate the scenario as ``vservo run`` does: its diagram for its duration.
+
+        ``meshcat`` shows and records the run there, ``record_images`` keeps the rendered
+        images, ``realtime_rate`` paces it.
+        """
+        handle = self.build(scenario, outer_loop=outer_loop, meshcat=meshcat,
+                            record_images=record_images)
+        log = simulate(handle, progress=progress, realtime_rate=realtime_rate)
+        return SchemeRun(scenario=scenario, log=log, logs=[log], form=handle.form,
+                         form_note=handle.form_note, handle=handle)
 
     def summarise(self, run: SchemeRun) -> dict:
         """The run's figures of merit (the numbers of ``vservo run --json``)."""
-        raise NotImplementedError
+        return {"scenario": run.scenario.name, **run.health(),
+                **image_summary(run.log, robot_parameters(run.scenario).torque_limits)}
 
     def picture(self, scenario, *, camera=None, sampling=None) -> ServoDiagram:
         """The reference diagram that ``vservo diagram`` draws."""
-        raise NotImplementedError
+        return self.build(scenario, camera=camera, sampling=sampling, form="reference")
 
     def save_figures(self, run: SchemeRun, out_dir) -> list[str]:
         """Write the run's figures into ``out_dir``; return their paths."""
@@ -185,8 +215,9 @@ class Scheme:
 
     def not_analysable(self, scenario):
         """The error for a scenario without a closed loop."""
+        kinds = ", ".join(k for k, s in SCHEMES.items() if s.analysable)
         return ValueError(f"'{scenario.name}' ({scenario.kind}) has no closed loop to "
-                          "analyse: use a kelly or puma-hybrid scenario")
+                          f"analyse: use a scenario of kind {kinds}")
 
     def static(self, scenario):
         """The scenario the analysis linearises: a static target."""
@@ -194,7 +225,7 @@ class Scheme:
 
     def analysis_models(self, scenario):
         """(controller's camera model, true camera) of an analysed scenario, and its task."""
-        raise self.not_analysable(scenario)
+        return None, None, None
 
     def equilibrium(self, scenario, task) -> Equilibrium:
         """The rest point of the closed loop with a static target."""
@@ -202,20 +233,26 @@ class Scheme:
 
     def build_analytic(self, scenario, sampling: str, *, task=None,
                        outer_loop=None) -> ServoDiagram:
-        """The analytic-camera diagram the analysis linearises or lifts."""
-        raise self.not_analysable(scenario)
+        """The analytic-camera reference diagram the analysis linearises or lifts."""
+        return self.build(scenario, outer_loop=outer_loop, camera="analytic",
+                          sampling=sampling, form="reference")
+
+    @property
+    def has_closed_form(self) -> bool:
+        """Whether the scheme predicts its loop's eigenvalues (:meth:`closed_form`)."""
+        return type(self).closed_form is not Scheme.closed_form
 
     def closed_form(self, scenario, camera, truth) -> np.ndarray:
         """The closed-loop eigenvalues the paper predicts for the scheme's own law."""
-        raise self.not_analysable(scenario)
+        raise NotImplementedError
 
     def exact_models(self, scenario):
         """The scenario with every model exact and no friction: the closed forms' setting."""
-        raise self.not_analysable(scenario)
+        return scenario
 
     def nominal_gain(self, scenario) -> np.ndarray:
-        """The outer law's linear gain (1/s)."""
-        raise self.not_analysable(scenario)
+        """The outer law's linear gain (1/s); 1: its gain scale."""
+        return np.ones(1)
 
     def discretisation(self, scenario) -> str:
         """The multirate loop's outer discretisation."""
@@ -227,23 +264,37 @@ class Scheme:
 
     def claim_labels(self) -> dict:
         """Texts of the claims: ``inner``, ``continuous``, ``closed_form``, ``axes``."""
-        raise NotImplementedError
+        return {"inner": "inner velocity loop exponentially stable, linearised with the "
+                         "outer loop open",
+                "continuous": "closed loop locally asymptotically stable (continuous)",
+                "closed_form": "eigenvalues of the closed form", "axes": "uv"}
 
     def json_gains(self, scenario) -> dict:
         """The gains, as ``vservo analyze --json`` prints them."""
-        raise NotImplementedError
+        return {}
 
     def json_camera_error(self, scenario) -> dict:
         """The deliberate camera-model error, as ``vservo analyze --json`` prints it."""
-        raise NotImplementedError
+        return {}
 
 
 class KellyScheme(Scheme):
     """Kelly et al.'s two-loop visual servo of the planar arm."""
 
     kind = "kelly"
+    schema = KellyScenario
     paper = "Kelly"
     primary_metric = "rms_feature_error_px"
+    metrics = {
+        "rms_feature_error_px": f"RMS image error over the last {TAIL_S:g} s (px)",
+        "final_feature_error_px": "image error at the end (px)",
+        "initial_feature_px_0": "feature u at t = 0 (px)",
+        "initial_feature_px_1": "feature v at t = 0 (px)",
+        "max_abs_torque_Nm_0": "largest |torque| of joint 1 (N m)",
+        "max_abs_torque_Nm_1": "largest |torque| of joint 2 (N m)",
+        "torque_saturated_fraction": "fraction of the time a torque is at its limit",
+        "duration_s": "simulated time (s)",
+    }
     analysable = True
     discretisations = ("held-feature", "held-velocity")
     camera_errors = {
@@ -252,35 +303,18 @@ class KellyScheme(Scheme):
         "depth": ("controller.camera_error.depth_scale", "depth error o_C3_hat / o_C3"),
     }
 
-    def build(self, scenario, *, outer_loop=None, **options) -> ServoDiagram:
+    def build(self, scenario, *, outer_loop=None, camera=None, sampling=None, form=None,
+              **media) -> ServoDiagram:
         """The scenario's diagram in ``simulation.form``: Kelly's law, or a user's law."""
-        return MakeServoDiagram(scenario, outer_loop=outer_loop or kelly_law,
-                                form=scenario.simulation.form, **options)
-
-    def run(self, scenario, *, progress: bool = False, outer_loop=None, meshcat=None,
-            record_images: bool = False, realtime_rate: float = 0.0) -> SchemeRun:
-        """Simulate the scenario's loop for ``simulation.duration``."""
-        handle = self.build(scenario, outer_loop=outer_loop, meshcat=meshcat,
-                            record_images=record_images)
-        log = simulate(handle, progress=progress, realtime_rate=realtime_rate)
-        return SchemeRun(scenario=scenario, log=log, logs=[log], form=handle.form,
-                         form_note=handle.form_note, handle=handle)
-
-    def summarise(self, run: SchemeRun) -> dict:
-        """Errors, torques, timing (:func:`vservo.analysis.run_summary.kelly_summary`)."""
-        limits = robot_parameters(run.scenario).torque_limits
-        return {"scenario": run.scenario.name, **run.health(),
-                **kelly_summary(run.log, limits)}
+        return MakeServoDiagram(scenario, outer_loop=outer_loop or kelly_law, camera=camera,
+                                sampling=sampling, form=form or scenario.simulation.form,
+                                **media)
 
     def save_figures(self, run: SchemeRun, out_dir) -> list[str]:
         """The paper's Fig. 3 and 4 and the torques."""
         camera = run.scenario.camera
         return save_kelly_figures(run.log, out_dir, width=camera.width, height=camera.height,
                                   torque_limits=robot_parameters(run.scenario).torque_limits)
-
-    def picture(self, scenario, *, camera=None, sampling=None) -> ServoDiagram:
-        """Kelly's reference diagram (one block per element of Fig. 1)."""
-        return MakeKellyDiagram(scenario, camera=camera, sampling=sampling, form="reference")
 
     def replay_marks(self, run: SchemeRun, meshcat) -> Marks:
         """Besides the camera and the trail: the desired feature in the arm's plane."""
@@ -317,12 +351,6 @@ class KellyScheme(Scheme):
     def equilibrium(self, scenario, task) -> Equilibrium:
         """Feature on the target, arm at rest (elbow as at q(0); the posture for n > 2)."""
         return kelly_equilibrium(scenario)
-
-    def build_analytic(self, scenario, sampling: str, *, task=None,
-                       outer_loop=None) -> ServoDiagram:
-        """The analytic-camera reference diagram, Kelly's law or ``outer_loop``."""
-        return MakeServoDiagram(scenario, outer_loop=outer_loop or kelly_law,
-                                camera="analytic", sampling=sampling)
 
     def closed_form(self, scenario, camera, truth) -> np.ndarray:
         """Kelly eq. 13: [[0, I], [-Kp, -Kv]] and the image block, at the equilibrium.
@@ -401,8 +429,16 @@ class CalibrationScheme(Scheme):
     """CH §3: the calibration motion and the solve of eq. 9-12."""
 
     kind = "puma-calibration"
+    schema = PumaCalibrationScenario
     paper = "CH"
     primary_metric = "camera_centre_m"
+    takes_duration = False
+    metrics = {
+        "camera_centre_m": "camera-centre error of the estimate (m)",
+        "a_angle_deg": "angle of the estimated a from the true one (deg)",
+        "reprojection_rms_px": "reprojection RMS of the estimate (px)",
+        "true_camera_reprojection_rms_px": "reprojection RMS of the true camera (px)",
+    }
 
     def run(self, scenario, *, progress: bool = False, **media) -> SchemeRun:
         """Simulate the calibration motion and calibrate."""
@@ -445,8 +481,24 @@ class HybridScheme(Scheme):
     """CH §4-5: calibrate, position open loop, close the hybrid loop, move on the ray."""
 
     kind = "puma-hybrid"
+    schema = PumaHybridScenario
     paper = "CH"
     primary_metric = "final_error_px"
+    takes_duration = False
+    metrics = {
+        "open_loop_error_px": "image error after the open-loop motion (px)",
+        "open_loop_true_image_error_px": "open_loop_error_px, true tool image (px)",
+        "open_loop_ray_miss_m": "true tool's distance from the true ray after the open loop (m)",
+        "open_loop_true_depth_error_m": "true depth error after the open-loop motion (m)",
+        "final_ray_miss_m": "true tool's distance from the true ray after settling (m)",
+        "final_error_px": "image error after the settling phase (px)",
+        "final_depth_error_m": "depth error after the settling phase (m)",
+        "ray_motion_max_error_px": "largest image error during the ray motion (px)",
+        "ray_motion_travel_m": "depth travelled along the ray (m)",
+        "final_true_image_error_px": "final_error_px, true tool image (px)",
+        "final_true_depth_error_m": "final_depth_error_m, true depth (m)",
+        "true_depth_travel_m": "true depth travelled along the ray (m)",
+    }
     analysable = True
     discretisations = ("held-velocity",)
 
@@ -631,9 +683,53 @@ def _hybrid_jacobians(scenario, truth, estimate):
     return J_meas, ch_hybrid_jacobian(I, J, d, estimate)
 
 
-SCHEMES: dict[str, Scheme] = {s.kind: s for s in (KellyScheme(), CalibrationScheme(),
-                                                  HybridScheme())}
-"""The schemes by scenario kind."""
+SCHEMES: dict[str, Scheme] = {}
+"""The schemes by scenario kind (:func:`register_scheme`)."""
+
+
+def register_scheme(scheme: Scheme, *, replace: bool = False) -> Scheme:
+    """Make a scheme known to vservo: its scenarios load, run, analyse, sweep and report.
+
+    Parameters
+    ----------
+    scheme : Scheme
+        An instance; its ``kind`` names its scenarios, its ``schema`` their dataclass.
+    replace : bool
+        Replace a scheme of the same kind (else that is an error).
+
+    Returns
+    -------
+    Scheme
+        ``scheme``.
+
+    A sweep's workers import the module that defined the scheme (by its file) before
+    running a sample, so that they know the kind too.
+
+    """
+    if not scheme.kind or scheme.schema is None:
+        raise ValueError(f"a scheme needs a kind and a schema, got kind {scheme.kind!r} and "
+                         f"schema {scheme.schema!r}")
+    if scheme.kind in SCHEMES and not replace and SCHEMES[scheme.kind] is not scheme:
+        raise ValueError(f"a scheme of kind '{scheme.kind}' is known already "
+                         "(register_scheme(..., replace=True) to replace it)")
+    register_scenario_kind(scheme.kind, scheme.schema)
+    SCHEMES[scheme.kind] = scheme
+    return scheme
+
+
+def plugin_files() -> list[str]:
+    """The files of the modules that registered schemes of their own (for sweep workers)."""
+    files = []
+    for scheme in SCHEMES.values():
+        module = sys.modules.get(type(scheme).__module__)
+        path = getattr(module, "__file__", None)
+        if path and not type(scheme).__module__.startswith("vservo.") and path not in files:
+            files.append(path)
+    return files
+
+
+for _scheme in (KellyScheme(), CalibrationScheme(), HybridScheme()):
+    register_scheme(_scheme)
 
 
 def scheme_for(scenario) -> Scheme:

@@ -86,7 +86,8 @@ class AnalysisSetup:
 
         The scheme's own law, in the scheme's own diagram.
         """
-        return self.outer_loop is None and self.factory is None
+        return self.outer_loop is None and self.factory is None and \
+            self.scheme.has_closed_form
 
     @property
     def discretisation(self) -> str:

@@ -34,7 +34,7 @@ from dask.distributed import Client, LocalCluster, WorkerPlugin, as_completed
 from distributed.utils import silence_logging_cmgr
 from tqdm import tqdm
 
-from vservo.analysis.schemes import SCHEMES
+from vservo.analysis.schemes import SCHEMES, plugin_files
 from vservo.analysis.sweep_spec import SweepSpec, check_keys, overrides_between, overrides_for
 from vservo.analysis.sweep_worker import run_overrides, run_sample
 from vservo.diagrams.files import atomic_output, check_output_file, claim_file
@@ -305,8 +305,9 @@ def _run(scenario, samples, options, fingerprint, rows, write, stop, *, workers,
     try:
         if stop.signum is None:
             data = scenario_to_data(scenario)
+            sent = {**options, "plugins": plugin_files()}   # schemes of the user's own
             futures = client.map(run_sample, [data] * len(samples),
-                                 [dc.asdict(s) for s in samples], [options] * len(samples),
+                                 [dc.asdict(s) for s in samples], [sent] * len(samples),
                                  key=[f"vservo-{fingerprint}-{s.index}" for s in samples])
             pending.update((future.key, future) for future in futures)
             finished = as_completed(futures, with_results=True)

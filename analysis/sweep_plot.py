@@ -4,46 +4,16 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from vservo.analysis.run_figures import save_figure
-from vservo.analysis.run_summary import TAIL_S
 from vservo.analysis.sweep import read_rows
 from vservo.diagrams.files import check_output_file
 
-__all__ = ["plot_sweep", "METRICS", "metric_columns", "metrics_help", "MAP_FILE"]
+__all__ = ["plot_sweep", "metrics", "COMMON_METRICS", "metric_columns", "metrics_help",
+           "MAP_FILE"]
 
 MAP_FILE = {"suffixes": (".png",), "kind": "the map is a PNG file"}
 """What the map's file is (:func:`vservo.diagrams.files.check_output_file`)."""
 
-METRICS = {
-    "kelly": {
-        "rms_feature_error_px": f"RMS image error over the last {TAIL_S:g} s (px)",
-        "final_feature_error_px": "image error at the end (px)",
-        "initial_feature_px_0": "feature u at t = 0 (px)",
-        "initial_feature_px_1": "feature v at t = 0 (px)",
-        "max_abs_torque_Nm_0": "largest |torque| of joint 1 (N m)",
-        "max_abs_torque_Nm_1": "largest |torque| of joint 2 (N m)",
-        "torque_saturated_fraction": "fraction of the time a torque is at its limit",
-        "duration_s": "simulated time (s)",
-    },
-    "puma-hybrid": {
-        "open_loop_error_px": "image error after the open-loop motion (px)",
-        "open_loop_true_image_error_px": "open_loop_error_px, true tool image (px)",
-        "open_loop_ray_miss_m": "true tool's distance from the true ray after the open loop (m)",
-        "open_loop_true_depth_error_m": "true depth error after the open-loop motion (m)",
-        "final_ray_miss_m": "true tool's distance from the true ray after settling (m)",
-        "final_error_px": "image error after the settling phase (px)",
-        "final_depth_error_m": "depth error after the settling phase (m)",
-        "ray_motion_max_error_px": "largest image error during the ray motion (px)",
-        "ray_motion_travel_m": "depth travelled along the ray (m)",
-        "final_true_image_error_px": "final_error_px, true tool image (px)",
-        "final_true_depth_error_m": "final_depth_error_m, true depth (m)",
-        "true_depth_travel_m": "true depth travelled along the ray (m)",
-    },
-    "puma-calibration": {
-        "camera_centre_m": "camera-centre error of the estimate (m)",
-        "a_angle_deg": "angle of the estimated a from the true one (deg)",
-        "reprojection_rms_px": "reprojection RMS of the estimate (px)",
-        "true_camera_reprojection_rms_px": "reprojection RMS of the true camera (px)",
-    },
+COMMON_METRICS = {
     "every kind": {
         "wall_time_s": "wall time of the simulation (s)",
         "sample_wall_time_s": "wall time of the whole sample (s)",
@@ -58,19 +28,26 @@ METRICS = {
         "largest_stable_gain": "largest stable image gain (lifted loop)",
     },
 }
-"""The metric columns of a sweep's rows, by scenario kind, with what they measure."""
+"""The metric columns every scheme's rows have, with what they measure."""
+
+
+def metrics() -> dict:
+    """The metric columns of a sweep's rows, by scenario kind (each scheme's) and common."""
+    from vservo.analysis.schemes import SCHEMES
+
+    return {**{kind: scheme.metrics for kind, scheme in SCHEMES.items()}, **COMMON_METRICS}
 
 BOOKKEEPING = ("sample_id", "seed")
 """Numeric columns of every row that are not metrics."""
 
 
 def metrics_help() -> str:
-    """The metric columns of :data:`METRICS` as indented text, for ``--help``."""
+    """The metric columns of :func:`metrics` as indented text, for ``--help``."""
     lines = ["metric columns (--metric), by scenario kind:"]
-    for kind, metrics in METRICS.items():
+    for kind, columns in metrics().items():
         lines.append(f"  {kind}:")
         lines += [f"    {name} {'.' * max(2, 32 - len(name))} {text}"
-                  for name, text in metrics.items()]
+                  for name, text in columns.items()]
     return "\n".join(lines)
 
 

@@ -5,7 +5,10 @@ crosses the wire. A run that fails (an unreachable drawn target, say) is a row w
 error, not a failed sweep.
 """
 
+import importlib.util
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -51,8 +54,26 @@ def _metrics(scenario) -> dict:
             "saturated_fraction": health["saturated_fraction"]}
 
 
+def load_plugins(files) -> None:
+    """Import the modules that register schemes of their own (once per process).
+
+    A sweep's worker is another process: it knows a user's scheme only once the module
+    that registered it (``options["plugins"]``, their files) is imported there too.
+    """
+    for path in files:
+        name = f"vservo_plugin_{Path(path).stem}"
+        if name in sys.modules or any(getattr(m, "__file__", None) == path
+                                      for m in list(sys.modules.values())):
+            continue
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+
+
 def run_sample(scenario_data: dict, sample: dict, options: dict) -> dict:
     """Run one sample; return its row (the sample's values, seed, metrics, analysis)."""
+    load_plugins(options.get("plugins", ()))
     start = time.perf_counter()
     row = {"sample_id": sample["index"], "seed": sample["seed"], **sample["values"]}
     try:

@@ -78,7 +78,7 @@ def _run(args) -> int:
     from vservo.analysis.schemes import scheme_for
 
     scheme = scheme_for(scenario)
-    if args.duration is not None and scheme.kind != "kelly":
+    if args.duration is not None and not scheme.takes_duration:
         raise ValueError(f"the duration of '{scenario.name}' follows from its phases; "
                          "--duration takes only 0 (the initial feature) for it")
     meshcat = _meshcat(args)

@@ -54,6 +54,7 @@ __all__ = [
     "PumaHybridScenario",
     "SCENARIO_KINDS",
     "Scenario",
+    "register_scenario_kind",
 ]
 
 
@@ -806,6 +807,11 @@ documented_schema(CameraConfig)
 
 Scenario = KellyScenario | PumaCalibrationScenario | PumaHybridScenario
 """Any scenario."""
+
+def register_scenario_kind(kind: str, schema: type) -> None:
+    """Make ``kind`` load into ``schema`` (a scheme of the user's: ``register_scheme``)."""
+    SCENARIO_KINDS[kind] = schema
+
 
 SCENARIO_KINDS: dict[str, type] = {
     "kelly": KellyScenario,

@@ -14,7 +14,7 @@ import pytest
 from synthetic_images import disc_image
 
 from vservo.analysis.sweep import METADATA_KEY
-from vservo.analysis.sweep_plot import METRICS, metric_columns, plot_sweep
+from vservo.analysis.sweep_plot import metric_columns, plot_sweep
 from vservo.analysis.sweep_worker import run_sample
 from vservo.cli.calibrate_cmd import read_points_csv
 from vservo.cli.main import build_parser
@@ -405,6 +405,7 @@ def test_sweep_plot_help_documents_every_metric_a_sweep_writes(name, options):
                      {"camera": "analytic", **options})
     assert row["error"] is None
     metrics = metric_columns([row], {"grid": [], "random": []})
+    METRICS = metrics()
     documented = set(METRICS[scenario.kind]) | set(METRICS["every kind"])
     if options.get("analysis"):
         documented |= set(METRICS["with --analysis"])
