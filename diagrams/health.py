@@ -8,6 +8,8 @@ simulated time) and is judged when it ends (:func:`judge`): its status is
 ``diverged``       a joint passed its limit (plus a margin) or its speed bound, the
                    marker's true image went too far from the target, or the state
                    stopped being finite; the run stops there
+``singular``       the controller met a singular Jacobian (the planar arm stretched
+                   out, q2 = 0: Kelly eq. 11 has no inverse there); the run stops there
 ``marker_lost``    too many images did not show the marker
 ``saturated``      the torque limits clipped the command too much of the time
 ``failed``         a block raised an error (a target or a law that could not be
@@ -27,11 +29,12 @@ import numpy as np
 
 __all__ = ["STATUSES", "EXIT_CODES", "divergence", "judge"]
 
-STATUSES = ("ok", "diverged", "marker_lost", "saturated", "failed", "interrupted")
+STATUSES = ("ok", "diverged", "singular", "marker_lost", "saturated", "failed",
+            "interrupted")
 """The statuses of a run, worst last but ``interrupted``."""
 
 EXIT_CODES = {"ok": 0, "diverged": 3, "marker_lost": 4, "saturated": 5, "failed": 6,
-              "interrupted": 130}
+              "singular": 7, "interrupted": 130}
 """``vservo run``'s exit status for each run status (1 is bad input, 2 a usage error)."""
 
 
@@ -108,7 +111,8 @@ def judge(handle, signals: dict, stop_reason: str | None) -> tuple[str, dict]:
               "limits": {"marker_lost_fraction": limits.marker_lost_fraction,
                          "saturated_fraction": limits.saturated_fraction}}
     if stop_reason is not None:
-        status = next((s for s in ("interrupted", "failed") if stop_reason.startswith(s)),
+        status = next((s for s in ("interrupted", "failed", "singular")
+                       if stop_reason.startswith(s)),
                       "diverged")
     elif lost > limits.marker_lost_fraction:
         status = "marker_lost"

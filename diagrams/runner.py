@@ -52,7 +52,7 @@ class RunLog:
     result: object = None
     """What the ``finish`` callback of :func:`simulate` returned (None without one)."""
     status: str = "ok"
-    """``ok``, ``diverged``, ``marker_lost``, ``saturated``, ``failed`` or
+    """``ok``, ``diverged``, ``singular``, ``marker_lost``, ``saturated``, ``failed`` or
     ``interrupted`` (:mod:`vservo.diagrams.health`)."""
     health: dict = dc.field(default_factory=dict)
     """The figures behind the status (fractions of lost images and of saturation)."""
@@ -171,9 +171,14 @@ def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None
             bar.update(t - bar.n)
     except KeyboardInterrupt:
         stop_reason = f"interrupted at t = {context.get_time():.3f} s"
+    except ZeroDivisionError as e:
+        # A law dividing by a singular Jacobian (its message says so) stops the run as
+        # singular; another division by zero (a target's expression) has diverged.
+        kind = "singular" if "singular" in str(e) else "diverged"
+        stop_reason = f"{kind} at t = {context.get_time():.3f} s: {_failure_text(e)}"
     except (RuntimeError, SystemExit, ArithmeticError) as e:
         # Drake reports a failed internal check (a non-finite state, say) as SystemExit;
-        # a controller's division by zero (a singular Jacobian) is an ArithmeticError.
+        # an overflow is an ArithmeticError.
         stop_reason = f"diverged at t = {context.get_time():.3f} s: {_failure_text(e)}"
     except Exception as e:  # a block that raised (a user's law, a target, ...): the run
         stop_reason = f"failed at t = {context.get_time():.3f} s: {_error_text(e)}"
