@@ -37,6 +37,7 @@ __all__ = [
     "InnerLoopGains",
     "TimingConfig",
     "HealthLimits",
+    "BasinCriteria",
     "GarbageFrame",
     "FaultConfig",
     "SimulationConfig",
@@ -180,6 +181,19 @@ class HealthLimits:
 
 @documented_schema
 @dc.dataclass
+class BasinCriteria:
+    """When a start of ``vservo basin`` counts as converged (a run of ``simulation.duration``)."""
+
+    tolerance_px: float = within(POSITIVE, 2.0)
+    """Converged when the true image of the marker stays this close to the target (px)..."""
+    settle_s: float = within(NON_NEGATIVE, 4.0)
+    """... at every control instant from this time to the end of the run (s)."""
+    tolerance_m: float = within(POSITIVE, 0.001)
+    """CH's hybrid loop: and its measured depth d_I this close to d_I* (m)."""
+
+
+@documented_schema
+@dc.dataclass
 class GarbageFrame:
     """One image the camera gets wrong."""
 
@@ -262,6 +276,8 @@ class SimulationConfig:
     otherwise a run uses the reference form and says why."""
     health: HealthLimits = dc.field(default_factory=HealthLimits)
     """When the run's status is ``diverged``, ``marker_lost`` or ``saturated``."""
+    basin: BasinCriteria = dc.field(default_factory=BasinCriteria)
+    """When a start of a basin of attraction converges (``vservo basin``)."""
     simulator: SimulatorConfig = within(
         {"max_step_size": Range(1e-6, why="smaller fixed steps would run for hours"),
          "accuracy": Range(0.0, 1.0, low_open=True),
