@@ -16,7 +16,8 @@ import math
 import numpy as np
 
 __all__ = ["CONVERGED", "OUTCOMES", "axis_values", "spacing", "cell_area", "converged",
-           "basin_area", "nearest_failure", "largest_disc", "boundary_rows", "outcome_grid",
+           "basin_area", "nearest_failure", "largest_disc", "boundary_rows", "edge_failures",
+           "outcome_grid",
            "outcome_counts"]
 
 CONVERGED = "converged"
@@ -94,24 +95,38 @@ def outcome_grid(rows: list[dict], axes) -> tuple[list[np.ndarray], np.ndarray]:
     return values, grid
 
 
-def boundary_rows(rows: list[dict], axes) -> list[dict]:
-    """The converged starts with a grid neighbour (along an axis) that did not converge."""
+def _neighbours(grid, index):
+    """The outcomes of a grid point's neighbours along each axis."""
+    for k in range(len(index)):
+        for step in (-1, 1):
+            other = list(index)
+            other[k] += step
+            if 0 <= other[k] < grid.shape[k] and grid[tuple(other)] != "":
+                yield grid[tuple(other)]
+
+
+def _beside(rows, axes, inside: bool) -> list[dict]:
+    """The starts (converged ones when ``inside``) with a neighbour of the other kind."""
     values, grid = outcome_grid(rows, axes)
     out = []
-    for row in converged(rows):
+    for row in rows:
+        if (row.get("outcome") == CONVERGED) != inside:
+            continue
         index = [int(np.searchsorted(v, float(row[a])))
                  for a, v in zip(reversed(axes), reversed(values), strict=True)]
-        for k in range(len(index)):
-            for step in (-1, 1):
-                other = list(index)
-                other[k] += step
-                if 0 <= other[k] < grid.shape[k] and grid[tuple(other)] not in ("", CONVERGED):
-                    out.append(row)
-                    break
-            else:
-                continue
-            break
+        if any((other == CONVERGED) != inside for other in _neighbours(grid, index)):
+            out.append(row)
     return out
+
+
+def boundary_rows(rows: list[dict], axes) -> list[dict]:
+    """The converged starts with a grid neighbour (along an axis) that did not converge."""
+    return _beside(rows, axes, inside=True)
+
+
+def edge_failures(rows: list[dict], axes) -> list[dict]:
+    """The starts that did not converge with a converged grid neighbour: what bounds it."""
+    return _beside(rows, axes, inside=False)
 
 
 def outcome_counts(rows: list[dict]) -> dict[str, int]:

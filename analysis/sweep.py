@@ -235,7 +235,8 @@ def _close(client, cluster, pending) -> None:
 
 def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
               scenario_ref: str, workers: int | None = None, scheduler: str | None = None,
-              progress: bool = True, write_every_s: float = 2.0) -> SweepResult:
+              progress: bool = True, write_every_s: float = 2.0,
+              worker=None) -> SweepResult:
     """Run every sample of ``spec`` not yet in ``out`` on Dask; write rows as they finish.
 
     Parameters
@@ -259,6 +260,11 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
     write_every_s : float
         Least time between two writes of the file (s); a finished row waits at most this
         long (and the first is written at once).
+    worker : callable, optional
+        ``worker(scenario_data, sample, options) -> row``, a module-level function run on
+        each sample; by default :func:`~vservo.analysis.sweep_worker.run_sample`, whose
+        sample values are scenario keys, checked here first (another worker reads its
+        values its own way and checks them itself).
 
     Returns
     -------
@@ -269,7 +275,8 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
     """
     out = check_output_file(out, "--out", **SWEEP_FILE)
     rows, old = _earlier_rows(out)
-    check_keys(scenario, spec)
+    if worker is None:
+        check_keys(scenario, spec)
     fingerprint = spec.fingerprint(scenario, options)
     info = {"fingerprint": fingerprint, "scenario": scenario_ref, "kind": scenario.kind,
             "options": options, "grid": [p.key for p in spec.grid],
@@ -287,7 +294,7 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
         with _stop_signals_handled_by(stop):
             _run(scenario, samples, options, fingerprint, rows, lambda: _write(out, rows, info),
                  stop, workers=workers, scheduler=scheduler, progress=progress,
-                 write_every_s=write_every_s, total=total)
+                 write_every_s=write_every_s, total=total, worker=worker or run_sample)
             signum = stop.signum
     elif not out.exists():
         _write(out, rows, info)
@@ -296,7 +303,7 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
 
 
 def _run(scenario, samples, options, fingerprint, rows, write, stop, *, workers, scheduler,
-         progress, write_every_s, total) -> None:
+         progress, write_every_s, total, worker) -> None:
     """Run ``samples`` on a cluster into ``rows``, writing them; stop on ``stop``'s signal."""
     client, cluster = _client(workers, scheduler)
     pending = {}
@@ -305,7 +312,7 @@ def _run(scenario, samples, options, fingerprint, rows, write, stop, *, workers,
     try:
         if stop.signum is None:
             data = scenario_to_data(scenario)
-            futures = client.map(run_sample, [data] * len(samples),
+            futures = client.map(worker, [data] * len(samples),
                                  [dc.asdict(s) for s in samples], [options] * len(samples),
                                  key=[f"vservo-{fingerprint}-{s.index}" for s in samples])
             pending.update((future.key, future) for future in futures)

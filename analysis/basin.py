@@ -1,0 +1,245 @@
+"""Simulated basins of attraction on the sweep machinery: one row per start, resumable.
+
+A basin is a grid (or Monte-Carlo draws) of starts over two coordinates (:data:`AXES`):
+
+* ``image`` -- the marker's initial image (u, v) px, the arm placed there at rest by the
+  planar arm's inverse kinematics (elbow as at q(0));
+* ``joints`` -- the initial joint configuration (q1, q2) deg, at rest;
+* ``velocity`` -- the initial joint velocity (qdot1, qdot2) deg/s at the scenario's q(0);
+* ``offset`` -- CH's hybrid loop: the initial image offset (px, along a direction) and
+  depth offset (m) from the target (:mod:`vservo.analysis.basin_hybrid`).
+
+Every start is one sample of :func:`vservo.analysis.sweep.run_sweep` (Dask, a Parquet
+file rewritten as rows arrive, resumed by running again), run by
+:func:`vservo.analysis.basin_worker.run_start`; :func:`summarise` reads the rows
+(:mod:`vservo.analysis.basin_region`): the basin's area, the largest disc about the
+target inside it, and what stops the starts nearest to it.
+"""
+
+import dataclasses as dc
+import math
+
+import numpy as np
+
+from vservo.analysis.basin_region import (
+    CONVERGED,
+    basin_area,
+    cell_area,
+    edge_failures,
+    largest_disc,
+    nearest_failure,
+    outcome_counts,
+    spacing,
+)
+from vservo.analysis.basin_worker import image_placement, run_start
+from vservo.analysis.schemes import scheme_for
+from vservo.analysis.sweep import SweepResult, run_sweep
+from vservo.analysis.sweep_spec import GridParameter, RandomParameter, SweepSpec
+from vservo.diagrams.scenario import apply_overrides
+
+__all__ = ["AXES", "UNITS", "KINDS", "BasinSpec", "BasinError", "default_spec", "centre",
+           "with_law", "run_basin", "summarise"]
+
+AXES = {"image": ("u_px", "v_px"), "joints": ("q1_deg", "q2_deg"),
+        "velocity": ("qdot1_deg", "qdot2_deg"), "offset": ("offset_px", "depth_m")}
+"""The coordinates of a start, by what a basin is over."""
+
+UNITS = {"image": ("px", "px"), "joints": ("deg", "deg"), "velocity": ("deg/s", "deg/s"),
+         "offset": ("px", "m")}
+"""Their units."""
+
+KINDS = {"image": "kelly", "joints": "kelly", "velocity": "kelly", "offset": "puma-hybrid"}
+"""The scenario kind each basin is for."""
+
+
+class BasinError(ValueError):
+    """A basin that cannot be computed as asked (the message names the option or key)."""
+
+
+@dc.dataclass(frozen=True)
+class BasinSpec:
+    """Which starts a basin runs: a grid (or uniform draws) over two coordinates."""
+
+    over: str
+    """``image``, ``joints``, ``velocity`` or ``offset`` (:data:`AXES`)."""
+    ranges: tuple
+    """((low, high), (low, high)) of the two coordinates."""
+    n: tuple = (21, 21)
+    """Grid points per coordinate."""
+    draws: int = 0
+    """Monte-Carlo starts drawn uniformly in the ranges instead of the grid (0: the grid)."""
+    seed: int = 0
+    """Seed of the draws."""
+    direction_deg: float = 0.0
+    """``offset``: the direction of the image offset from the I axis (deg)."""
+
+    @property
+    def axes(self) -> tuple[str, str]:
+        """The two coordinates' names (the rows' columns)."""
+        return AXES[self.over]
+
+    def sweep_spec(self) -> SweepSpec:
+        """The starts as a sweep: a grid, or draws."""
+        if self.draws:
+            randoms = [RandomParameter(a, "uniform", float(lo), float(hi))
+                       for a, (lo, hi) in zip(self.axes, self.ranges, strict=True)]
+            return SweepSpec(grid=[], randoms=randoms, samples=self.draws, seed=self.seed)
+        grid = [GridParameter(a, float(lo), float(hi), int(n))
+                for a, (lo, hi), n in zip(self.axes, self.ranges, self.n, strict=True)]
+        return SweepSpec(grid=grid, randoms=[], samples=1, seed=self.seed)
+
+    def options(self, *, camera: str, sampling: str | None, duration: float | None) -> dict:
+        """The sweep's options: the runs' camera, sampling, duration, and this basin."""
+        return {"camera": camera, "sampling": sampling, "duration": duration,
+                "analysis": False, "basin": {"over": self.over,
+                                             "direction_deg": self.direction_deg}}
+
+
+def default_spec(scenario, over: str, n: int = 21) -> BasinSpec:
+    """The whole image with a 5 % margin, every configuration, +-180 deg/s, or CH's offsets."""
+    if over == "image":
+        W, H = scenario.camera.width, scenario.camera.height
+        mu, mv = 0.05 * W, 0.05 * H
+        ranges = ((-mu, W - 1 + mu), (-mv, H - 1 + mv))
+    elif over == "joints":
+        ranges = ((-180.0, 180.0), (-180.0, 180.0))
+    elif over == "velocity":
+        ranges = ((-180.0, 180.0), (-180.0, 180.0))
+    else:
+        ranges = ((-150.0, 150.0), (-0.3, 0.3))
+    return BasinSpec(over=over, ranges=ranges, n=(n, n))
+
+
+def centre(scenario, over: str) -> tuple[float, float]:
+    """The target in a basin's coordinates: where its starts converge to."""
+    if over == "image":
+        return tuple(float(x) for x in scenario.target.center_px)
+    if over == "joints":
+        u, v = scenario.target.center_px
+        return tuple(float(x) for x in np.degrees(image_placement(scenario, u, v)))
+    return (0.0, 0.0)
+
+
+def with_law(scenario, law: str):
+    """The scenario with Kelly's ``law`` at the same small-error gain K Gamma (1/s).
+
+    The linear law (Kelly eq. 11) gets K = K Gamma of the tanh law (eq. 14); the tanh law
+    keeps the scenario's Gamma and gets K = gain / Gamma.
+    """
+    if law == scenario.controller.law:
+        return scenario
+    gain = scheme_for(scenario).nominal_gain(scenario)
+    if law == "linear":
+        return apply_overrides(scenario, ["controller.law=linear",
+                                          f"controller.K={[float(g) for g in gain]}"])
+    gamma = scenario.controller.Gamma
+    if len(gamma) != 2:
+        raise BasinError("--law tanh: the scenario's linear law has no controller.Gamma to "
+                         "keep K Gamma with; give it with --set controller.Gamma=[g1, g2]")
+    K = [float(g / s) for g, s in zip(gain, gamma, strict=True)]
+    return apply_overrides(scenario, ["controller.law=tanh", f"controller.K={K}"])
+
+
+def _check(scenario, spec: BasinSpec, duration: float | None) -> None:
+    if spec.over not in AXES:
+        raise BasinError(f"--over {spec.over}: must be one of {', '.join(AXES)}")
+    if scenario.kind != KINDS[spec.over]:
+        raise BasinError(f"--over {spec.over} is for a {KINDS[spec.over]} scenario; "
+                         f"'{scenario.name}' is {scenario.kind}")
+    for (lo, hi), n in zip(spec.ranges, spec.n, strict=True):
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and n >= 2):
+            raise BasinError(f"--over {spec.over}: each range needs finite low < high and "
+                             "at least 2 points")
+    length = scenario.simulation.duration if duration is None else duration
+    if scenario.simulation.basin.settle_s > length:
+        raise BasinError(f"simulation.basin.settle_s = {scenario.simulation.basin.settle_s:g} s "
+                         f"is after the end of each run ({length:g} s, --duration or "
+                         "simulation.duration)")
+
+
+def run_basin(scenario, spec: BasinSpec, out, *, scenario_ref: str, camera: str = "analytic",
+              sampling: str | None = None, duration: float | None = None,
+              workers: int | None = None, scheduler: str | None = None,
+              progress: bool = True, write_every_s: float = 2.0) -> SweepResult:
+    """Run every start of ``spec`` not yet in ``out`` (Parquet) on Dask; one row per start.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The loop (its law, gains, limits); its initial state is replaced by each start.
+    spec : BasinSpec
+        The starts.
+    out : path
+        The Parquet file, resumed when it holds rows of the same basin.
+    scenario_ref : str
+        How the user named the scenario.
+    camera, sampling, duration
+        The runs' camera (``analytic`` by default), sampling (the scenario's) and
+        simulated time (the scenario's ``simulation.duration``).
+    workers, scheduler, progress, write_every_s
+        As :func:`vservo.analysis.sweep.run_sweep`.
+
+    """
+    _check(scenario, spec, duration)
+    return run_sweep(scenario, spec.sweep_spec(), out,
+                     options=spec.options(camera=camera, sampling=sampling, duration=duration),
+                     scenario_ref=scenario_ref, workers=workers, scheduler=scheduler,
+                     progress=progress, write_every_s=write_every_s, worker=run_start)
+
+
+def _point(row, axes) -> list[float]:
+    return [float(row[a]) for a in axes]
+
+
+def summarise(rows: list[dict], scenario, spec: BasinSpec) -> dict:
+    """The basin in numbers: outcomes, area, the largest disc about the target, causes.
+
+    ``area`` is in the units of the two coordinates (px^2 for the image plane);
+    ``largest_disc.radius`` is the distance from the target to the nearest start that did
+    not converge (the true radius lies within ``resolution`` below it).
+    """
+    axes, units = spec.axes, UNITS[spec.over]
+    target = centre(scenario, spec.over)
+    box = math.prod(hi - lo for lo, hi in spec.ranges)
+    done = [row for row in rows if row.get("outcome")]
+    share = len([r for r in done if r["outcome"] == CONVERGED]) / max(1, len(done))
+    settled = [r for r in done if r.get("settled")]
+    if spec.draws:
+        area, settled_area, resolution = share * box, len(settled) / max(1, len(done)) * box, None
+    else:
+        area = basin_area(done, axes)
+        settled_area = len(settled) * cell_area(done, axes)
+        resolution = max(spacing(done, a) for a in axes)
+    failure = nearest_failure(done, axes, target)
+    nearest = None if failure is None else {
+        **dict(zip(axes, _point(failure, axes), strict=True)),
+        "outcome": failure["outcome"], "cause": failure.get("cause"),
+        "stop_reason": failure.get("stop_reason"),
+        "distance": float(np.linalg.norm(np.subtract(_point(failure, axes), target)))}
+    edge = [] if spec.draws else edge_failures(done, axes)
+    return {
+        "scenario": scenario.name, "over": spec.over, "axes": list(axes), "units": list(units),
+        "law": getattr(getattr(scenario, "controller", None), "law", None),
+        "starts": len(rows), "grid": None if spec.draws else list(spec.n),
+        "draws": spec.draws or None, "ranges": [list(r) for r in spec.ranges],
+        "criteria": dc.asdict(scenario.simulation.basin),
+        "outcomes": outcome_counts(done),
+        "area": area, "area_units": f"{units[0]} x {units[1]}",
+        "area_fraction": share, "settled_area": settled_area,
+        "largest_disc": {"centre": list(target),
+                         "radius": None if spec.over == "offset" else
+                         _finite(largest_disc(done, axes, target)),
+                         "resolution": resolution},
+        "nearest_failure": nearest,
+        "boundary_causes": _counts(r.get("cause") for r in edge),
+        "failure_causes": _counts(r.get("cause") for r in done if r["outcome"] != CONVERGED),
+    }
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def _counts(names) -> dict[str, int]:
+    names = [name or "unknown" for name in names]
+    return {name: names.count(name) for name in sorted(set(names), key=names.index)}

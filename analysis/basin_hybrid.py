@@ -1,0 +1,109 @@
+"""CH's hybrid loop: its basin over the open-loop miss, beside what the error budget predicts.
+
+CH close the loop only after an open-loop move (CH eq. 15) has put the tool near the
+projection ray; what the move leaves is the loop's initial condition. A start of this
+basin is the tool at rest, with its orientation held, at the point the controller's
+calibration and kinematic model place at the image offset ``offset_px`` from (I*, J*)
+(along ``direction_deg`` from the I axis) and ``depth_m`` beyond d_I*: the open-loop
+move with that miss. The hybrid loop alone (the diagram ``vservo analyze`` linearises,
+without noise or encoder counts: a miss is what they cause) runs from there, holding the
+target; the start converges when the true image error and the measured depth error are
+within ``simulation.basin.tolerance_px`` and ``tolerance_m`` from ``settle_s`` on.
+
+:func:`budget_margin` sets the basin beside ``vservo budget``'s open-loop miss: how many
+times the largest miss the budget predicts fits inside the basin.
+"""
+
+import dataclasses as dc
+import json
+import math
+
+import numpy as np
+from pydrake.math import RotationMatrix
+
+from vservo.analysis.basin_outcome import cause, classify
+from vservo.analysis.basin_region import CONVERGED
+from vservo.analysis.stability import setup
+from vservo.diagrams.puma import puma_controller_model
+from vservo.diagrams.runner import simulate
+from vservo.diagrams.scenario import apply_overrides, scenario_to_data
+from vservo.diagrams.scene import robot_parameters
+from vservo.systems.open_loop import ch_open_loop_point
+from vservo.systems.tool_ik import UnreachableError, tool_ik
+
+__all__ = ["hybrid_start", "hybrid_placement", "budget_margin"]
+
+_LOOPS: dict = {}
+"""Per worker process: the analysed loop (setup, diagram) of each scenario, built once."""
+
+
+def _loop(scenario):
+    key = json.dumps(scenario_to_data(scenario), sort_keys=True)
+    if key not in _LOOPS:
+        s = setup(scenario)
+        _LOOPS.clear()
+        _LOOPS[key] = (s, s.build("multirate"))
+    return _LOOPS[key]
+
+
+def hybrid_placement(s, offset_px: float, depth_m: float, direction_deg: float) -> np.ndarray:
+    """Joint positions (rad) of a start: the open-loop move with this miss, orientation held.
+
+    Raises
+    ------
+    ValueError
+        When the tool cannot reach that point with its orientation.
+
+    """
+    hybrid = s.scenario.hybrid
+    angle = math.radians(direction_deg)
+    I = hybrid.target_px[0] + offset_px * math.cos(angle)
+    J = hybrid.target_px[1] + offset_px * math.sin(angle)
+    point = ch_open_loop_point(I, J, hybrid.distance_m + depth_m, s.task.camera)  # CH eq. 15
+    model = puma_controller_model(s.scenario)
+    frame = robot_parameters(s.scenario).tool_frame
+    try:
+        return tool_ik(model, frame, point, RotationMatrix(s.task.rotation), s.equilibrium.q)
+    except UnreachableError as e:
+        raise ValueError(str(e)) from None
+
+
+def hybrid_start(scenario, values: dict, direction_deg: float = 0.0) -> dict:
+    """Run one start of CH's hybrid loop; its row."""
+    s, handle = _loop(scenario)
+    try:
+        q = hybrid_placement(s, values["offset_px"], values["depth_m"], direction_deg)
+    except ValueError as e:
+        return {"outcome": "unreachable", "cause": "workspace", "stop_reason": str(e)}
+    degrees = ", ".join(repr(float(x)) for x in np.degrees(q))
+    start = apply_overrides(s.scenario, [f"robot.q0_deg=[{degrees}]", "robot.qdot0_deg=[]"])
+    log = simulate(dc.replace(handle, scenario=start), scenario.simulation.duration)
+    row = classify(log, start)
+    row["cause"] = cause(row, start)
+    return row
+
+
+def budget_margin(summary: dict, rows: list[dict], budget: dict) -> dict:
+    """The basin beside ``vservo budget``'s open-loop miss (its ``budget.json``).
+
+    The margin is the smallest image offset of a start at the scenario's depth (the
+    depth offset nearest 0) that did not converge, over the largest 95th percentile of
+    the open-loop miss among the budget's cases.
+    """
+    depths = sorted({float(r["depth_m"]) for r in rows}, key=abs)
+    level = [r for r in rows if float(r["depth_m"]) == depths[0]]
+    failed = [abs(float(r["offset_px"])) for r in level if r["outcome"] != CONVERGED]
+    at_offset = [abs(float(r["depth_m"])) for r in rows
+                 if float(r["offset_px"]) == min((float(x["offset_px"]) for x in rows), key=abs)
+                 and r["outcome"] != CONVERGED]
+    stats = budget["statistics"]
+    misses = {case: (st.get("open_loop_true_image_error_px") or {}).get("p95")
+              for case, st in stats.items()}
+    misses = {case: m for case, m in misses.items() if m is not None}
+    worst = max(misses.values()) if misses else None
+    basin = min(failed) if failed else math.inf
+    return {"open_loop_miss_p95_px": misses, "largest_open_loop_miss_px": worst,
+            "basin_offset_px": None if math.isinf(basin) else basin,
+            "basin_depth_m": min(at_offset) if at_offset else None,
+            "margin": (None if worst is None or math.isinf(basin) or worst <= 0
+                       else basin / worst)}

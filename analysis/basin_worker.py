@@ -1,0 +1,93 @@
+"""One start of a basin, run where Dask puts it: plain data in, one row out.
+
+A start is a sample of the sweep machinery whose values are the start's coordinates
+(:data:`vservo.analysis.basin.AXES`), not scenario keys: the marker's image (the arm
+placed there at rest by the planar arm's inverse kinematics, elbow as at q(0)), the
+joint configuration at rest, or the joint velocity at q(0); CH's hybrid loop has its own
+placement (:mod:`vservo.analysis.basin_hybrid`). The run is the scenario's own
+(``scheme_for(scenario).run``) and the start is classified from its log at every control
+instant (:func:`classify`): the run's health first, then whether the true image error
+stayed within ``simulation.basin.tolerance_px`` from ``simulation.basin.settle_s`` on.
+"""
+
+import dataclasses as dc
+import math
+import time
+
+import numpy as np
+
+from vservo.analysis.basin_hybrid import hybrid_start
+from vservo.analysis.basin_outcome import CAUSES, COLUMNS, cause, classify
+from vservo.analysis.equilibrium import kelly_equilibrium
+from vservo.analysis.schemes import scheme_for
+from vservo.analysis.sweep_worker import run_overrides
+from vservo.diagrams.scenario import apply_overrides, scenario_from_data
+
+__all__ = ["run_start", "kelly_start", "image_placement"]
+
+
+
+
+
+
+def image_placement(scenario, u: float, v: float) -> np.ndarray:
+    """The joint positions (rad) that put the marker's true image at (u, v), at rest.
+
+    The planar arm's inverse kinematics through the true camera, elbow as at q(0): the
+    rest point of a static target at (u, v) (which may lie outside the image). q1 is
+    wrapped into [-180, 180) deg.
+
+    Raises
+    ------
+    ValueError
+        When (u, v) is out of the arm's reach.
+
+    """
+    target = dc.replace(scenario.target, kind="static", center_px=[float(u), float(v)])
+    q = kelly_equilibrium(dc.replace(scenario, target=target)).q
+    return (q + math.pi) % (2 * math.pi) - math.pi
+
+
+def kelly_start(scenario, values: dict) -> dict:
+    """Run one start of Kelly's loop; its row (start, outcome, cause and figures)."""
+    if "u_px" in values:
+        try:
+            q = np.degrees(image_placement(scenario, values["u_px"], values["v_px"]))
+        except ValueError as e:
+            return {"outcome": "unreachable", "cause": "workspace", "stop_reason": str(e)}
+        qdot = [0.0, 0.0]
+    elif "q1_deg" in values:
+        q, qdot = [values["q1_deg"], values["q2_deg"]], [0.0, 0.0]
+    else:
+        q = scenario.robot.q0_deg
+        qdot = [values["qdot1_deg"], values["qdot2_deg"]]
+    start = apply_overrides(scenario, [f"robot.q0_deg=[{float(q[0])!r}, {float(q[1])!r}]",
+                                       f"robot.qdot0_deg=[{float(qdot[0])!r}, "
+                                       f"{float(qdot[1])!r}]"])
+    run = scheme_for(start).run(start)
+    row = {"q1_deg": float(q[0]), "q2_deg": float(q[1]), **classify(run.log, start)}
+    row["cause"] = cause(row, start)
+    return row
+
+
+def run_start(scenario_data: dict, sample: dict, options: dict) -> dict:
+    """Run one start of a basin; its row (the start's values, seed, outcome, figures).
+
+    ``options`` are a sweep's run options (camera, sampling, duration) and ``basin``,
+    the basin's description (``over``: which coordinates the values are).
+    """
+    began = time.perf_counter()
+    row = {"sample_id": sample["index"], "seed": sample["seed"], **sample["values"]}
+    try:
+        scenario = scenario_from_data(scenario_data, run_overrides(options),
+                                      source=f"scenario '{scenario_data.get('name', '')}'")
+        if options["basin"]["over"] == "offset":
+            row.update(hybrid_start(scenario, sample["values"],
+                                    options["basin"]["direction_deg"]))
+        else:
+            row.update(kelly_start(scenario, sample["values"]))
+        row["error"] = None
+    except (ValueError, RuntimeError) as e:
+        row.update(outcome="error", cause=CAUSES["error"], error=" ".join(str(e).split()))
+    row["sample_wall_time_s"] = time.perf_counter() - began
+    return {**dict.fromkeys(COLUMNS), **row}

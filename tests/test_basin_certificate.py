@@ -1,0 +1,64 @@
+"""The certified estimate of kelly-static's continuous loop: proved, and never contradicted."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+from vservo.analysis.basin_certificate import certify, reduction
+from vservo.analysis.stability import setup
+from vservo.diagrams.handle import Equilibrium
+from vservo.diagrams.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def certificate():
+    return certify(load_scenario("kelly-static"))
+
+
+def test_the_certificate_is_not_empty_and_holds_what_it_says(certificate):
+    assert certificate.proved and certificate.level > 0
+    bounds = certificate.bounds
+    limits = certificate.loop.params.torque_limits
+    for torque, limit in zip(bounds["torque_Nm"], limits, strict=True):
+        assert torque.magnitude < limit
+    # The target itself, at rest, is inside; a start 200 px away is not.
+    assert certificate.at_rest(certificate.loop.q_star) < 1e-12
+    loop = certificate.loop
+    state = loop.state(np.array([0, 0, 0, 0, 200.0, 0]))
+    assert not certificate.contains(*state)
+
+
+def test_the_reduction_maps_a_state_to_itself(certificate):
+    rng = np.random.default_rng(3)
+    for x in certificate.draw(20, rng):
+        again = certificate.loop.reduced(*certificate.loop.state(x))
+        np.testing.assert_allclose(again, x, atol=1e-9)
+
+
+def test_the_certificate_refuses_a_loop_outside_its_setting():
+    with pytest.raises(ValueError, match="no friction"):
+        reduction(load_scenario("kelly-circle"))
+
+
+@pytest.mark.slow
+def test_every_start_inside_the_certified_set_converges(certificate):
+    """No counter-example among 200 starts drawn in the set (z, qtilde_dot, e all free)."""
+    s = setup(load_scenario("kelly-static"))
+    handle = s.build("continuous")
+    loop = certificate.loop
+    rng = np.random.default_rng(22)
+    starts = certificate.draw(200, rng)
+    tolerance = s.scenario.simulation.basin.tolerance_px
+    for x in starts:
+        q, qdot, z = loop.state(x)
+        context = handle.diagram.CreateDefaultContext()
+        handle.set_equilibrium(context, Equilibrium(q=q, z=z))
+        handle.plant.SetVelocities(handle.context_of(handle.plant, context), qdot)
+        simulator = Simulator(handle.diagram, context)
+        ApplySimulatorConfig(s.scenario.simulation.simulator, simulator)
+        simulator.Initialize()
+        simulator.AdvanceTo(1.0)
+        state = handle.plant.GetPositionsAndVelocities(handle.context_of(handle.plant, context))
+        image = loop.image(state[:2])
+        assert np.linalg.norm(loop.target - image) < tolerance / 4, x
+        assert np.max(np.abs(state[2:])) < 0.05, x
