@@ -83,7 +83,7 @@ def hybrid_start(scenario, values: dict, direction_deg: float = 0.0) -> dict:
     return row
 
 
-def budget_margin(summary: dict, rows: list[dict], budget: dict) -> dict:
+def budget_margin(rows: list[dict], budget: dict) -> dict:
     """The basin beside ``vservo budget``'s open-loop miss (its ``budget.json``).
 
     The margin is the smallest image offset of a start at the scenario's depth (the

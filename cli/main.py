@@ -29,6 +29,8 @@ COMMANDS = {
     "sweep": ("sweep_cmd", "run a scenario over a grid and Monte-Carlo draws on Dask"),
     "sweep-plot": ("sweep_cmd", "heat map of a sweep's metric over two parameters"),
     "budget": ("budget_cmd", "error budget of CH's open-loop positioning, cause by cause"),
+    "basin": ("basin_cmd", "the basin of attraction over initial conditions, simulated, "
+                           "with its proved and sampled estimates"),
 }
 """Each command: the module of ``vservo.cli`` that registers it, and its one-line help."""
 

@@ -1,0 +1,103 @@
+"""A basin's results: its summary with the estimates beside it, the picture and the JSON.
+
+For Kelly's loop over the image plane or the joints the summary carries both estimates
+and says which is which: ``certified`` (proved, :mod:`vservo.analysis.basin_certificate`,
+of the continuous loop) and ``sampled`` (not proved,
+:mod:`vservo.analysis.basin_sampled`, of the multirate loop); each with the radius of
+its slice at rest about the target and how many simulated starts inside that slice
+converged.
+"""
+
+import json
+import math
+
+import numpy as np
+
+from vservo.analysis.basin import centre, summarise
+from vservo.analysis.basin_figure import plot_basin
+from vservo.analysis.basin_region import CONVERGED, largest_disc
+
+__all__ = ["describe", "estimates_of"]
+
+
+def _ratio(estimate):
+    def ratio(row):
+        q = np.radians([row["q1_deg"], row["q2_deg"]])
+        return estimate.at_rest(q) / estimate.level if estimate.level > 0 else math.inf
+
+    return ratio
+
+
+def _slice(rows, scenario, spec, ratio) -> dict:
+    """The estimate's slice at rest over the starts: its radius, the starts inside."""
+    placed = [r for r in rows if r.get("q1_deg") is not None]
+    marked = [{**r, "outcome": CONVERGED if ratio(r) <= 1 else "outside"} for r in placed]
+    inside = [r for r, m in zip(placed, marked, strict=True) if m["outcome"] == CONVERGED]
+    radius = largest_disc(marked, spec.axes, centre(scenario, spec.over))
+    return {"radius_at_rest": None if math.isinf(radius) else radius,
+            "starts_inside": len(inside),
+            "starts_inside_converged": sum(r["outcome"] == CONVERGED for r in inside)}
+
+
+def estimates_of(rows, scenario, spec, *, solver: str = "clarabel"):
+    """[(label, ratio)] for the picture and {name: data} for the JSON, of Kelly's loop."""
+    from vservo.analysis.basin_certificate import certify
+    from vservo.analysis.basin_sampled import sampled_estimate
+
+    pictures, data = [], {}
+    try:
+        certificate = certify(scenario, solver=solver)
+    except ValueError as e:
+        data["certified"] = {"proved": True, "note": f"not applicable: {e}"}
+    else:
+        ratio = _ratio(certificate)
+        b = certificate.bounds
+        data["certified"] = {
+            "proved": True, "loop": "continuous", "method": certificate.method,
+            "solver": certificate.solver, "level": certificate.level,
+            "decay_per_s": certificate.decay,
+            "e_max_px": None if not b else [float(x) for x in b["e_max_px"]],
+            "torque_bound_Nm": None if not b else [t.magnitude for t in b["torque_Nm"]],
+            **_slice(rows, scenario, spec, ratio)}
+        data["certified"]["summary"] = (f"level {certificate.level:.4g}, |e| <= "
+                                        f"{data['certified']['e_max_px']} px on it")
+        pictures.append(("certified, continuous loop (proved)", ratio))
+    estimate = sampled_estimate(scenario)
+    ratio = _ratio(estimate)
+    data["sampled"] = {
+        "proved": False, "loop": "multirate", "method": estimate.method,
+        "level": None if math.isinf(estimate.level) else estimate.level,
+        "largest_sampled": estimate.largest_sampled, "samples": estimate.samples,
+        "samples_below_level": estimate.inside, "spectral_radius": estimate.spectral_radius,
+        **_slice(rows, scenario, spec, ratio)}
+    data["sampled"]["summary"] = (f"level {data['sampled']['level']}, {estimate.inside} of "
+                                  f"{estimate.samples} samples below it, all decreasing")
+    pictures.append(("sampled, multirate loop (not proved)", ratio))
+    return pictures, data
+
+
+def describe(rows, scenario, spec, folder, *, estimates: bool, solver: str = "clarabel",
+             budget: dict | None = None) -> dict:
+    """Write ``basin.png`` and ``basin.json`` into ``folder``; return the summary."""
+    from vservo.analysis.basin_hybrid import budget_margin
+
+    summary = summarise(rows, scenario, spec)
+    pictures = []
+    if estimates and spec.over in ("image", "joints"):
+        pictures, summary["estimates"] = estimates_of(rows, scenario, spec, solver=solver)
+    miss = None
+    if budget is not None and spec.over == "offset":
+        summary["budget"] = budget_margin(rows, budget)
+        miss = summary["budget"]["largest_open_loop_miss_px"]
+    plot_basin(rows, scenario, spec, folder / "basin.png", estimates=pictures, budget=miss)
+    with open(folder / "basin.json", "w") as handle:
+        json.dump(summary, handle, indent=2, default=_plain)
+    return summary
+
+
+def _plain(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON")

@@ -1,0 +1,157 @@
+"""``vservo basin``: a scenario's basin of attraction, simulated, with its estimates."""
+
+import signal
+import sys
+from pathlib import Path
+
+from vservo.cli.output import print_json
+from vservo.diagrams.files import check_output_folder, output_folder
+from vservo.diagrams.scenario import load_scenario
+
+__all__ = ["register"]
+
+OVER = ("image", "joints", "velocity", "offset")
+
+
+def register(sub) -> None:
+    """Add the ``basin`` command."""
+    p = sub.add_parser(
+        "basin", help="the basin of attraction over initial conditions, simulated on Dask, "
+        "with a proved and a sampled estimate",
+        description="Run the scenario's loop from a grid (or draws) of starts -- the "
+        "marker's initial image (the arm placed there at rest), the joints at rest, the "
+        "joint velocities, or CH's open-loop miss (image and depth offsets) -- and classify "
+        "each by its run's health (converged, not converged, diverged, singular, marker "
+        "lost, saturated, outside the image, out of reach). Writes basin.parquet (one row "
+        "per start; a re-run resumes it), basin.png and basin.json (area, the largest disc "
+        "about the target inside the basin, what bounds it, and for Kelly's loop the "
+        "certified estimate of the continuous loop and the sampled estimate of the "
+        "multirate one).")
+    p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario or a YAML file")
+    p.add_argument("--over", required=True, choices=OVER,
+                   help="the starts' coordinates: image (u, v px), joints (q1, q2 deg), "
+                        "velocity (qdot1, qdot2 deg/s), offset (CH: image px, depth m)")
+    p.add_argument("--law", choices=("tanh", "linear"), default=None,
+                   help="Kelly's law at the scenario's small-error gain K Gamma (default: the "
+                        "scenario's law)")
+    p.add_argument("--grid", type=int, default=21, metavar="N", help="grid points per "
+                   "coordinate (default 21)")
+    p.add_argument("--x", default=None, metavar="LO:HI", help="range of the first coordinate")
+    p.add_argument("--y", default=None, metavar="LO:HI", help="range of the second coordinate")
+    p.add_argument("--draws", type=int, default=0, metavar="N",
+                   help="N uniform draws in the ranges instead of the grid")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws")
+    p.add_argument("--direction-deg", type=float, default=0.0, metavar="D",
+                   help="offset: the image offset's direction from the I axis (deg)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario value (repeatable): simulation.basin.* says "
+                        "when a start converged")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="simulated time of each start (default: the scenario's)")
+    p.add_argument("--sampling", choices=("multirate", "continuous"), default=None)
+    p.add_argument("--no-estimates", action="store_true",
+                   help="skip the certified and sampled estimates")
+    p.add_argument("--solver", choices=("clarabel", "csdp", "scs"), default="clarabel",
+                   help="the sum-of-squares solver of the certified estimate")
+    p.add_argument("--budget", default=None, metavar="FILE.json",
+                   help="offset: a budget.json of `vservo budget`, to set the basin beside "
+                        "its open-loop miss")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="worker processes of the local cluster (default: one per core)")
+    group.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                       help="use an existing Dask cluster instead")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="folder of the results (default out/<scenario>-basin-<over>): new, "
+                        "empty, or holding vservo's earlier results")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_basin)
+
+
+def _range(text: str | None, option: str, default):
+    if text is None:
+        return tuple(default)
+    try:
+        low, high = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise ValueError(f"{option} '{text}': expected LO:HI (two numbers)") from None
+    return (low, high)
+
+
+def _basin(args) -> int:
+    if args.grid < 2:
+        raise ValueError("--grid must be at least 2")
+    if args.draws < 0:
+        raise ValueError("--draws must be at least 0")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError("--workers must be at least 1")
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError("--duration must be positive")
+    scenario = load_scenario(args.scenario, args.overrides)
+    name = f"{scenario.name}-basin-{args.over}" + (f"-{args.law}" if args.law else "")
+    out = check_output_folder(args.out or Path("out") / name, "--out")
+    budget = _read_budget(args.budget) if args.budget else None
+    from vservo.analysis.basin import BasinSpec, default_spec, run_basin, with_law
+    from vservo.analysis.basin_report import describe
+
+    if args.law:
+        if scenario.kind != "kelly":
+            raise ValueError("--law is Kelly's (a kelly scenario)")
+        scenario = with_law(scenario, args.law)
+    default = default_spec(scenario, args.over, args.grid)
+    spec = BasinSpec(over=args.over, ranges=(_range(args.x, "--x", default.ranges[0]),
+                                             _range(args.y, "--y", default.ranges[1])),
+                     n=(args.grid, args.grid), draws=args.draws, seed=args.seed,
+                     direction_deg=args.direction_deg)
+    result = run_basin(scenario, spec, out / "basin.parquet", scenario_ref=args.scenario,
+                       sampling=args.sampling, duration=args.duration, workers=args.workers,
+                       scheduler=args.scheduler, progress=not args.json)
+    with output_folder(out, "basin") as written:
+        summary = describe(result.rows, scenario, spec, written.folder,
+                           estimates=not args.no_estimates and scenario.kind == "kelly",
+                           solver=args.solver, budget=budget)
+        written.complete = not result.interrupted
+    summary["outputs"] = [str(written.final / n) for n in ("basin.parquet", "basin.png",
+                                                            "basin.json")]
+    if args.json:
+        print_json(summary)
+    else:
+        _print(summary)
+    if result.interrupted:
+        print(f"vservo: basin interrupted: {len(result.rows)} of {result.total} starts "
+              f"written to {result.path}", file=sys.stderr)
+        return 128 + (result.signum or signal.SIGINT)
+    return 0
+
+
+def _read_budget(path) -> dict:
+    import json
+
+    try:
+        with open(path) as handle:
+            data = json.load(handle)
+    except (OSError, ValueError) as e:
+        raise ValueError(f"--budget {path}: not a readable budget.json ({e})") from None
+    if not isinstance(data, dict) or "statistics" not in data:
+        raise ValueError(f"--budget {path}: not a budget.json of `vservo budget`")
+    return data
+
+
+def _print(summary: dict) -> None:
+    units = summary["area_units"]
+    print(f"{summary['scenario']} over {summary['over']}: {summary['starts']} starts, "
+          f"outcomes {summary['outcomes']}")
+    print(f"basin area {summary['area']:.4g} {units} ({100 * summary['area_fraction']:.1f} % "
+          "of the starts)")
+    disc = summary["largest_disc"]
+    if disc["radius"] is not None:
+        print(f"largest disc about the target inside it: {disc['radius']:.4g} (grid "
+              f"resolution {disc['resolution']:.3g})")
+    nearest = summary["nearest_failure"]
+    if nearest:
+        print(f"nearest start that did not converge: {nearest['outcome']} "
+              f"({nearest['cause']}) at {nearest['distance']:.4g}")
+    for name, estimate in summary.get("estimates", {}).items():
+        print(f"{name} estimate ({'proved' if estimate.get('proved') else 'sampled'}): "
+              f"{estimate.get('summary', estimate.get('note', ''))}")
+    print(f"wrote {', '.join(summary['outputs'])}")
