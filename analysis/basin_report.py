@@ -17,7 +17,7 @@ from vservo.analysis.basin import centre, summarise
 from vservo.analysis.basin_figure import plot_basin
 from vservo.analysis.basin_region import CONVERGED, largest_disc
 
-__all__ = ["describe", "estimates_of"]
+__all__ = ["describe", "estimates_of", "basin_section"]
 
 
 def _ratio(estimate):
@@ -101,3 +101,44 @@ def _plain(value):
     if isinstance(value, np.ndarray):
         return value.tolist()
     raise TypeError(f"{type(value).__name__} is not JSON")
+
+
+def basin_section(scenario, folder, out, n: int):
+    """The report's "Basin of attraction" section and the files it wrote into ``folder``.
+
+    The image-plane basin of the scenario's law on an n x n grid with both estimates
+    (``basin.png``), and the tanh/linear comparison at the same K Gamma at the scenario's
+    vision period (their rows, ``basin-*.parquet``, kept in ``out`` to resume).
+    """
+    from vservo.analysis.basin import BasinSpec, default_spec, run_basin
+    from vservo.analysis.basin_compare import claim_note, compare_laws
+    from vservo.analysis.report_document import Figure, Paragraph, Section, Table
+
+    if scenario.kind != "kelly":
+        raise ValueError("--basin is of Kelly's loop (a kelly scenario)")
+    spec = BasinSpec(over="image", ranges=default_spec(scenario, "image").ranges, n=(n, n))
+    out.mkdir(parents=True, exist_ok=True)
+    rows = run_basin(scenario, spec, out / "basin-rows.parquet", scenario_ref=scenario.name,
+                     progress=False).rows
+    summary = describe(rows, scenario, spec, folder, estimates=True)
+    laws = compare_laws(scenario, spec, out, periods=[scenario.timing.T_v])
+    est = summary["estimates"]
+    radius = {k: est[k].get("radius_at_rest") for k in ("certified", "sampled")}
+    text = (f"{summary['starts']} starts at rest over the image plane ({n} x {n}): "
+            f"{summary['outcomes']}; basin area {summary['area']:.4g} px^2, largest disc about "
+            f"the target {summary['largest_disc']['radius']} px (grid "
+            f"{summary['largest_disc']['resolution']:.3g} px), bounded by "
+            f"{summary['boundary_causes']}. Proved (the continuous loop, sum of squares): "
+            f"{est['certified'].get('summary', est['certified'].get('note'))}; its slice at "
+            f"rest reaches {radius['certified']} px. Sampled, not proved (the multirate "
+            f"loop's lifted map): {est['sampled']['summary']}; its slice at rest reaches "
+            f"{radius['sampled']} px.")
+    table = Table(("law", "T_v (ms)", "area (px^2)", "settled area (px^2)", "largest disc (px)",
+                   "bounded by", "peak torques (N m)"),
+                  tuple((r["law"], f"{1000 * r['T_v']:g}", f"{r['area']:.4g}",
+                         f"{r['settled_area']:.4g}", str(r["largest_disc"]),
+                         str(r["boundary_causes"]), str(r["peak_torque_Nm"])) for r in laws))
+    section = Section("Basin of attraction", (
+        Paragraph((text,)), Figure("basin over the image plane", "basin.png"), table,
+        Paragraph((" ".join(claim_note(laws)),))))
+    return section, ["basin.png", "basin.json"]

@@ -162,7 +162,7 @@ def _classical_section(a: Analysis, step_png: str) -> Section:
 
 
 def report_document(a: Analysis, maps: ReportMaps, figures: dict[str, str],
-                    extra_figures: dict | None = None) -> Document:
+                    extra_figures: dict | None = None, more=()) -> Document:
     """The report of ``a`` as data.
 
     Parameters
@@ -177,6 +177,8 @@ def report_document(a: Analysis, maps: ReportMaps, figures: dict[str, str],
     extra_figures : dict, optional
         ``{title: file name}`` of pictures drawn elsewhere (the block diagram), shown at
         their own size after the claims.
+    more : sequence of Section, optional
+        Sections computed elsewhere (the basin of attraction), at the end.
 
     """
     intro, claims = _claims_section(a)
@@ -197,11 +199,11 @@ def report_document(a: Analysis, maps: ReportMaps, figures: dict[str, str],
     if "camera_error" in figures or a.setup.scheme.camera_errors:
         sections.append(_camera_section(a, figures.get("camera_error")))
     sections.append(_classical_section(a, figures["step"]))
-    return Document(("Stability of ", code(a.scenario.name)), tuple(sections))
+    return Document(("Stability of ", code(a.scenario.name)), (*sections, *more))
 
 
 def write_report(a: Analysis, out_dir, *, extra_figures: dict | None = None,
-                 replay=None) -> list[str]:
+                 replay=None, more=()) -> list[str]:
     """Compute the maps, draw the figures, write ``report.md`` and ``report.html``.
 
     Parameters
@@ -215,6 +217,8 @@ def write_report(a: Analysis, out_dir, *, extra_figures: dict | None = None,
         diagram), shown after the claims at their own size.
     replay : path-like, optional
         A replay page for ``report.html`` to link to.
+    more : sequence of Section, optional
+        Sections computed elsewhere, at the end (``analyze --basin``: the basin).
 
     Returns
     -------
@@ -239,7 +243,7 @@ def write_report(a: Analysis, out_dir, *, extra_figures: dict | None = None,
     if maps.camera_errors:
         save("camera_error", camera_error_figure(a, maps), "camera_error.png")
     save("step", step_figure(a, maps), "step_response.png")
-    document = report_document(a, maps, figures, extra_figures)
+    document = report_document(a, maps, figures, extra_figures, more)
     report = out_dir / "report.md"
     with atomic_output(report) as handle:
         handle.write(to_markdown(document).encode("utf-8"))

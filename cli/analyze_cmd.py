@@ -21,10 +21,14 @@ def register(sub) -> None:
                    help="write the report to DIR: report.md with its figures (the block "
                         "diagram, eigenvalues, maps) and report.html, the same as one page; "
                         "DIR is new, empty, or holds vservo's earlier results")
+    p.add_argument("--basin", type=int, default=None, metavar="N",
+                   help="with --report (Kelly): add the basin of attraction over the image "
+                        "plane on an N x N grid, its proved and sampled estimates and the "
+                        "tanh/linear comparison (2 N^2 simulated starts on a local cluster)")
     p.set_defaults(func=_analyze)
 
 
-def _write_report(result, folder: Path, out: Path) -> list[str]:
+def _write_report(result, folder: Path, out: Path, basin: int | None = None) -> list[str]:
     """report.md with its figures and the block diagram, and report.html, into ``folder``.
 
     ``folder`` becomes (is moved to) ``out``: a run's replay already in ``out`` is linked
@@ -42,11 +46,19 @@ def _write_report(result, folder: Path, out: Path) -> list[str]:
         extra_note = f"(no block diagram: {e})"
         print(f"vservo: {extra_note}", file=sys.stderr)
     replay = folder / "replay.html" if (out / "replay.html").is_file() else None
-    written = write_report(result, folder, extra_figures=extra, replay=replay)
-    return [Path(p).name for p in written] + (["diagram.svg"] if extra else [])
+    more, names = [], []
+    if basin:
+        from vservo.analysis.basin_report import basin_section
+
+        section, names = basin_section(result.setup.scenario, folder, out, basin)
+        more.append(section)
+    written = write_report(result, folder, extra_figures=extra, replay=replay, more=more)
+    return [Path(p).name for p in written] + (["diagram.svg"] if extra else []) + names
 
 
 def _analyze(args) -> int:
+    if args.basin is not None and (not args.report or args.basin < 2):
+        raise ValueError("--basin N needs --report and N >= 2")
     out = check_output_folder(args.report, "--report") if args.report else None
     scenario = load_scenario(args.scenario, args.overrides)
     from vservo.analysis.analyze import analysis_json, analyze  # the work's modules
@@ -56,7 +68,7 @@ def _analyze(args) -> int:
     written = []
     if out is not None:
         with output_folder(out, "analyze") as report:
-            names = _write_report(result, report.folder, out)
+            names = _write_report(result, report.folder, out, args.basin)
             report.complete = True
         written = [str(report.final / name) for name in names]
     if args.json:
