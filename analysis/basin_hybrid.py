@@ -14,7 +14,6 @@ within ``simulation.basin.tolerance_px`` and ``tolerance_m`` from ``settle_s`` o
 times the largest miss the budget predicts fits inside the basin.
 """
 
-import dataclasses as dc
 import json
 import math
 
@@ -77,7 +76,8 @@ def hybrid_start(scenario, values: dict, direction_deg: float = 0.0) -> dict:
         return {"outcome": "unreachable", "cause": "workspace", "stop_reason": str(e)}
     degrees = ", ".join(repr(float(x)) for x in np.degrees(q))
     start = apply_overrides(s.scenario, [f"robot.q0_deg=[{degrees}]", "robot.qdot0_deg=[]"])
-    log = simulate(dc.replace(handle, scenario=start), scenario.simulation.duration)
+    handle.scenario = start       # the cached diagram, started from this start's q(0)
+    log = simulate(handle, scenario.simulation.duration)
     row = classify(log, start)
     row["cause"] = cause(row, start)
     return row
