@@ -21,13 +21,9 @@ from vservo.analysis.basin_outcome import CAUSES, COLUMNS, cause, classify
 from vservo.analysis.equilibrium import kelly_equilibrium
 from vservo.analysis.schemes import scheme_for
 from vservo.analysis.sweep_worker import run_overrides
-from vservo.diagrams.scenario import apply_overrides, scenario_from_data
+from vservo.diagrams.scenario import ScenarioError, apply_overrides, scenario_from_data
 
 __all__ = ["run_start", "kelly_start", "image_placement"]
-
-
-
-
 
 
 def image_placement(scenario, u: float, v: float) -> np.ndarray:
@@ -61,9 +57,15 @@ def kelly_start(scenario, values: dict) -> dict:
     else:
         q = scenario.robot.q0_deg
         qdot = [values["qdot1_deg"], values["qdot2_deg"]]
-    start = apply_overrides(scenario, [f"robot.q0_deg=[{float(q[0])!r}, {float(q[1])!r}]",
-                                       f"robot.qdot0_deg=[{float(qdot[0])!r}, "
-                                       f"{float(qdot[1])!r}]"])
+    try:
+        start = apply_overrides(scenario, [f"robot.q0_deg=[{float(q[0])!r}, {float(q[1])!r}]",
+                                           f"robot.qdot0_deg=[{float(qdot[0])!r}, "
+                                           f"{float(qdot[1])!r}]"])
+    except ScenarioError as e:   # the camera does not see the marker there: no run
+        if "the marker at q(0)" not in str(e):
+            raise
+        return {"q1_deg": float(q[0]), "q2_deg": float(q[1]), "outcome": "outside_image",
+                "cause": CAUSES["outside_image"], "stop_reason": str(e)}
     run = scheme_for(start).run(start)
     row = {"q1_deg": float(q[0]), "q2_deg": float(q[1]), **classify(run.log, start)}
     row["cause"] = cause(row, start)

@@ -25,7 +25,7 @@ def _start(scenario, over, values):
                      options)
 
 
-@pytest.mark.parametrize("q1", [10.0, -40.0])
+@pytest.mark.parametrize("q1", [29.0, 47.0])   # stretched out, the marker in the image
 def test_a_start_stretched_out_is_singular(q1):
     row = _start(load_scenario("kelly-static", SHORT), "joints", {"q1_deg": q1, "q2_deg": 0.0})
     assert row["outcome"] == "singular" and row["cause"] == "singularity", row
