@@ -5,6 +5,18 @@ The modules (import them by name, e.g. ``from vservo.analysis.analyze import ...
 
 __all__ = [
     "analyze",
+    "basin",
+    "basin_certificate",
+    "basin_compare",
+    "basin_figure",
+    "basin_hybrid",
+    "basin_interval",
+    "basin_outcome",
+    "basin_region",
+    "basin_report",
+    "basin_sampled",
+    "basin_system",
+    "basin_worker",
     "blocks",
     "budget",
     "camera_video",

@@ -125,6 +125,8 @@ class Analysis:
         """The outer law analysed, in words: the scheme's (by its paper) or a user's."""
         if self.setup.closed_form_known:
             return f"{self.setup.scheme.paper}'s outer law"
+        if self.setup.outer_loop is None and self.setup.factory is None:
+            return f"the outer law of the scheme '{self.setup.scheme.kind}'"
         if self.setup.factory is not None:
             return f"the loop of the diagram built by '{law_name(self.setup.factory)}'"
         return f"the outer law '{law_name(self.setup.outer_loop)}'"
@@ -372,7 +374,8 @@ def analysis_json(a: Analysis) -> dict:
         "scenario": scenario.name,
         "outer_law": law,
         "gains": s.scheme.json_gains(scenario),
-        "camera": {"model": s.camera.as_dict(), "truth": s.truth.as_dict(),
+        "camera": {"model": None if s.camera is None else s.camera.as_dict(),
+                   "truth": None if s.truth is None else s.truth.as_dict(),
                    "error": s.scheme.json_camera_error(scenario)},
         "periods": {"T_c": timing.T_c, "T_v": timing.T_v,
                     "latency_steps": timing.latency_steps},

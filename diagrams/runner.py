@@ -235,12 +235,16 @@ def AddLoopLoggers(builder, ports: dict, scenario) -> _Loggers:
     """
     T_c, period = scenario.timing.T_c, scenario.simulation.log_period
 
-    def loggers(every: float) -> dict:
-        return {name: LogVectorOutput(port, builder, every) for name, port in ports.items()}
+    def loggers(every: float, role: str) -> dict:
+        made = {name: LogVectorOutput(port, builder, every) for name, port in ports.items()}
+        for name, logger in made.items():
+            logger.set_name(f"{role} log: {name}")
+        return made
 
     every = round(period / T_c)
     multiple = every >= 1 and abs(period - every * T_c) <= 1e-9 * period
-    return _Loggers(control=loggers(T_c), log=None if multiple else loggers(period),
+    return _Loggers(control=loggers(T_c, "control"),
+                    log=None if multiple else loggers(period, "period"),
                     every=every)
 
 

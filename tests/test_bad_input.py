@@ -14,7 +14,7 @@ import pytest
 from synthetic_images import disc_image
 
 from vservo.analysis.sweep import METADATA_KEY
-from vservo.analysis.sweep_plot import metric_columns, plot_sweep
+from vservo.analysis.sweep_plot import metric_columns, metrics, plot_sweep
 from vservo.analysis.sweep_worker import run_sample
 from vservo.cli.calibrate_cmd import read_points_csv
 from vservo.cli.main import build_parser
@@ -404,16 +404,16 @@ def test_sweep_plot_help_documents_every_metric_a_sweep_writes(name, options):
     row = run_sample(scenario_to_data(scenario), {"index": 0, "seed": 1, "values": {}},
                      {"camera": "analytic", **options})
     assert row["error"] is None
-    metrics = metric_columns([row], {"grid": [], "random": []})
-    METRICS = metrics()
-    documented = set(METRICS[scenario.kind]) | set(METRICS["every kind"])
+    columns = metric_columns([row], {"grid": [], "random": []})
+    documented_by_kind = metrics()
+    documented = set(documented_by_kind[scenario.kind]) | set(documented_by_kind["every kind"])
     if options.get("analysis"):
-        documented |= set(METRICS["with --analysis"])
+        documented |= set(documented_by_kind["with --analysis"])
     if scenario.robot.torque_limits:
-        documented |= set(METRICS["with torque limits on"])
-    assert set(metrics) == documented
+        documented |= set(documented_by_kind["with torque limits on"])
+    assert set(columns) == documented
     help_text = subparser("sweep-plot").format_help()
-    for metric in metrics:
+    for metric in columns:
         assert f"\n    {metric} " in help_text, metric
 
 

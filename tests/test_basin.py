@@ -99,7 +99,7 @@ def test_an_interrupted_basin_resumed_loses_and_repeats_no_row(tmp_path):
 def test_the_command_writes_rows_picture_and_summary(vservo, tmp_path):
     out = tmp_path / "basin"
     result = vservo("basin", "kelly-static", "--over", "joints", "--grid", "3", "--x",
-                    "0:20", "--y=-60:60", "--workers", "1", "--no-estimates",
+                    "30:50", "--y=-60:60", "--workers", "1", "--no-estimates",
                     *[f"--set={s}" for s in SHORT], "--out", out, "--json")
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)

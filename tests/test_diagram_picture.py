@@ -144,5 +144,5 @@ def test_the_diagram_command_names_a_picture_it_cannot_write(tmp_path, vservo):
     result = vservo("diagram", "kelly-static", "--camera", "analytic",
                     "--out", tmp_path / "taken.svg")
     assert result.returncode == 1
-    assert result.stderr == (f"vservo: error: cannot write the diagram picture "
-                             f"'{tmp_path / 'taken.svg'}': Is a directory\n")
+    assert result.stderr == (f"vservo: error: --out {tmp_path / 'taken.svg'}: is a folder, "
+                             f"not a file (the diagram is a picture (svg, png))\n")

@@ -199,11 +199,11 @@ def test_drakes_own_failure_is_a_diverged_run_with_its_log(vservo, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_run_that_diverges_at_once_says_why(vservo, tmp_path):
+def test_a_run_that_stops_at_once_says_why(vservo, tmp_path):
     result = vservo("run", "kelly-circle", "--duration", "0.5", "--camera", "analytic",
                     "--quiet", "--set", "robot.q0_deg=[41, 0]", "--out", tmp_path / "singular")
-    assert result.returncode == EXIT_CODES["diverged"], result.stderr
-    assert "diverged at t = 0.0" in result.stderr and "logged nothing" not in result.stderr
+    assert result.returncode == EXIT_CODES["singular"], result.stderr   # stretched out
+    assert "singular at t = 0.000" in result.stderr and "logged nothing" not in result.stderr
 
 
 @pytest.mark.slow

@@ -1,10 +1,10 @@
 """Output locations: checked before the work, and nothing vservo did not write is touched.
 
-A command's output folder (``run --out``, ``analyze --report``, ``budget --out``) is
-new, empty, or one holding vservo's own earlier results (listed in its manifest); a
-folder holding anything else is refused at once, naming what it holds. A named output
-file (``sweep``, ``sweep-plot``, ``snapshot``, ``diagram``) is checked for its kind,
-its suffix and its folder before the work starts.
+A command's output folder (``run --out``, ``analyze --report``, ``budget --out``,
+``basin --out``) is new, empty, or one holding vservo's own earlier results (listed in
+its manifest); a folder holding anything else is refused at once, naming what it holds.
+A named output file (``sweep``, ``sweep-plot``, ``snapshot``, ``diagram``) is checked
+for its kind, its suffix and its folder before the work starts.
 """
 
 import json
@@ -18,7 +18,7 @@ import pyarrow.parquet as pq
 import pytest
 from test_bad_input import sweep_file
 
-from vservo.analysis import analyze, budget, sweep, sweep_plot
+from vservo.analysis import analyze, basin, budget, sweep, sweep_plot
 from vservo.analysis.budget import CAUSES
 from vservo.analysis.schemes import SCHEMES
 from vservo.cli import snapshot_cmd
@@ -61,6 +61,7 @@ def no_work(monkeypatch):
         monkeypatch.setattr(type(scheme), "picture", work)
     monkeypatch.setattr(analyze, "analyze", work)
     monkeypatch.setattr(budget, "error_budget", work)
+    monkeypatch.setattr(basin, "run_basin", work)
     monkeypatch.setattr(sweep, "_client", work)
     monkeypatch.setattr(sweep_plot, "read_rows", work)
     monkeypatch.setattr(snapshot_cmd, "take_snapshot", work)
@@ -70,6 +71,7 @@ FOLDER_OUTPUTS = {
     "run": (RUN, "--out"),
     "analyze": (["analyze", "kelly-static"], "--report"),
     "budget": (["budget", "puma-hybrid", "--samples", "1"], "--out"),
+    "basin": (["basin", "kelly-static", "--over", "image", "--grid", "2"], "--out"),
 }
 """Each command that writes a folder: its arguments and the option naming the folder."""
 

@@ -1,0 +1,313 @@
+"""A scheme of the user's own, defined here and registered from outside vservo.
+
+A proportional image law on a one-joint arm: the pendulum's marker is driven to a column
+u* of the image. Nothing in vservo names it; once registered it loads from a YAML file,
+runs, is analysed, swept and reported like the papers' schemes.
+"""
+
+import dataclasses as dc
+import html
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+
+import vservo
+from vservo.analysis.report import write_report
+from vservo.analysis.schemes import Scheme, register_scheme
+from vservo.analysis.sweep import run_sweep
+from vservo.analysis.sweep_spec import SweepSpec, parse_param
+from vservo.diagrams.handle import Equilibrium, FusedRole, ServoDiagram
+from vservo.diagrams.loop_builder import (
+    AddFusedLoop,
+    AddReferenceLoop,
+    fused_raw_ports,
+    loop_columns,
+    reference_port,
+)
+from vservo.diagrams.runner import AddLoopLoggers
+from vservo.diagrams.scenario import load_scenario
+from vservo.diagrams.scenario_types import (
+    FaultConfig,
+    InnerLoopGains,
+    RobotConfig,
+    SimulationConfig,
+    TimingConfig,
+)
+from vservo.diagrams.scene import AddScene, fault_plan, true_robot_model
+from vservo.systems.analytic_camera import camera_element
+from vservo.systems.camera import CameraConfig
+from vservo.systems.ch_projection import ch_parameters_from_camera
+from vservo.systems.command_guard import guard_element
+from vservo.systems.element import Element, Kernel, Port
+from vservo.systems.encoders import encoder_element
+from vservo.systems.fields import check_fields
+from vservo.systems.inner_loop import inner_loop_element
+from vservo.systems.loop import Loop
+from vservo.systems.robot_model import RobotModel
+from vservo.systems.target import StaticTarget, target_element
+from vservo.systems.vision_hold import vision_hold_element
+from vservo.systems.vision_sampling import sample_hold_element
+
+PENDULUM = """<?xml version="1.0"?>
+<robot name="pendulum"><link name="base"/>
+<link name="arm"><inertial><origin xyz="0 -0.2 0"/><mass value="1.5"/>
+<inertia ixx="0.02" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>
+<joint name="hinge" type="revolute"><parent link="base"/><child link="arm"/>
+<axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="30"/>
+<dynamics damping="0.2"/></joint>
+<frame name="tip" link="arm" xyz="0 -0.4 0"/></robot>
+"""
+
+
+@dc.dataclass
+class PendulumScenario:
+    """A one-joint arm whose marker a proportional image law drives to a column u*."""
+
+    kind: str = "pendulum-column"
+    name: str = ""
+    description: str = ""
+    robot: RobotConfig = dc.field(default_factory=RobotConfig)
+    camera: CameraConfig = dc.field(default_factory=CameraConfig)
+    inner_loop: InnerLoopGains = dc.field(default_factory=InnerLoopGains)
+    timing: TimingConfig = dc.field(default_factory=TimingConfig)
+    simulation: SimulationConfig = dc.field(default_factory=SimulationConfig)
+    faults: FaultConfig = dc.field(default_factory=FaultConfig)
+    gain: float = 2.0
+    """The law's gain (1/s): du/dt = gain (u* - u)."""
+    column_px: float = 300.0
+    """The target column u* (px)."""
+
+    def marker_depth_range(self):
+        """The marker's distance along the optical axis (m)."""
+        return 0.6, 0.6
+
+    def validate(self) -> None:
+        """Check the sections."""
+        check_fields(self)
+        self.robot.validate()
+        self.camera.validate()
+        self.inner_loop.validate(1)
+        self.timing.validate()
+        self.simulation.validate()
+
+
+class _ColumnLaw(Kernel):
+    """qdot_d = gain (u* - u) / (du/dq at q(0)): a proportional law on one image row."""
+
+    def __init__(self, gain, slope):
+        self.gain, self.slope = gain, slope
+
+    def output(self, instant, x, u, scratch):
+        feature, _, target = u
+        return [[self.gain * (target[0] - feature[0]) / self.slope, 0.0 * feature[0]]]
+
+
+class PendulumScheme(Scheme):
+    """The scheme: its schema, its loop's elements, its rest point."""
+
+    kind = "pendulum-column"
+    schema = PendulumScenario
+    analysable = True
+    metrics = {"final_feature_error_px": "image error at the end (px)"}
+
+    def _slope(self, scenario) -> float:
+        model, camera = true_robot_model(scenario), ch_parameters_from_camera(scenario.camera)
+        q0 = np.radians(scenario.robot.q0_deg)
+
+        def u(q):
+            P = model.position(q, model.params.tool_frame)
+            return (P @ camera.H - camera.C_H) / (P @ camera.a - camera.C_a)
+
+        return float((u(q0 + 1e-6) - u(q0 - 1e-6)) / 2e-6)
+
+    def loop(self, scenario, sampling) -> Loop:
+        timing = scenario.timing
+        model = RobotModel.build(scenario.robot.description())
+        camera = camera_element(true_robot_model(scenario), model.params.tool_frame,
+                                ch_parameters_from_camera(scenario.camera),
+                                (scenario.camera.width, scenario.camera.height),
+                                name="analytic_camera")
+        target = target_element(StaticTarget(self.goal(scenario)))
+        slope = self._slope(scenario)
+        law = Element("outer_loop", inputs=(Port("feature", 2), Port("state", 2),
+                                            Port("target", 6)),
+                      outputs=(Port("desired", 2),), direct=frozenset({"feature", "target"}),
+                      kernel=lambda T: _ColumnLaw(scenario.gain, slope))
+        multirate = sampling == "multirate"
+        inner = inner_loop_element(model, scenario.inner_loop.Kp, scenario.inner_loop.Kv,
+                                   timing.T_c, continuous=not multirate)
+        guard = guard_element(2, 1e9, False)
+        elements = [target, camera, law, guard, inner]
+        wires = {"analytic_camera.state": "plant.state", "outer_loop.target": "target.target",
+                 "command_guard.desired": "outer_loop.desired",
+                 "inner_loop.desired": "command_guard.desired"}
+        if multirate:
+            elements[2:2] = [encoder_element(1),
+                             vision_hold_element(timing.T_c, timing.steps_per_image,
+                                                 fault_plan(scenario)),
+                             sample_hold_element("target", 6, name="target_hold")]
+            wires.update({"encoders.state": "plant.state",
+                          "vision_hold.feature": "analytic_camera.feature",
+                          "vision_hold.visible": "analytic_camera.visible",
+                          "target_hold.target": "target.target",
+                          "outer_loop.feature": "vision_hold.feature",
+                          "outer_loop.state": "encoders.state",
+                          "outer_loop.target": "target_hold.target",
+                          "command_guard.feature_age": "vision_hold.feature_age",
+                          "inner_loop.state": "encoders.state"})
+            feature, visible, age = ("vision_hold.feature", "vision_hold.visible",
+                                     "vision_hold.feature_age")
+            inputs = {}
+        else:
+            wires.update({"outer_loop.feature": "analytic_camera.feature",
+                          "outer_loop.state": "plant.state",
+                          "command_guard.feature_age": "input.age",
+                          "inner_loop.state": "plant.state"})
+            feature, visible, age = ("analytic_camera.feature", "analytic_camera.visible",
+                                     "input.age")
+            inputs = {"age": 1}
+        exports = {"plant_state": "plant.state", "feature": feature,
+                   "feature_true": "analytic_camera.feature", "visible": visible,
+                   "feature_age": age, "torque_commanded": "inner_loop.torque",
+                   "torque": "plant.net_actuation", "tool_position": "analytic_camera.position",
+                   "target": "target.target", "desired": "command_guard.desired"}
+        return Loop(elements, wires, actuation="inner_loop.torque", exports=exports,
+                    plant={"state": 2, "net_actuation": 1}, inputs=inputs, T_c=timing.T_c)
+
+    def build(self, scenario, *, outer_loop=None, camera=None, sampling=None, form=None,
+              **media):
+        sampling = sampling or scenario.simulation.sampling
+        form = form or scenario.simulation.form
+        loop = self.loop(scenario, sampling)
+        if form == "fast" and loop.fused_refusal():
+            form = "reference"
+        builder = DiagramBuilder()
+        scene = AddScene(builder, scenario, rendered=False)
+        plant = scene.plant
+        plant.SetDefaultPositions(np.radians(scenario.robot.q0_deg))
+        ports = {"state": plant.get_state_output_port(),
+                 "net_actuation": plant.get_net_actuation_output_port()}
+        inputs = {}
+        if "age" in loop.inputs:
+            from pydrake.systems.primitives import ConstantVectorSource
+
+            inputs["age"] = builder.AddSystem(ConstantVectorSource([0.0])).get_output_port()
+        actuation = plant.get_actuation_input_port()
+        if form == "fast":
+            block = AddFusedLoop(builder, loop, plant=ports, inputs=inputs, actuation=actuation)
+            logged = fused_raw_ports(loop, block, ports, inputs)
+            blocks = {e.name: FusedRole(e, block) for e in loop.elements}
+        else:
+            block = None
+            blocks = AddReferenceLoop(builder, loop, plant=ports, inputs=inputs,
+                                      actuation=actuation)
+            logged = {name: reference_port(blocks, source, ports, inputs)
+                      for name, source in loop.exports.items()}
+        handle = ServoDiagram(
+            diagram=None, scenario=scenario, camera="analytic", sampling=sampling,
+            discretisation="held-feature" if sampling == "multirate" else "continuous",
+            plant=plant, scene_graph=scene.scene_graph, params=scene.params, blocks=blocks,
+            loop=loop, form=form, form_note=f"{form} form", fast_loop=block,
+            derive=None if block is None else (lambda raw: loop_columns(loop, raw)),
+            loggers=AddLoopLoggers(builder, logged, scenario), exported=logged)
+        return handle.attach(builder.Build())
+
+    def _rest(self, scenario):
+        """q* with u(q*) = u*, and the image (u*, v*) there."""
+        model, camera = true_robot_model(scenario), ch_parameters_from_camera(scenario.camera)
+        q = np.radians(scenario.robot.q0_deg)
+        slope = self._slope(scenario)
+        for _ in range(50):   # Newton on u(q) = u*
+            P = model.position(q, model.params.tool_frame)
+            d = P @ camera.a - camera.C_a
+            u, v = (P @ camera.H - camera.C_H) / d, (P @ camera.V - camera.C_V) / d
+            q = q + (scenario.column_px - u) / slope
+        return model, q, [float(u), float(v)]
+
+    def goal(self, scenario):
+        """The target: the column u*, at the row v* the marker has there."""
+        return self._rest(scenario)[2]
+
+    def equilibrium(self, scenario, task) -> Equilibrium:
+        model, q, _ = self._rest(scenario)
+        z = np.linalg.solve(model.mass_matrix(q) * np.asarray(scenario.inner_loop.Kp),
+                            model.gravity(q) - model.gravity(q))
+        return Equilibrium(q=q, z=z)
+
+    def nominal_gain(self, scenario):
+        return np.array([scenario.gain])
+
+
+SCHEME = register_scheme(PendulumScheme(), replace=True)
+"""Registered when the module is imported: in a sweep's workers too, which import it."""
+
+
+@pytest.fixture(scope="module")
+def pendulum(tmp_path_factory):
+    """The registered scheme and a scenario file of its kind."""
+    folder = tmp_path_factory.mktemp("pendulum")
+    (folder / "pendulum.urdf").write_text(PENDULUM)
+    path = folder / "pendulum.yaml"
+    path.write_text(f"""kind: pendulum-column
+name: pendulum
+robot:
+  model: {folder / 'pendulum.urdf'}
+  marker_frame: tip
+  marker_offset_m: [0, 0, 0.02]
+  gravity: [0, -9.81, 0]
+  q0_deg: [20.0]
+  coulomb_friction: false
+camera:
+  position: [0.1, -0.4, 0.62]
+  look_at: [0.1, -0.4, 0.02]
+  up: [0, 1, 0]
+inner_loop: {{Kp: [900.0], Kv: [60.0]}}
+simulation: {{camera: analytic, duration: 3.0}}
+gain: 2.0
+column_px: 260.0
+""")
+    yield SCHEME, path
+
+
+def test_a_scheme_of_ones_own_runs(pendulum):
+    scheme, path = pendulum
+    scenario = load_scenario(str(path))
+    assert vservo.scheme_for(scenario) is scheme
+    for form in ("fast", "reference"):
+        run = vservo.run(vservo.replace(scenario, {"simulation.form": form}))
+        summary = scheme.summarise(run)
+        assert run.status == "ok" and run.form == form
+        error = np.linalg.norm(run.log.control["target"][:, :2]
+                               - run.log.control["feature_true"], axis=1)
+        # du/dt = gain (u* - u): the error decays like exp(-gain t), the integral and the
+        # sampling slowing it at first.
+        duration = scenario.simulation.duration
+        assert summary["final_feature_error_px"] < error[0] * np.exp(-scenario.gain *
+                                                                     duration / 2)
+
+
+@pytest.mark.slow
+def test_a_scheme_of_ones_own_is_analysed_swept_and_reported(pendulum, tmp_path):
+    scheme, path = pendulum
+    scenario = load_scenario(str(path))
+    result = vservo.analyze(scenario, differences=True)
+    assert result.sampled.spectral_radius < 1 and result.sampled.fd_agreement < 1e-6
+    assert result.continuous.rest_residual < 1e-6
+    spec = SweepSpec(grid=[parse_param("gain=1:4:2")], randoms=[], samples=1, seed=0)
+    sweep = run_sweep(scenario, spec, tmp_path / "rows.parquet",
+                      options={"camera": None, "sampling": None, "duration": 1.0,
+                               "analysis": False},
+                      scenario_ref=str(path), workers=1, progress=False)
+    rows = sweep.rows
+    assert len(rows) == 2 and all(r["error"] is None for r in rows), rows
+    goal = np.array(SCHEME.goal(scenario))
+    for row in rows:   # after 1 s of du/dt = gain (u* - u): well below where it started
+        start = np.linalg.norm(goal - [row["initial_feature_px_0"], row["initial_feature_px_1"]])
+        assert row["final_feature_error_px"] < start * np.exp(-row["gain"] * 0.5)
+    low, high = sorted(rows, key=lambda r: r["gain"])
+    assert high["final_feature_error_px"] < low["final_feature_error_px"]
+    written = write_report(result, tmp_path / "report")
+    assert any(name.endswith("report.html") for name in written)
+    page = html.unescape((tmp_path / "report" / "report.html").read_text())
+    assert "the outer law of the scheme 'pendulum-column'" in page
