@@ -10,20 +10,23 @@ scenario's type; a new scheme is one more class here and one more entry in
 """
 
 import dataclasses as dc
+import sys
 
 import numpy as np
 
 from vservo.analysis.equilibrium import hybrid_equilibrium, kelly_equilibrium
 from vservo.analysis.hybrid_figures import save_hybrid_figures
 from vservo.analysis.run_figures import save_kelly_figures
-from vservo.analysis.run_summary import kelly_summary
+from vservo.analysis.run_summary import TAIL_S, image_summary
 from vservo.diagrams.handle import Equilibrium, ServoDiagram
 from vservo.diagrams.health import STATUSES
 from vservo.diagrams.kelly import (
-    MakeKellyDiagram,
     MakeServoDiagram,
     controller_camera,
+    controller_pinhole,
+    kelly_controller_model,
     kelly_law,
+    paper_setting,
 )
 from vservo.diagrams.puma import MakePumaCalibrationDiagram, RunCalibration
 from vservo.diagrams.puma_hybrid import (
@@ -45,18 +48,27 @@ from vservo.diagrams.replay import (
 )
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario import apply_overrides, scenario_to_data
-from vservo.diagrams.scene import kelly_camera_parameters, robot_parameters
+from vservo.diagrams.scenario_types import (
+    KellyScenario,
+    PumaCalibrationScenario,
+    PumaHybridScenario,
+    register_scenario_kind,
+)
+from vservo.diagrams.scene import kelly_camera_parameters, robot_parameters, true_robot_model
+from vservo.diagrams.servo_loop import LoopSetting
 from vservo.systems.ch_projection import (
     ch_hybrid_jacobian,
     ch_parameters_from_camera,
     perturb_ch_parameters,
 )
+from vservo.systems.element import Instant
+from vservo.systems.image_jacobian import image_jacobian
 from vservo.systems.inner_loop import inner_loop_matrix
-from vservo.systems.kelly_camera import kelly_scale_matrix
+from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
 from vservo.systems.open_loop import ch_open_loop_point
 
 __all__ = ["Scheme", "SchemeRun", "KellyScheme", "CalibrationScheme", "HybridScheme",
-           "SCHEMES", "scheme_for", "run"]
+           "SCHEMES", "scheme_for", "run", "register_scheme", "plugin_files"]
 
 
 @dc.dataclass
@@ -117,36 +129,60 @@ class SchemeRun:
 
 
 class Scheme:
-    """What a scheme does; subclasses fill in their parts (see the module docstring)."""
+    """What a scheme does: the small interface run, analysis, sweeps, reports and the CLI use.
+
+    A scheme of your own subclasses it and fills in, at least, ``kind``, ``schema`` and
+    :meth:`build` (its diagram, either form); :meth:`equilibrium` and ``analysable`` for
+    the analysis. Everything else has a default that works for any loop that logs the
+    handle's columns; :func:`register_scheme` makes it known to vservo.
+    """
 
     kind: str = ""
     """The scenario ``kind`` this scheme runs."""
+    schema: type = None
+    """The dataclass its scenarios are loaded into (a section ``timing`` and
+    ``simulation`` as the stock schemas have them; ``validate()`` checks it)."""
     paper: str = ""
-    """How its paper is cited (``Kelly``, ``CH``)."""
-    primary_metric: str = ""
+    """How its paper is cited (``Kelly``, ``CH``); empty for a scheme of your own."""
+    primary_metric: str = "final_feature_error_px"
     """The summary value by which a sweep's worst row is chosen."""
+    metrics: dict = {}
+    """The summary values a sweep's rows hold, and what each is (``sweep-plot``)."""
     analysable: bool = False
     """Whether it has a closed loop to linearise."""
-    discretisations: tuple[str, ...] = ()
+    discretisations: tuple[str, ...] = ("held-feature",)
     """The outer-loop discretisations of its multirate loop."""
     camera_errors: dict = {}
     """Camera-model errors mapped by the analysis: name -> (scenario key, label)."""
+    takes_duration: bool = True
+    """Whether ``vservo run --duration`` sets its simulated time (else its phases do)."""
 
-    def run(self, scenario, *, progress: bool = False, **media) -> SchemeRun:
-        """Simulate the scenario as ``vservo run`` does.
-
-        ``media`` may hold ``meshcat`` (show and record the run there),
-        ``record_images`` (keep the rendered images) and ``realtime_rate``.
-        """
+    def build(self, scenario, *, outer_loop=None, camera=None, sampling=None, form=None,
+              **media) -> ServoDiagram:
+        """The scenario's diagram (``form``: ``simulation.form`` by default)."""
         raise NotImplementedError
+
+    def run(self, scenario, *, progress: bool = False, outer_loop=None, meshcat=None,
+            record_images: bool = False, realtime_rate: float = 0.0) -> SchemeRun:
+        """Simulate the scenario as ``vservo run`` does: its diagram for its duration.
+
+        ``meshcat`` shows and records the run there, ``record_images`` keeps the rendered
+        images, ``realtime_rate`` paces it.
+        """
+        handle = self.build(scenario, outer_loop=outer_loop, meshcat=meshcat,
+                            record_images=record_images)
+        log = simulate(handle, progress=progress, realtime_rate=realtime_rate)
+        return SchemeRun(scenario=scenario, log=log, logs=[log], form=handle.form,
+                         form_note=handle.form_note, handle=handle)
 
     def summarise(self, run: SchemeRun) -> dict:
         """The run's figures of merit (the numbers of ``vservo run --json``)."""
-        raise NotImplementedError
+        return {"scenario": run.scenario.name, **run.health(),
+                **image_summary(run.log, robot_parameters(run.scenario).torque_limits)}
 
     def picture(self, scenario, *, camera=None, sampling=None) -> ServoDiagram:
         """The reference diagram that ``vservo diagram`` draws."""
-        raise NotImplementedError
+        return self.build(scenario, camera=camera, sampling=sampling, form="reference")
 
     def save_figures(self, run: SchemeRun, out_dir) -> list[str]:
         """Write the run's figures into ``out_dir``; return their paths."""
@@ -179,8 +215,9 @@ class Scheme:
 
     def not_analysable(self, scenario):
         """The error for a scenario without a closed loop."""
+        kinds = ", ".join(k for k, s in SCHEMES.items() if s.analysable)
         return ValueError(f"'{scenario.name}' ({scenario.kind}) has no closed loop to "
-                          "analyse: use a kelly or puma-hybrid scenario")
+                          f"analyse: use a scenario of kind {kinds}")
 
     def static(self, scenario):
         """The scenario the analysis linearises: a static target."""
@@ -188,7 +225,7 @@ class Scheme:
 
     def analysis_models(self, scenario):
         """(controller's camera model, true camera) of an analysed scenario, and its task."""
-        raise self.not_analysable(scenario)
+        return None, None, None
 
     def equilibrium(self, scenario, task) -> Equilibrium:
         """The rest point of the closed loop with a static target."""
@@ -196,20 +233,26 @@ class Scheme:
 
     def build_analytic(self, scenario, sampling: str, *, task=None,
                        outer_loop=None) -> ServoDiagram:
-        """The analytic-camera diagram the analysis linearises or lifts."""
-        raise self.not_analysable(scenario)
+        """The analytic-camera reference diagram the analysis linearises or lifts."""
+        return self.build(scenario, outer_loop=outer_loop, camera="analytic",
+                          sampling=sampling, form="reference")
+
+    @property
+    def has_closed_form(self) -> bool:
+        """Whether the scheme predicts its loop's eigenvalues (:meth:`closed_form`)."""
+        return type(self).closed_form is not Scheme.closed_form
 
     def closed_form(self, scenario, camera, truth) -> np.ndarray:
         """The closed-loop eigenvalues the paper predicts for the scheme's own law."""
-        raise self.not_analysable(scenario)
+        raise NotImplementedError
 
     def exact_models(self, scenario):
         """The scenario with every model exact and no friction: the closed forms' setting."""
-        raise self.not_analysable(scenario)
+        return scenario
 
     def nominal_gain(self, scenario) -> np.ndarray:
-        """The outer law's linear gain (1/s)."""
-        raise self.not_analysable(scenario)
+        """The outer law's linear gain (1/s); 1: its gain scale."""
+        return np.ones(1)
 
     def discretisation(self, scenario) -> str:
         """The multirate loop's outer discretisation."""
@@ -221,23 +264,37 @@ class Scheme:
 
     def claim_labels(self) -> dict:
         """Texts of the claims: ``inner``, ``continuous``, ``closed_form``, ``axes``."""
-        raise NotImplementedError
+        return {"inner": "inner velocity loop exponentially stable, linearised with the "
+                         "outer loop open",
+                "continuous": "closed loop locally asymptotically stable (continuous)",
+                "closed_form": "eigenvalues of the closed form", "axes": "uv"}
 
     def json_gains(self, scenario) -> dict:
         """The gains, as ``vservo analyze --json`` prints them."""
-        raise NotImplementedError
+        return {}
 
     def json_camera_error(self, scenario) -> dict:
         """The deliberate camera-model error, as ``vservo analyze --json`` prints it."""
-        raise NotImplementedError
+        return {}
 
 
 class KellyScheme(Scheme):
     """Kelly et al.'s two-loop visual servo of the planar arm."""
 
     kind = "kelly"
+    schema = KellyScenario
     paper = "Kelly"
     primary_metric = "rms_feature_error_px"
+    metrics = {
+        "rms_feature_error_px": f"RMS image error over the last {TAIL_S:g} s (px)",
+        "final_feature_error_px": "image error at the end (px)",
+        "initial_feature_px_0": "feature u at t = 0 (px)",
+        "initial_feature_px_1": "feature v at t = 0 (px)",
+        "max_abs_torque_Nm_0": "largest |torque| of joint 1 (N m)",
+        "max_abs_torque_Nm_1": "largest |torque| of joint 2 (N m)",
+        "torque_saturated_fraction": "fraction of the time a torque is at its limit",
+        "duration_s": "simulated time (s)",
+    }
     analysable = True
     discretisations = ("held-feature", "held-velocity")
     camera_errors = {
@@ -246,35 +303,18 @@ class KellyScheme(Scheme):
         "depth": ("controller.camera_error.depth_scale", "depth error o_C3_hat / o_C3"),
     }
 
-    def build(self, scenario, *, outer_loop=None, **options) -> ServoDiagram:
+    def build(self, scenario, *, outer_loop=None, camera=None, sampling=None, form=None,
+              **media) -> ServoDiagram:
         """The scenario's diagram in ``simulation.form``: Kelly's law, or a user's law."""
-        return MakeServoDiagram(scenario, outer_loop=outer_loop or kelly_law,
-                                form=scenario.simulation.form, **options)
-
-    def run(self, scenario, *, progress: bool = False, outer_loop=None, meshcat=None,
-            record_images: bool = False, realtime_rate: float = 0.0) -> SchemeRun:
-        """Simulate the scenario's loop for ``simulation.duration``."""
-        handle = self.build(scenario, outer_loop=outer_loop, meshcat=meshcat,
-                            record_images=record_images)
-        log = simulate(handle, progress=progress, realtime_rate=realtime_rate)
-        return SchemeRun(scenario=scenario, log=log, logs=[log], form=handle.form,
-                         form_note=handle.form_note, handle=handle)
-
-    def summarise(self, run: SchemeRun) -> dict:
-        """Errors, torques, timing (:func:`vservo.analysis.run_summary.kelly_summary`)."""
-        limits = robot_parameters(run.scenario).torque_limits
-        return {"scenario": run.scenario.name, **run.health(),
-                **kelly_summary(run.log, limits)}
+        return MakeServoDiagram(scenario, outer_loop=outer_loop or kelly_law, camera=camera,
+                                sampling=sampling, form=form or scenario.simulation.form,
+                                **media)
 
     def save_figures(self, run: SchemeRun, out_dir) -> list[str]:
         """The paper's Fig. 3 and 4 and the torques."""
         camera = run.scenario.camera
         return save_kelly_figures(run.log, out_dir, width=camera.width, height=camera.height,
                                   torque_limits=robot_parameters(run.scenario).torque_limits)
-
-    def picture(self, scenario, *, camera=None, sampling=None) -> ServoDiagram:
-        """Kelly's reference diagram (one block per element of Fig. 1)."""
-        return MakeKellyDiagram(scenario, camera=camera, sampling=sampling, form="reference")
 
     def replay_marks(self, run: SchemeRun, meshcat) -> Marks:
         """Besides the camera and the trail: the desired feature in the arm's plane."""
@@ -300,35 +340,55 @@ class KellyScheme(Scheme):
         return scenario
 
     def analysis_models(self, scenario):
-        """The controller's Kelly eq. 5 parameters, the true ones; no task."""
-        return controller_camera(scenario), kelly_camera_parameters(scenario), None
+        """The controller's camera model and the true camera; no task.
+
+        Kelly eq. 5's parameters in the paper's setting, pinholes of any pose otherwise.
+        """
+        if paper_setting(scenario, kelly_controller_model(scenario)):
+            return controller_camera(scenario), kelly_camera_parameters(scenario), None
+        return controller_pinhole(scenario), ch_parameters_from_camera(scenario.camera), None
 
     def equilibrium(self, scenario, task) -> Equilibrium:
-        """Feature on the target, arm at rest (elbow as at q(0))."""
+        """Feature on the target, arm at rest (elbow as at q(0); the posture for n > 2)."""
         return kelly_equilibrium(scenario)
 
-    def build_analytic(self, scenario, sampling: str, *, task=None,
-                       outer_loop=None) -> ServoDiagram:
-        """The analytic-camera reference diagram, Kelly's law or ``outer_loop``."""
-        return MakeServoDiagram(scenario, outer_loop=outer_loop or kelly_law,
-                                camera="analytic", sampling=sampling)
-
     def closed_form(self, scenario, camera, truth) -> np.ndarray:
-        """Kelly eq. 13: [[0, I], [-Kp, -Kv]] and -K Gamma S_true S_est^-1."""
+        """Kelly eq. 13: [[0, I], [-Kp, -Kv]] and the image block, at the equilibrium.
+
+        Kelly eq. 13's argument: in (z, qtilde_dot, q) the loop is block-triangular, the
+        inner loop's block and the kinematic loop's, dq/dt = qdot_d(q) (ideal velocity
+        tracking). For 2 joints its image error obeys de/dt = -J_true J_est^-1 K Gamma e
+        (-K Gamma for exact models; J_true J_est^-1 = S_true S_est^-1 in the paper's
+        setting). For more than 2 joints the kinematic loop's eigenvalues are -K Gamma
+        (the image error, exact models) and n - 2 of the null-space posture task, found
+        from its Jacobian d qdot_d / dq at the equilibrium (:func:`_kinematic_loop`).
+        """
         inner = np.linalg.eigvals(inner_loop_matrix(scenario.inner_loop.Kp,
                                                     scenario.inner_loop.Kv))
-        # With a camera error the image block is -K Gamma S_true S_est^-1 (ideal tracking).
-        M = kelly_scale_matrix(truth) @ np.linalg.inv(kelly_scale_matrix(camera))
-        outer = np.linalg.eigvals(-np.diag(self.nominal_gain(scenario)) @ M)
-        return np.concatenate([inner, outer])
+        q = kelly_equilibrium(scenario).q
+        model, truth_model = kelly_controller_model(scenario), true_robot_model(scenario)
+        frame = model.params.tool_frame
+        truth_camera = ch_parameters_from_camera(scenario.camera)
+        J_true = image_jacobian(truth_model, truth_model.context, frame, truth_camera, q)[1]
+        if isinstance(camera, KellyParameters):   # the paper's: J_est = S_est J_A(q)
+            J_est = kelly_scale_matrix(camera) @ np.linalg.solve(
+                kelly_scale_matrix(truth), J_true)
+        else:
+            J_est = image_jacobian(model, model.context, frame, camera, q)[1]
+        gain = np.diag(self.nominal_gain(scenario))
+        if len(q) == 2:
+            return np.concatenate([inner, np.linalg.eigvals(-J_true @ np.linalg.inv(J_est)
+                                                            @ gain)])
+        return np.concatenate([inner, np.linalg.eigvals(_kinematic_loop(scenario, q))])
 
     def exact_models(self, scenario):
         """No camera error, a pin-hole lens, the robot's own model, no friction."""
+        own_model = (["robot.controller_model="] if scenario.robot.from_file else
+                     [f"controller.model_preset={scenario.robot.preset}"])
         return apply_overrides(scenario, [
             "camera.distortion=[]", "camera.centroid_bias=false",
             "controller.camera_error.theta_deg=0", "controller.camera_error.alpha_scale=1",
-            "controller.camera_error.depth_scale=1",
-            f"controller.model_preset={scenario.robot.preset}",
+            "controller.camera_error.depth_scale=1", *own_model,
             "robot.viscous_friction=false", "robot.coulomb_friction=false"])
 
     def nominal_gain(self, scenario) -> np.ndarray:
@@ -369,8 +429,16 @@ class CalibrationScheme(Scheme):
     """CH §3: the calibration motion and the solve of eq. 9-12."""
 
     kind = "puma-calibration"
+    schema = PumaCalibrationScenario
     paper = "CH"
     primary_metric = "camera_centre_m"
+    takes_duration = False
+    metrics = {
+        "camera_centre_m": "camera-centre error of the estimate (m)",
+        "a_angle_deg": "angle of the estimated a from the true one (deg)",
+        "reprojection_rms_px": "reprojection RMS of the estimate (px)",
+        "true_camera_reprojection_rms_px": "reprojection RMS of the true camera (px)",
+    }
 
     def run(self, scenario, *, progress: bool = False, **media) -> SchemeRun:
         """Simulate the calibration motion and calibrate."""
@@ -414,8 +482,24 @@ class HybridScheme(Scheme):
     """CH §4-5: calibrate, position open loop, close the hybrid loop, move on the ray."""
 
     kind = "puma-hybrid"
+    schema = PumaHybridScenario
     paper = "CH"
     primary_metric = "final_error_px"
+    takes_duration = False
+    metrics = {
+        "open_loop_error_px": "image error after the open-loop motion (px)",
+        "open_loop_true_image_error_px": "open_loop_error_px, true tool image (px)",
+        "open_loop_ray_miss_m": "true tool's distance from the true ray after the open loop (m)",
+        "open_loop_true_depth_error_m": "true depth error after the open-loop motion (m)",
+        "final_ray_miss_m": "true tool's distance from the true ray after settling (m)",
+        "final_error_px": "image error after the settling phase (px)",
+        "final_depth_error_m": "depth error after the settling phase (m)",
+        "ray_motion_max_error_px": "largest image error during the ray motion (px)",
+        "ray_motion_travel_m": "depth travelled along the ray (m)",
+        "final_true_image_error_px": "final_error_px, true tool image (px)",
+        "final_true_depth_error_m": "final_depth_error_m, true depth (m)",
+        "true_depth_travel_m": "true depth travelled along the ray (m)",
+    }
     analysable = True
     discretisations = ("held-velocity",)
 
@@ -559,6 +643,30 @@ class HybridScheme(Scheme):
         return scenario_to_data(scenario)["hybrid"]["calibration_error"]
 
 
+def _kinematic_loop(scenario, q) -> np.ndarray:
+    """D qdot_d / dq at q of Kelly's law under ideal velocity tracking (central differences).
+
+    The law sees the true image of q, the static target, and the arm at rest.
+    """
+    setting = LoopSetting(scenario=scenario, discretisation="continuous",
+                          model=kelly_controller_model(scenario))
+    law, robot = kelly_law(setting).kernel(float), true_robot_model(scenario)
+    truth = ch_parameters_from_camera(scenario.camera)
+    target = [*scenario.target.center_px, 0.0, 0.0, 0.0, 0.0]
+    scratch = [m.context.Clone() for m in law.models]
+    n = len(q)
+
+    def velocity(q):
+        feature = image_jacobian(robot, robot.context, robot.params.tool_frame, truth, q)[0]
+        desired = law.output(Instant(0.0, 0), [], [list(feature), [*q, *np.zeros(n)], target],
+                             scratch)[0]
+        return np.array(desired[:n])
+
+    steps = [1e-6 * max(1.0, abs(x)) for x in q]
+    return np.column_stack([(velocity(q + h * e) - velocity(q - h * e)) / (2 * h)
+                            for h, e in zip(steps, np.eye(n), strict=True)])
+
+
 def _hybrid_jacobians(scenario, truth, estimate):
     """J_true of the measured s (true image rows, estimated depth row) and J_est, at rest."""
     (I, J), d = scenario.hybrid.target_px, scenario.hybrid.distance_m
@@ -569,9 +677,53 @@ def _hybrid_jacobians(scenario, truth, estimate):
     return J_meas, ch_hybrid_jacobian(I, J, d, estimate)
 
 
-SCHEMES: dict[str, Scheme] = {s.kind: s for s in (KellyScheme(), CalibrationScheme(),
-                                                  HybridScheme())}
-"""The schemes by scenario kind."""
+SCHEMES: dict[str, Scheme] = {}
+"""The schemes by scenario kind (:func:`register_scheme`)."""
+
+
+def register_scheme(scheme: Scheme, *, replace: bool = False) -> Scheme:
+    """Make a scheme known to vservo: its scenarios load, run, analyse, sweep and report.
+
+    Parameters
+    ----------
+    scheme : Scheme
+        An instance; its ``kind`` names its scenarios, its ``schema`` their dataclass.
+    replace : bool
+        Replace a scheme of the same kind (else that is an error).
+
+    Returns
+    -------
+    Scheme
+        ``scheme``.
+
+    A sweep's workers import the module that defined the scheme (by its file) before
+    running a sample, so that they know the kind too.
+
+    """
+    if not scheme.kind or scheme.schema is None:
+        raise ValueError(f"a scheme needs a kind and a schema, got kind {scheme.kind!r} and "
+                         f"schema {scheme.schema!r}")
+    if scheme.kind in SCHEMES and not replace and SCHEMES[scheme.kind] is not scheme:
+        raise ValueError(f"a scheme of kind '{scheme.kind}' is known already "
+                         "(register_scheme(..., replace=True) to replace it)")
+    register_scenario_kind(scheme.kind, scheme.schema)
+    SCHEMES[scheme.kind] = scheme
+    return scheme
+
+
+def plugin_files() -> list[str]:
+    """The files of the modules that registered schemes of their own (for sweep workers)."""
+    files = []
+    for scheme in SCHEMES.values():
+        module = sys.modules.get(type(scheme).__module__)
+        path = getattr(module, "__file__", None)
+        if path and not type(scheme).__module__.startswith("vservo.") and path not in files:
+            files.append(path)
+    return files
+
+
+for _scheme in (KellyScheme(), CalibrationScheme(), HybridScheme()):
+    register_scheme(_scheme)
 
 
 def scheme_for(scenario) -> Scheme:

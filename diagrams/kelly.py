@@ -18,15 +18,23 @@ idealisation the paper's eq. 13 is about (reference form only).
 :func:`MakeKellyDiagram` is that with Kelly's law, in the scenario's form.
 """
 
+import dataclasses as dc
+import math
+
+import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
+
 from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.kelly_loop import LOG_COLUMNS, kelly_loop
 from vservo.diagrams.outer_loop import LAW_INPUTS, LAW_OUTPUTS
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import KellyScenario, TargetConfig
 from vservo.diagrams.scene import kelly_camera_parameters, noise_seed
-from vservo.diagrams.servo_diagram import MakeLoopDiagram
+from vservo.diagrams.servo_diagram import AddLoop, MakeLoopDiagram
 from vservo.diagrams.servo_loop import LoopSetting, as_element, users_vision
+from vservo.systems.ch_projection import CHParameters, ch_parameters_from_camera
 from vservo.systems.element import Element
+from vservo.systems.image_jacobian import general_law_element, image_jacobian
 from vservo.systems.kelly_camera import KellyParameters
 from vservo.systems.kelly_outer_loop import kelly_law_element
 from vservo.systems.robot_model import RobotModel
@@ -40,6 +48,7 @@ from vservo.systems.target import (
 )
 
 __all__ = [
+    "AddServoLoop",
     "MakeServoDiagram",
     "MakeKellyDiagram",
     "kelly_law",
@@ -47,6 +56,10 @@ __all__ = [
     "kelly_controller_model",
     "make_target",
     "controller_camera",
+    "controller_pinhole",
+    "paper_setting",
+    "law_posture",
+    "AddServoLoop",
     "KELLY_OUTPUTS",
 ]
 
@@ -71,9 +84,16 @@ def controller_camera(scenario: KellyScenario) -> KellyParameters:
 
 
 def kelly_controller_model(scenario: KellyScenario) -> RobotModel:
-    """The controller's model of M, C, g and the kinematics: ``controller.model_preset``."""
-    preset = scenario.controller.model_preset or scenario.robot.preset or None
-    return RobotModel.build(load_parameters(scenario.robot.model, preset))
+    """The controller's model of M, C, g and the kinematics.
+
+    A named model's ``controller.model_preset`` (the robot's preset by default), or a
+    robot file's ``robot.controller_model`` (the robot's file by default).
+    """
+    robot = scenario.robot
+    if robot.from_file:
+        return RobotModel.build(robot.controller_description())
+    preset = scenario.controller.model_preset or robot.preset or None
+    return RobotModel.build(load_parameters(robot.model, preset))
 
 
 def kelly_discretisation(scenario: KellyScenario, sampling: str) -> str:
@@ -81,25 +101,99 @@ def kelly_discretisation(scenario: KellyScenario, sampling: str) -> str:
     return "continuous" if sampling == "continuous" else scenario.controller.outer_loop
 
 
+def paper_setting(scenario: KellyScenario, model: RobotModel) -> bool:
+    """Whether the loop is the paper's: the planar arm, the camera's axis normal to its plane.
+
+    Then Kelly eq. 5 is the camera model and eq. 10 the image Jacobian; otherwise the
+    general image Jacobian (:mod:`vservo.systems.image_jacobian`) is.
+    """
+    if model.planar is None:
+        return False
+    try:
+        kelly_camera_parameters(scenario)
+    except ValueError:   # Kelly eq. 5 needs the optical axis normal to the arm's plane
+        return False
+    return True
+
+
+def controller_pinhole(scenario: KellyScenario) -> CHParameters:
+    """The controller's camera as a pinhole of any pose (CH eq. 8), with its errors.
+
+    The true camera turned by ``camera_error.theta_deg`` about its optical axis, its
+    focal lengths times ``alpha_scale``, and moved along its axis so that the marker's
+    depth at q(0) is ``depth_scale`` times the true one: Kelly's three errors, for any pose.
+    """
+    error, camera = scenario.controller.camera_error, scenario.camera
+    depth = scenario.marker_depth_range()[0]
+    axis = camera.R_WC[:, 2]
+    wrong = dc.replace(camera, fx=camera.fx * error.alpha_scale,
+                       fy=camera.fy * error.alpha_scale,
+                       position=(camera.C + (1.0 - error.depth_scale) * depth * axis).tolist(),
+                       rpy_deg=_turned_about_axis(camera.R_WC, error.theta_deg))
+    return ch_parameters_from_camera(wrong)
+
+
+def _turned_about_axis(R_WC, theta_deg: float) -> list[float]:
+    """Roll-pitch-yaw (deg) of the camera frame turned by theta about its optical axis."""
+    R = RotationMatrix(R_WC) @ RotationMatrix.MakeZRotation(math.radians(theta_deg))
+    return np.degrees(RollPitchYaw(R).vector()).tolist()
+
+
+def law_posture(scenario: KellyScenario) -> np.ndarray:
+    """The null-space task's posture q_N (rad): ``controller.posture_deg``, or q(0)."""
+    return np.radians(scenario.controller.posture_deg or scenario.robot.q0_deg)
+
+
 def kelly_law(setting: LoopSetting) -> Element:
-    """Kelly's outer law (eq. 11-15) for a loop: the scenario's gains and camera model."""
-    control = setting.scenario.controller
-    return kelly_law_element(controller_camera(setting.scenario),
-                             [k.length for k in setting.model.params.links], control.K,
-                             control.Gamma, control.law)
+    """Kelly's outer law (eq. 11-15) for a loop: the scenario's gains and camera model.
+
+    In the paper's setting (:func:`paper_setting`) the law of eq. 11-15 with Kelly eq. 5's
+    camera; otherwise the same law on the general image Jacobian, with its null-space
+    posture task for more than 2 joints (vservo's generalisation).
+    """
+    scenario, model = setting.scenario, setting.model
+    control = scenario.controller
+    if paper_setting(scenario, model):
+        return kelly_law_element(controller_camera(scenario),
+                                 [k.length for k in model.params.links], control.K,
+                                 control.Gamma, control.law)
+    camera = controller_pinhole(scenario)
+    frame = model.params.tool_frame
+    q0 = np.radians(scenario.robot.q0_deg)
+    J = image_jacobian(model, model.context, frame, camera, q0)[1]
+    sigma = control.limit_fraction * float(np.linalg.svd(J, compute_uv=False)[-1])
+    return general_law_element(model, frame, camera, control.K, control.Gamma, control.law,
+                               null_gain=control.null_space_gain,
+                               posture=law_posture(scenario), sigma_min=sigma)
 
 
-def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
-                     camera: str | None = None, sampling: str | None = None,
-                     camera_model=None, extractor=None, form: str = "reference",
-                     meshcat=None, record_images: bool = False) -> ServoDiagram:
-    """Build the servo loop of a ``kelly`` scenario around an outer law, in either form.
+def AddServoLoop(builder, scenario: KellyScenario, *, plant=None, scene_graph=None,
+                 robot=None, outer_loop=kelly_law, camera: str | None = None,
+                 sampling: str | None = None, camera_model=None, extractor=None,
+                 form: str = "reference", meshcat=None,
+                 record_images: bool = False) -> ServoDiagram:
+    """Add the whole servo loop of a ``kelly`` scenario to the caller's ``builder``.
+
+    Drake's way of composing (as ``AddMultibodyPlantSceneGraph``): the robot (in a plant
+    of its own, or the caller's), the camera, the loop in either form and its loggers go
+    into ``builder``; the caller adds and connects its own systems -- a disturbance on the
+    robot, its own target source, a logger -- builds the diagram, and ``attach`` es it to
+    the handle. The handle's helpers (initial state, equilibrium, signals), the runner
+    (:func:`vservo.diagrams.runner.simulate`) and the analysis then work on the caller's
+    whole diagram.
 
     Parameters
     ----------
+    builder : DiagramBuilder
+        The caller's builder.
     scenario : KellyScenario
         The scenario (validated here); its ``simulation.camera`` and
         ``simulation.sampling`` are the defaults of the options below.
+    plant, scene_graph, robot : optional
+        The caller's own continuous MultibodyPlant (finalised) and SceneGraph, in which
+        :func:`vservo.diagrams.scene.AddRobot` put the robot as the model instance
+        ``robot`` -- so that the caller can add a table, a second robot or contact.
+        Without them the loop has a plant of its own.
     outer_loop : callable
         ``outer_loop(setting)`` returns the outer law: a system with inputs ``feature``,
         ``state``, ``target`` and output ``desired`` (:mod:`vservo.diagrams.outer_loop`),
@@ -124,8 +218,34 @@ def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
     Returns
     -------
     ServoDiagram
-        Its diagram is named after the scenario; its log has the columns
-        ``KELLY_OUTPUTS``.
+        Its ``diagram`` is None until :meth:`ServoDiagram.attach`; its
+        ``disturbance_input`` (generalised force on the robot, N m; unconnected: none)
+        and, with ``target.kind: external``, its ``target_input`` (6: the target and
+        two derivatives) are the loop's inputs for the caller to connect.
+
+    """
+    loop, options = _kelly_loop(scenario, outer_loop, camera, sampling, camera_model,
+                                extractor)
+    return AddLoop(builder, scenario, loop, form=form, plant=plant, scene_graph=scene_graph,
+                   robot=robot, meshcat=meshcat, record_images=record_images, **options)
+
+
+def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
+                     camera: str | None = None, sampling: str | None = None,
+                     camera_model=None, extractor=None, form: str = "reference",
+                     meshcat=None, record_images: bool = False) -> ServoDiagram:
+    """Build the servo loop of a ``kelly`` scenario around an outer law, in either form.
+
+    The loop of :func:`AddServoLoop` in a diagram of its own, named after the scenario,
+    which exports the loop's signals (output ports, the columns of its log in the
+    reference form) and its inputs: ``disturbance`` (a generalised force on the robot,
+    N m; unconnected, none) and, for ``target.kind: external``, ``target``. The
+    parameters are :func:`AddServoLoop`'s.
+
+    Returns
+    -------
+    ServoDiagram
+        Its log has the columns ``KELLY_OUTPUTS``.
 
     Examples
     --------
@@ -135,6 +255,14 @@ def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
     ('held-feature', 'outer_loop')
 
     """
+    loop, options = _kelly_loop(scenario, outer_loop, camera, sampling, camera_model,
+                                extractor)
+    return MakeLoopDiagram(scenario, loop, name="kelly", form=form, meshcat=meshcat,
+                           record_images=record_images, **options)
+
+
+def _kelly_loop(scenario, outer_loop, camera, sampling, camera_model, extractor) -> tuple:
+    """Kelly's loop of a scenario around an outer law, and its options for the handle."""
     check_scenario(scenario, KellyScenario)
     camera = camera or scenario.simulation.camera
     sampling = sampling or scenario.simulation.sampling
@@ -143,12 +271,12 @@ def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
                           model=kelly_controller_model(scenario))
     law = as_element(outer_loop(setting), "outer_loop", LAW_INPUTS, LAW_OUTPUTS)
     measuring, found = users_vision(setting, camera_model, extractor)
-    loop = kelly_loop(setting, law=law, target=target_element(make_target(scenario.target)),
-                      sampling=sampling, camera=camera, camera_model=measuring,
-                      extractor=found)
-    return MakeLoopDiagram(scenario, loop, form=form, camera=camera, sampling=sampling,
-                           discretisation=discretisation, name="kelly", meshcat=meshcat,
-                           record_images=record_images, random_seed=noise_seed(scenario))
+    external = scenario.target.kind == "external"
+    target = None if external else target_element(make_target(scenario.target))
+    loop = kelly_loop(setting, law=law, target=target, sampling=sampling, camera=camera,
+                      camera_model=measuring, extractor=found)
+    return loop, {"camera": camera, "sampling": sampling, "discretisation": discretisation,
+                  "random_seed": noise_seed(scenario)}
 
 
 def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,

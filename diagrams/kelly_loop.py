@@ -34,8 +34,8 @@ def kelly_loop(setting, *, law, target, sampling: str, camera: str = "analytic",
         The scenario, its discretisation and the controller's model.
     law : Element
         The outer law (inputs ``feature``, ``state``, ``target``; output ``desired``).
-    target : Element
-        The target (output ``target``).
+    target : Element or None
+        The target (output ``target``); None: the loop's input ``target``, the caller's.
     sampling : {"multirate", "continuous"}
         The real loop, or its continuous idealisation.
     camera : {"analytic", "rendered"}
@@ -46,11 +46,15 @@ def kelly_loop(setting, *, law, target, sampling: str, camera: str = "analytic",
         ``visible``) or feature extractor (input ``color_image``, outputs ``feature``,
         ``visible``, ``feature_age``); vservo's by default.
 
-    The loop's inputs are those of :func:`vservo.diagrams.servo_loop.sensing`.
+    The loop's inputs are those of :func:`vservo.diagrams.servo_loop.sensing`, and
+    ``target`` (size 6) without a target element.
 
     """
     parts = sensing(setting, sampling=sampling, camera=camera, camera_model=camera_model,
                     extractor=extractor)
     desired = add_outer_law(parts, law, target)
     add_inner_loop(parts, desired)
-    return parts.loop({**parts.exports(), "target": "target.target", "desired": desired})
+    exports = {**parts.exports(), "target": parts.goal, "desired": desired}
+    if any(p.name == "limited" for p in law.outputs):   # the general law says when it limits
+        exports["command_limited"] = f"{law.name}.limited"
+    return parts.loop(exports)

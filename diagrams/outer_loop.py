@@ -52,7 +52,7 @@ LAW_OUTPUTS = ("desired",)
 """Output ports of an outer law."""
 
 
-def add_outer_law(parts: LoopParts, law: Element, target: Element) -> str:
+def add_outer_law(parts: LoopParts, law: Element, target: Element | None) -> str:
     """Add an outer law to a loop's elements, wired for its discretisation; the command.
 
     Parameters
@@ -62,8 +62,9 @@ def add_outer_law(parts: LoopParts, law: Element, target: Element) -> str:
         discretisation says how the law meets the rates (the module docstring).
     law : Element
         The law (the ports of the module docstring).
-    target : Element
-        What the loop tracks (output ``target``, with its derivatives).
+    target : Element or None
+        What the loop tracks (output ``target``, with its derivatives); None: the loop's
+        input ``target`` (the target and two derivatives of each image coordinate, 6).
 
     Returns
     -------
@@ -74,9 +75,14 @@ def add_outer_law(parts: LoopParts, law: Element, target: Element) -> str:
     setting = parts.setting
     scenario, discretisation = setting.scenario, setting.discretisation
     timing, n = scenario.timing, setting.model.n
-    size = target.output("target").size
-    parts.add(target)
-    law_state, law_target = parts.state, f"{target.name}.target"
+    if target is None:   # the caller's own target, a loop input
+        size = parts.inputs["target"] = 6
+        parts.goal = "input.target"
+    else:
+        size = target.output("target").size
+        parts.add(target)
+        parts.goal = f"{target.name}.target"
+    law_state, law_target = parts.state, parts.goal
     if discretisation == "held-velocity":
         parts.add(image_arrival_element(
             {"state": 2 * n, "target": size}, steps_per_image=timing.steps_per_image,

@@ -1,16 +1,18 @@
-"""A scenario's loop as a Drake diagram, in either form: the scene, the loop, the handle.
+"""A scenario's loop as Drake systems, in either form: the scene, the loop, the handle.
 
-:func:`MakeLoopDiagram` puts the scenario's robot (and camera) into a builder
-(:func:`~vservo.diagrams.scene.AddScene`), gives the loop its inputs -- the rendered
-image through the lens, the noise draws, the continuous loop's zero feature age -- and
-adds the loop (:class:`~vservo.systems.loop.Loop`) in the asked form
-(:mod:`vservo.diagrams.loop_builder`): the reference diagram, one block per element, or
-the fused block. A loop the fused form cannot run is built as the reference, and the
-handle's ``form_note`` says why (:meth:`~vservo.systems.loop.Loop.fused_refusal`).
+:func:`AddLoop` puts the scenario's robot (and camera) into a builder -- a plant of its
+own, or the caller's (:func:`~vservo.diagrams.scene.AddScene`) --, gives the loop its
+inputs -- the rendered image through the lens, the noise draws, the continuous loop's
+zero feature age, an external target's pass-through -- and adds the loop
+(:class:`~vservo.systems.loop.Loop`) in the asked form (:mod:`vservo.diagrams.loop_builder`):
+the reference diagram, one block per element, or the fused block, with its loggers. A
+loop the fused form cannot run is built as the reference, and the handle's
+``form_note`` says why (:meth:`~vservo.systems.loop.Loop.fused_refusal`).
+:func:`MakeLoopDiagram` is that loop in a diagram of its own.
 """
 
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import ConstantVectorSource, PassThrough
 
 from vservo.diagrams.handle import FusedRole, ServoDiagram
 from vservo.diagrams.loop_builder import (
@@ -20,41 +22,51 @@ from vservo.diagrams.loop_builder import (
     loop_columns,
     reference_port,
 )
+from vservo.diagrams.runner import AddLoopLoggers
 from vservo.diagrams.scene import AddScene, initial_positions, lens_image, robot_parameters
 from vservo.systems.loop import Loop
 from vservo.systems.noise import AddDraws
 
-__all__ = ["MakeLoopDiagram", "FORMS"]
+__all__ = ["AddLoop", "MakeLoopDiagram", "FORMS"]
 
 FORMS = ("reference", "fast")
 """The forms of a loop: one block per element, or the whole loop in one fused block."""
 
 
-def MakeLoopDiagram(scenario, loop: Loop, *, form: str, camera: str, sampling: str,
-                    discretisation: str, name: str, meshcat=None, record_images: bool = False,
-                    **handle) -> ServoDiagram:
-    """The diagram of ``loop`` closed on the scenario's robot, and its handle.
+def AddLoop(builder, scenario, loop: Loop, *, form: str, camera: str, sampling: str,
+            discretisation: str, plant=None, scene_graph=None, robot=None, meshcat=None,
+            record_images: bool = False, **handle) -> ServoDiagram:
+    """Add ``loop`` closed on the scenario's robot to ``builder``; its handle.
 
     Parameters
     ----------
+    builder : DiagramBuilder
+        The builder the loop's systems go into.
     scenario : Scenario
         The (validated) scenario: its robot, camera and timing.
     loop : Loop
         The loop's elements and wiring (its inputs among ``color_image``,
         ``feature_noise``, ``calibration_noise``, ``encoder_noise``, ``no_feature_age``:
-        standard normal draws at T_v, T_v and T_c).
+        standard normal draws at T_v, T_v and T_c; and ``target``, a caller's source).
     form : {"reference", "fast"}
         One block per element, or the fused block (the reference stands in, and says
         why, when the fused form cannot run the loop).
     camera, sampling, discretisation : str
         What the handle reports (``rendered`` renders the scene's camera).
-    name : str
-        The diagram's name when the scenario has none.
+    plant, scene_graph, robot : optional
+        The caller's finalised MultibodyPlant, its SceneGraph and the robot's model
+        instance in it (:func:`~vservo.diagrams.scene.AddRobot`); a plant of the loop's
+        own without them.
     meshcat, record_images :
         Show the scene in Meshcat; keep the rendered images (for the camera's video).
     **handle
         Further fields of the :class:`ServoDiagram` (``plan``, ``task``,
         ``random_seed``).
+
+    Returns
+    -------
+    ServoDiagram
+        Without a diagram until the caller builds one and ``attach`` es it.
 
     """
     if form not in FORMS:
@@ -64,42 +76,69 @@ def MakeLoopDiagram(scenario, loop: Loop, *, form: str, camera: str, sampling: s
         why = loop.fused_refusal()
         form, note = ("fast", "fast form: the loop in one fused block") if why is None else \
             ("reference", f"reference form: {why}")
-    builder = DiagramBuilder()
     scene = AddScene(builder, scenario, rendered=camera == "rendered", meshcat=meshcat,
-                     record_images=record_images)
-    plant = scene.plant
-    plant.SetDefaultPositions(initial_positions(scenario))
-    robot = {"state": plant.get_state_output_port(),
-             "net_actuation": plant.get_net_actuation_output_port()}
-    inputs = _loop_inputs(builder, loop, scenario, scene)
-    actuation = plant.get_actuation_input_port()
+                     record_images=record_images, plant=plant, scene_graph=scene_graph,
+                     robot=robot)
+    plant, robot = scene.plant, scene.robot
+    plant.SetDefaultPositions(robot, initial_positions(scenario))
+    ports = {"state": plant.get_state_output_port(robot),
+             "net_actuation": plant.get_net_actuation_output_port(robot)}
+    inputs, target_input = _loop_inputs(builder, loop, scenario, scene)
+    actuation = plant.get_actuation_input_port(robot)
     if form == "fast":
-        block = AddFusedLoop(builder, loop, plant=robot, inputs=inputs, actuation=actuation)
-        for port_name, port in fused_raw_ports(loop, block, robot, inputs).items():
-            builder.ExportOutput(port, port_name)
+        block = AddFusedLoop(builder, loop, plant=ports, inputs=inputs, actuation=actuation)
+        logged = fused_raw_ports(loop, block, ports, inputs)
         blocks = {e.name: FusedRole(e, block) for e in loop.elements}
     else:
         block = None
-        blocks = AddReferenceLoop(builder, loop, plant=robot, inputs=inputs,
+        blocks = AddReferenceLoop(builder, loop, plant=ports, inputs=inputs,
                                   actuation=actuation)
-        for column, source in loop.exports.items():
-            builder.ExportOutput(reference_port(blocks, source, robot, inputs), column)
-    diagram = builder.Build()
-    diagram.set_name(scenario.name or name)
+        logged = {column: reference_port(blocks, source, ports, inputs)
+                  for column, source in loop.exports.items()}
     return ServoDiagram(
-        diagram=diagram, scenario=scenario, camera=camera, sampling=sampling,
+        diagram=None, scenario=scenario, camera=camera, sampling=sampling,
         discretisation=discretisation, plant=plant, scene_graph=scene.scene_graph,
         params=robot_parameters(scenario), blocks=blocks, loop=loop, sensor=scene.sensor,
         form=form, form_note=note, fast_loop=block,
         derive=None if block is None else (
             lambda raw, names=None: loop_columns(loop, raw, names)),
         visualizer=scene.visualizer, image_recorder=scene.recorder, renderer=scene.renderer,
-        **handle)
+        loggers=AddLoopLoggers(builder, logged, scenario), robot=robot,
+        disturbance_input=plant.get_applied_generalized_force_input_port(),
+        target_input=target_input, exported=logged, **handle)
 
 
-def _loop_inputs(builder, loop: Loop, scenario, scene) -> dict:
-    """The sources of the loop's inputs: the rendered image, the noise draws, a zero."""
-    timing, inputs = scenario.timing, {}
+def MakeLoopDiagram(scenario, loop: Loop, *, name: str, **options) -> ServoDiagram:
+    """The diagram of ``loop`` closed on the scenario's robot, and its handle.
+
+    The loop of :func:`AddLoop` (whose keyword arguments ``options`` are) in a diagram of
+    its own, named after the scenario (``name`` when it has none), which exports the
+    loop's signals (output ports, the columns of its log in the reference form) and its
+    inputs: ``disturbance`` (a generalised force on the robot, N m; unconnected, none)
+    and, for a loop with an external target, ``target``.
+    """
+    builder = DiagramBuilder()
+    handle = AddLoop(builder, scenario, loop, **options)
+    for column, port in handle.exported.items():
+        builder.ExportOutput(port, column)
+    builder.ExportInput(handle.disturbance_input, "disturbance")
+    if handle.target_input is not None:
+        builder.ExportInput(handle.target_input, "target")
+    diagram = builder.Build()
+    diagram.set_name(scenario.name or name)
+    return handle.attach(diagram)
+
+
+def _loop_inputs(builder, loop: Loop, scenario, scene) -> tuple[dict, object]:
+    """The sources of the loop's inputs, and the input port of an external target.
+
+    The rendered image, the noise draws, a zero; the target's input is None without one.
+    """
+    timing, inputs, target_input = scenario.timing, {}, None
+    if "target" in loop.inputs:   # the caller's target, through a named pass-through
+        through = builder.AddSystem(PassThrough(loop.inputs["target"]))
+        through.set_name("external_target")
+        inputs["target"], target_input = through.get_output_port(), through.get_input_port()
     if "color_image" in loop.inputs:
         inputs["color_image"] = lens_image(builder, scenario, scene.sensor)
     for name, period, source in (("feature_noise", timing.T_v, "pixel_draws"),
@@ -111,4 +150,4 @@ def _loop_inputs(builder, loop: Loop, scenario, scene) -> dict:
         zero = builder.AddSystem(ConstantVectorSource([0.0]))
         zero.set_name("no_feature_age")
         inputs["no_feature_age"] = zero.get_output_port()
-    return inputs
+    return inputs, target_input

@@ -102,6 +102,8 @@ class LoopParts:
     """Time since the last image that showed the marker (s)."""
     state: str = ""
     """The measured [q, qdot]: the encoders (the plant's state, continuous)."""
+    goal: str = ""
+    """What the outer law tracks: its target element's output, or the loop's input."""
 
     def add(self, element, wires: dict | None = None) -> None:
         """Add ``element`` and the wires of its inputs (``{"input": "source"}``)."""

@@ -1,5 +1,7 @@
 """A run's health and the faults it can be given: nothing wrong is reported as right."""
 
+import copy
+import dataclasses as dc
 import json
 
 import numpy as np
@@ -66,8 +68,11 @@ def test_the_analytic_camera_sees_only_inside_the_image_and_in_front():
     width, height = scenario.camera.width, scenario.camera.height
     assert not (0 <= feature[0] < width and 0 <= feature[1] < height)
     assert visible == 0.0
-    behind = load_scenario("kelly-circle", ["camera.position=[0.56673, -0.64652, -0.5]",
-                                            "camera.look_at=[0.56673, -0.64652, -1.0]"])
+    # A scenario whose camera is behind the marker at q(0) is refused at load
+    # (tests/test_own_setup.py); the camera itself still says it cannot see it.
+    behind = copy.deepcopy(scenario)
+    behind.camera = dc.replace(scenario.camera, position=[0.56673, -0.64652, -0.5],
+                               look_at=[0.56673, -0.64652, -1.0])
     camera = analytic_camera(behind)
     context = camera.CreateDefaultContext()
     camera.GetInputPort("state").FixValue(
@@ -195,11 +200,11 @@ def test_drakes_own_failure_is_a_diverged_run_with_its_log(vservo, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_run_that_diverges_at_once_says_why(vservo, tmp_path):
+def test_a_run_that_stops_at_once_says_why(vservo, tmp_path):
     result = vservo("run", "kelly-circle", "--duration", "0.5", "--camera", "analytic",
-                    "--quiet", "--set", "robot.q0_deg=[10, 0]", "--out", tmp_path / "singular")
-    assert result.returncode == EXIT_CODES["diverged"], result.stderr
-    assert "diverged at t = 0.0" in result.stderr and "logged nothing" not in result.stderr
+                    "--quiet", "--set", "robot.q0_deg=[41, 0]", "--out", tmp_path / "singular")
+    assert result.returncode == EXIT_CODES["singular"], result.stderr   # stretched out
+    assert "singular at t = 0.000" in result.stderr and "logged nothing" not in result.stderr
 
 
 @pytest.mark.slow

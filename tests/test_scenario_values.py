@@ -28,6 +28,9 @@ BUILTIN = {"kelly": "kelly-circle", "puma-calibration": "puma-calibration",
            "puma-hybrid": "puma-hybrid"}
 """A built-in scenario of each kind."""
 
+VSERVO_KINDS = {kind: SCENARIO_KINDS[kind] for kind in BUILTIN}
+"""vservo's own scenario kinds (a test's registered scheme is not one)."""
+
 LONGEST_MESSAGE = 400
 """No message is longer than this (characters)."""
 
@@ -80,7 +83,7 @@ def holding(typ, number: str) -> str | None:
 
 def numeric_keys():
     """(kind, key, type) of every value that holds numbers, in every scenario kind."""
-    return [(kind, key, typ) for kind, schema in SCENARIO_KINDS.items()
+    return [(kind, key, typ) for kind, schema in VSERVO_KINDS.items()
             for key, typ in leaves(schema) if holding(typ, "1") is not None]
 
 
@@ -125,7 +128,7 @@ def number_fields(schema, prefix="", wrap=lambda text: text):
             yield key, typ, declared, wrap
 
 
-NUMBER_FIELDS = [(kind, *field) for kind, schema in SCENARIO_KINDS.items()
+NUMBER_FIELDS = [(kind, *field) for kind, schema in VSERVO_KINDS.items()
                  for field in number_fields(schema)]
 
 
