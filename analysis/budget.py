@@ -27,9 +27,9 @@ import numpy as np
 
 from vservo.analysis.sweep import run_sweep
 from vservo.analysis.sweep_spec import RandomParameter, SweepSpec
-from vservo.diagrams.files import atomic_output
 from vservo.diagrams.scenario import apply_overrides, scenario_to_data
 from vservo.diagrams.scenario_types import PumaHybridScenario
+from vservo.support.files import atomic_output
 
 __all__ = ["Cause", "CAUSES", "METRICS", "without_causes", "causes_in", "Budget",
            "error_budget", "budget_table", "closing_text", "plot_budget", "write_budget"]

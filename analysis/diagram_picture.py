@@ -15,7 +15,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from vservo.diagrams.files import atomic_output
+from vservo.support.files import atomic_output
 
 __all__ = ["DefaultName", "diagram_graphviz", "render_diagram", "default_names"]
 

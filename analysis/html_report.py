@@ -14,7 +14,7 @@ import os
 from pathlib import Path
 
 from vservo.analysis.report_document import Document, Figure, Paragraph, Styled, Table, plain
-from vservo.diagrams.files import atomic_output
+from vservo.support.files import atomic_output
 
 __all__ = ["MEDIA_TYPES", "data_uri", "html_page", "html_report"]
 

@@ -32,7 +32,7 @@ from vservo.analysis.report_figures import (
 from vservo.analysis.report_maps import ReportMaps, report_maps
 from vservo.analysis.run_figures import save_figure
 from vservo.analysis.stability import GAIN_SEARCH_BOUND, GAIN_SEARCH_TOLERANCE
-from vservo.diagrams.files import atomic_output
+from vservo.support.files import atomic_output
 
 __all__ = ["write_report", "report_document", "why_discretisations_differ",
            "period_limit_texts", "HOW_DISCRETISATIONS_RUN", "VERDICTS"]

@@ -4,8 +4,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from vservo.analysis.run_summary import feature_error
-from vservo.diagrams.files import atomic_output
 from vservo.diagrams.runner import RunLog
+from vservo.support.files import atomic_output
 
 __all__ = ["save_kelly_figures", "save_figure", "mark_status", "shade_blind"]
 

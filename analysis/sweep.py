@@ -37,10 +37,10 @@ from tqdm import tqdm
 from vservo.analysis.schemes import SCHEMES, plugin_files
 from vservo.analysis.sweep_spec import SweepSpec, check_keys, overrides_between, overrides_for
 from vservo.analysis.sweep_worker import run_overrides, run_sample
-from vservo.diagrams.files import atomic_output, check_output_file, claim_file
 from vservo.diagrams.health import STATUSES
 from vservo.diagrams.scenario import load_scenario, scenario_to_data
 from vservo.diagrams.scenario_types import Scenario
+from vservo.support.files import atomic_output, check_output_file, claim_file
 
 __all__ = ["SweepResult", "run_sweep", "read_rows", "worst_row", "rerun_command",
            "status_counts", "not_ok", "METADATA_KEY", "SWEEP_FILE", "STOP_SIGNALS"]
@@ -49,7 +49,7 @@ METADATA_KEY = b"vservo_sweep"
 """Parquet schema metadata: the sweep's fingerprint and description."""
 
 SWEEP_FILE = {"suffixes": (".parquet",), "kind": "a sweep is a Parquet file"}
-"""What a sweep's file is (:func:`vservo.diagrams.files.check_output_file`)."""
+"""What a sweep's file is (:func:`vservo.support.files.check_output_file`)."""
 
 
 @dc.dataclass

@@ -5,13 +5,13 @@ from matplotlib.figure import Figure
 
 from vservo.analysis.run_figures import save_figure
 from vservo.analysis.sweep import read_rows
-from vservo.diagrams.files import check_output_file
+from vservo.support.files import check_output_file
 
 __all__ = ["plot_sweep", "metrics", "COMMON_METRICS", "metric_columns", "metrics_help",
            "MAP_FILE"]
 
 MAP_FILE = {"suffixes": (".png",), "kind": "the map is a PNG file"}
-"""What the map's file is (:func:`vservo.diagrams.files.check_output_file`)."""
+"""What the map's file is (:func:`vservo.support.files.check_output_file`)."""
 
 COMMON_METRICS = {
     "every kind": {

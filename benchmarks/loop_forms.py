@@ -6,14 +6,17 @@ the plant's state at each T_c and hold a zero torque in its state (the floor of 
 fused Python block), and each form of the loop through ``vservo.simulate`` (its two
 logs and their conversion included). The machine's speed drifts by up to 2x within a
 minute, so each figure is the median over ROUNDS of its ratio to the floors timed in
-the same round. Two loops: 10 s of analytic ``kelly-circle`` (Kelly's law and a user's),
-and CH's hybrid run of ``puma-hybrid`` (steps 2-4, every cause of error on, analytic
-camera) on the PUMA.
+the same round. Three loops: 10 s of analytic ``kelly-circle`` (Kelly's law and a
+user's), the same on the three-joint arm of ``examples/three_joint_arm.py`` (the
+general law on the controller's MultibodyPlant), and CH's hybrid run of
+``puma-hybrid`` (steps 2-4, every cause of error on, analytic camera) on the PUMA.
 """
 
 import statistics
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -119,6 +122,16 @@ def users_law():
     return proportional_law(4.0)
 
 
+def three_joint_arm(folder: Path):
+    """``kelly-circle`` on the three-joint arm of examples/three_joint_arm.py."""
+    sys.path.insert(0, "examples")
+    from three_joint_arm import URDF, scenario_of
+
+    urdf = folder / "arm3.urdf"
+    urdf.write_text(URDF)
+    return scenario_of(urdf, "kelly-circle")
+
+
 def hybrid_forms(scenario) -> tuple[dict, float]:
     """CH's hybrid run (steps 2-4) in both forms, from one calibration; and its duration."""
     from vservo.diagrams.puma_hybrid import MakeHybridDiagram, RunHybrid, plan_hybrid_task
@@ -137,6 +150,10 @@ if __name__ == "__main__":   # ``loop_forms.py puma``: the PUMA's section only
         print(f"10 s of analytic kelly-circle ({ROUNDS} interleaved rounds)")
         report(measure(kelly, forms(kelly, {"Kelly's law": kelly_law,
                                             "the README's proportional law": users_law()})))
+        with tempfile.TemporaryDirectory() as folder:
+            arm = three_joint_arm(Path(folder))
+            print(f"10 s of analytic kelly-circle on a three-joint arm ({ROUNDS} rounds)")
+            report(measure(arm, forms(arm, {"the general law (n = 3)": kelly_law})))
     puma = load_scenario("puma-hybrid", ["simulation.camera=analytic"])
     loops, duration = hybrid_forms(puma)
     print(f"puma-hybrid steps 2-4 ({duration:.1f} s), every cause on, analytic camera, on "

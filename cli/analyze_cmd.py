@@ -5,8 +5,8 @@ from pathlib import Path
 
 from vservo.cli.output import print_json, print_table
 from vservo.cli.scenario_cmds import add_scenario_arguments
-from vservo.diagrams.files import check_output_folder, output_folder
 from vservo.diagrams.scenario import load_scenario
+from vservo.support.files import check_output_folder, output_folder
 
 __all__ = ["register"]
 

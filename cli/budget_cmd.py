@@ -4,8 +4,8 @@ import sys
 from pathlib import Path
 
 from vservo.cli.output import print_json
-from vservo.diagrams.files import check_output_folder, output_folder
 from vservo.diagrams.scenario import load_scenario
+from vservo.support.files import check_output_folder, output_folder
 
 __all__ = ["register"]
 

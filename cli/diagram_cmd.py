@@ -1,7 +1,7 @@
 """``vservo diagram SCENARIO``: the scenario's block diagram as a picture (Graphviz)."""
 
 from vservo.cli.scenario_cmds import add_scenario_arguments
-from vservo.diagrams.files import output_file
+from vservo.support.files import output_file
 
 __all__ = ["register"]
 

@@ -8,9 +8,9 @@ import numpy as np
 
 from vservo.cli.output import print_json, print_table, to_plain
 from vservo.cli.scenario_cmds import add_scenario_arguments
-from vservo.diagrams.files import atomic_output, check_output_folder, output_folder
 from vservo.diagrams.health import EXIT_CODES
 from vservo.diagrams.scenario import load_scenario
+from vservo.support.files import atomic_output, check_output_folder, output_folder
 from vservo.systems.rendered_camera import RENDER_ENGINES
 
 __all__ = ["register", "add_run_arguments", "scenario_for_run", "initial_feature"]

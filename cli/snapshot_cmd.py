@@ -5,16 +5,16 @@ import cv2
 from vservo.cli.model_cmd import add_configuration_option
 from vservo.cli.output import print_json
 from vservo.cli.scenario_cmds import add_scenario_arguments
-from vservo.diagrams.files import output_file
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import initial_positions, robot_parameters
 from vservo.diagrams.snapshot import annotate, take_snapshot
+from vservo.support.files import output_file
 from vservo.systems.robots import check_joint_limits, parse_configuration
 
 __all__ = ["register"]
 
 SNAPSHOT_FILE = {"suffixes": (".png",), "kind": "the snapshot is a PNG file"}
-"""What the snapshot's file is (:func:`vservo.diagrams.files.check_output_file`)."""
+"""What the snapshot's file is (:func:`vservo.support.files.check_output_file`)."""
 
 
 def register(sub) -> None:

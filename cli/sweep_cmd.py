@@ -15,8 +15,8 @@ from vservo.analysis.sweep import (
 from vservo.analysis.sweep_plot import MAP_FILE, metrics_help, plot_sweep
 from vservo.analysis.sweep_spec import SweepSpec, parse_param, parse_random
 from vservo.cli.output import print_json
-from vservo.diagrams.files import check_output_file, output_file
 from vservo.diagrams.scenario import load_scenario
+from vservo.support.files import check_output_file, output_file
 
 __all__ = ["register"]
 

@@ -1,10 +1,9 @@
 """Diagram factories, typed scenarios and their loading, the simulate-and-log runner.
 
-The modules (import them by name, e.g. ``from vservo.diagrams.files import ...``).
+The modules (import them by name, e.g. ``from vservo.diagrams.scenario import ...``).
 """
 
 __all__ = [
-    "files",
     "handle",
     "health",
     "kelly",

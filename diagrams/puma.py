@@ -23,7 +23,6 @@ from vservo.diagrams.scenario_types import PumaCalibrationScenario, PumaHybridSc
 from vservo.diagrams.scene import (
     initial_positions,
     noise_seed,
-    nominal_parameters,
     robot_parameters,
 )
 from vservo.diagrams.servo_diagram import MakeLoopDiagram
@@ -51,13 +50,14 @@ PumaScenario = PumaCalibrationScenario | PumaHybridScenario
 
 
 def puma_controller_model(scenario: PumaScenario) -> RobotModel:
-    """The controller's model of the PUMA: the published robot, with the model's errors.
+    """The controller's model of the arm: the published robot, with the model's errors.
 
-    The published DH table (the true robot may be one as built), with the scenario's
-    encoder offsets and joint-origin errors (link-length errors), CH §5.
+    The PUMA's published DH table (the true robot may be one as built), or an arm's file
+    (``robot.controller_model``, or the robot's own), with the scenario's encoder
+    offsets and joint-origin errors (link-length errors), CH §5.
     """
     error = scenario.kinematic_error
-    return RobotModel.build(nominal_parameters(scenario),
+    return RobotModel.build(scenario.robot.controller_description(),
                             joint_offsets=np.radians(error.joint_offsets_deg),
                             origin_offsets=error.joint_origin_offsets_m)
 

@@ -697,7 +697,7 @@ class PumaCalibrationScenario:
 
     def validate(self) -> None:
         """Check every section."""
-        _validate_puma(self)
+        _validate_ch(self)
 
 
 @documented_schema
@@ -788,23 +788,40 @@ class PumaHybridScenario(PumaCalibrationScenario):
 
     def validate(self) -> None:
         """Check every section."""
-        _validate_puma(self)
+        _validate_ch(self)
         self.hybrid.validate()
         self.hybrid.validate_in_image(self.camera)
 
 
-def _validate_puma(scenario) -> None:
-    """Check every number, then the sections the two PUMA scenarios share."""
+def _validate_ch(scenario) -> None:
+    """Check every number, then the sections the two CH scenarios share.
+
+    CH's scheme is for an arm of 6 joints (the PUMA 560, or one from a file): the hybrid
+    law's Jacobian has the image rows, the depth and 3 of orientation (CH eq. 16-18).
+    The encoder counts and the DH-error model are the PUMA's.
+    """
     check_fields(scenario)
-    scenario.robot.validate()
-    _require(scenario.robot.model == "puma560", "robot.model",
-             "the Castano-Hutchinson scenarios are for 'puma560'")
+    robot = scenario.robot
+    n = robot.description().num_joints
+    _require(n == 6, "robot.model", f"CH's hybrid law (eq. 16-18) moves 6 joints -- the image "
+             f"rows I, J, the depth d and 3 of orientation; '{robot.model}' has {n} joints")
+    robot.validate()
+    if robot.model != "puma560":
+        error = scenario.kinematic_error
+        _require(error.encoder_count_scale == 0, "kinematic_error.encoder_count_scale",
+                 "counts are the PUMA 560's encoders' (robot.model: puma560); set 0 for an "
+                 "arm of your own")
+        for name in ("dh_length_sd_m", "dh_angle_sd_deg"):
+            _require(getattr(error, name) == 0, f"kinematic_error.{name}",
+                     "DH errors perturb the PUMA 560's DH table (robot.model: puma560); an "
+                     "arm of your own takes its error as a second file "
+                     "(robot.controller_model)")
     scenario.camera.validate()
-    scenario.inner_loop.validate(6)
+    scenario.inner_loop.validate(n)
     scenario.timing.validate()
     scenario.simulation.validate()
     _validate_start_speed(scenario)
-    scenario.kinematic_error.validate(6)
+    scenario.kinematic_error.validate(n)
     scenario.faults.validate("faults", scenario.timing)
 
 

@@ -12,7 +12,6 @@ __all__ = [
     "ch_projection",
     "command_guard",
     "dh_error",
-    "display",
     "element",
     "element_system",
     "encoders",

@@ -1,7 +1,7 @@
 """The rendered camera: Drake's RgbdSensor fixed in the world, rendered by GL or VTK.
 
 Two engines give the same image (same lights, same white background):
-RenderEngineGl, several times faster, needs an X display (``vservo.systems.display``
+RenderEngineGl, several times faster, needs an X display (``vservo.support.display``
 provides one, a private Xvfb if need be); RenderEngineVtk needs no display. The choice
 ``auto`` takes GL when it can be made and VTK otherwise, and says why
 (:func:`engine_choice`); ``gl`` or ``vtk`` force one. Both engines may live in one
@@ -35,8 +35,8 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform
 from pydrake.systems.sensors import RgbdSensor
 
+from vservo.support.display import x_display
 from vservo.systems.camera import CameraConfig, drake_camera_info
-from vservo.systems.display import x_display
 
 __all__ = [
     "RENDERER",
@@ -72,7 +72,7 @@ def engine_choice(requested: str = "auto") -> EngineChoice:
     """The engine :func:`add_renderer` registers for ``requested``, and why.
 
     Whether GL can run is decided at the first call that asks and remembered for the
-    process: it takes an X display (``vservo.systems.display``, which may start a private
+    process: it takes an X display (``vservo.support.display``, which may start a private
     Xvfb) and a GL engine made on it.
 
     Parameters

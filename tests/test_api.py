@@ -335,7 +335,7 @@ def test_subpackages_list_their_modules():
     import importlib
     import pathlib
 
-    for package in ("systems", "diagrams", "analysis", "cli"):
+    for package in ("systems", "diagrams", "analysis", "cli", "support"):
         module = importlib.import_module(f"vservo.{package}")
         files = sorted(p.stem for p in pathlib.Path(module.__file__).parent.glob("*.py")
                        if p.stem != "__init__")

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import vservo
-from vservo.diagrams.files import PARTIAL
 from vservo.diagrams.health import EXIT_CODES
 from vservo.diagrams.scenario import ScenarioError, load_scenario
 from vservo.diagrams.scene import analytic_camera, robot_parameters
+from vservo.support.files import PARTIAL
 
 ANALYTIC = ["simulation.camera=analytic"]
 WILD = ["controller.law=linear", "controller.K=[1e4, 1e4]"]

@@ -23,7 +23,7 @@ from vservo.analysis.budget import CAUSES
 from vservo.analysis.schemes import SCHEMES
 from vservo.cli import snapshot_cmd
 from vservo.cli.main import build_parser, main
-from vservo.diagrams.files import MANIFEST, PARTIAL, output_folder
+from vservo.support.files import MANIFEST, PARTIAL, output_folder
 
 RUN = ["run", "kelly-circle", "--duration", "0.3", "--camera", "analytic", "--quiet"]
 

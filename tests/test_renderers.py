@@ -31,7 +31,7 @@ from pydrake.systems.framework import DiagramBuilder
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import AddScene
 from vservo.systems.rendered_camera import engine_choice, registered_engine
-from vservo.systems.display import x_display
+from vservo.support.display import x_display
 
 out = {"display": str(x_display()), "registered": {}}
 for requested in ("auto", "vtk"):

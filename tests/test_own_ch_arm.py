@@ -1,0 +1,120 @@
+"""CH's scheme on a 6-joint arm of the user's own (a URDF the test writes, not the PUMA).
+
+The calibration motion, the open-loop positioning onto the projection ray and the
+hybrid loop (CH eq. 16-18) take the arm's kinematics from its file; the PUMA's encoder
+counts and DH-error model are options of the PUMA only.
+"""
+
+import numpy as np
+import pytest
+
+import vservo
+from vservo.diagrams.puma import calibration_plan, puma_controller_model
+from vservo.diagrams.puma_hybrid import hybrid_errors
+from vservo.diagrams.scenario import ScenarioError, load_scenario
+from vservo.diagrams.scene import robot_parameters
+
+
+def _link(name, mass, com, inertia):
+    return (f'<link name="{name}"><inertial><origin xyz="{com}"/><mass value="{mass}"/>'
+            f'<inertia ixx="{inertia}" iyy="{inertia}" izz="{inertia}" ixy="0" ixz="0" '
+            f'iyz="0"/></inertial></link>')
+
+
+def _joint(name, parent, child, origin, axis, effort):
+    return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="{child}"/><origin xyz="{origin}"/><axis xyz="{axis}"/>'
+            f'<limit lower="-3.1" upper="3.1" effort="{effort}"/>'
+            f'<dynamics damping="0.5"/></joint>')
+
+
+SIX_JOINTS = "\n".join([
+    '<?xml version="1.0"?>', '<robot name="arm6">', '<link name="base"/>',
+    _link("turret", 8, "0 0 0", 0.2), _link("upper", 6, "0.27 0 0", 0.15),
+    _link("fore", 3, "0.25 0 0", 0.08), _link("wrist1", 0.8, "0 0 0", 0.004),
+    _link("wrist2", 0.6, "0 0 0", 0.003), _link("flange", 0.4, "0.04 0 0", 0.002),
+    _joint("waist", "base", "turret", "0 0 0.6", "0 0 1", 200),
+    _joint("shoulder", "turret", "upper", "0 0 0", "0 1 0", 200),
+    _joint("elbow", "upper", "fore", "0.55 0 0", "0 1 0", 120),
+    _joint("roll", "fore", "wrist1", "0.5 0 0", "1 0 0", 20),
+    _joint("pitch", "wrist1", "wrist2", "0 0 0", "0 1 0", 20),
+    _joint("twist", "wrist2", "flange", "0 0 0", "1 0 0", 20),
+    '<frame name="tool" link="flange" xyz="0.1 0 0"/>', '</robot>'])
+"""A 6R arm with a spherical wrist: 0.55 m and 0.5 m links, joint axes z y y x y x."""
+
+ARM = ["robot.preset=", "robot.marker_frame=tool", "robot.q0_deg=[20, -25, 70, 0, 45, 0]",
+       "camera.preset=", "camera.position=[0.4, -1.0, 0.6]",
+       "camera.look_at=[0.4, 0.0, 0.6]", "camera.up=[0, 0, 1]", "camera.aim_distance_m=1.3",
+       "camera.distortion=[]", "camera.feature_noise_px=0", "camera.centroid_bias=false",
+       "calibration.distance_m=1.3", "calibration.depth_range_m=0.2",
+       "calibration.image_margin_px=140", "calibration.points=12",
+       "calibration.move_s=0.6", "calibration.dwell_s=0.3",
+       "kinematic_error.dh_length_sd_m=0", "kinematic_error.dh_angle_sd_deg=0",
+       "kinematic_error.encoder_count_scale=0",
+       "hybrid.distance_m=1.25", "hybrid.target_px=[340, 250]", "hybrid.open_loop_s=1.5",
+       "hybrid.settle_s=2.0", "hybrid.ray_travel_m=0.1", "hybrid.ray_duration_s=3.0",
+       "simulation.camera=analytic"]
+"""The hybrid scenario on the arm: the camera aimed at its marker at q(0) from 1.3 m,
+the calibration volume around it, every PUMA-only option off."""
+
+
+def six_joint(path, extra=()):
+    """``puma-hybrid`` on the test's 6-joint arm."""
+    urdf = path / "arm6.urdf"
+    urdf.write_text(SIX_JOINTS)
+    return load_scenario("puma-hybrid", [f"robot.model={urdf}", *ARM, *extra])
+
+
+@pytest.mark.slow
+def test_chs_hybrid_loop_runs_on_a_six_joint_arm_of_ones_own(tmp_path):
+    # The controller's model is a second file whose forearm is 1 cm long (CH §4, reason
+    # 1: the kinematic model is wrong), and its calibration is turned by 0.3-0.5 deg (CH
+    # §5, reason 2), so that the open loop misses.
+    wrong = tmp_path / "arm6-model.urdf"
+    wrong.write_text(SIX_JOINTS.replace('origin xyz="0.5 0 0"', 'origin xyz="0.51 0 0"'))
+    scenario = six_joint(tmp_path, [f"robot.controller_model={wrong}",
+                                    "hybrid.calibration_error.rotation_deg=[0.3, -0.3, 0.5]"])
+    run = vservo.run(scenario)
+    assert run.status == "ok", run.health()
+    e = hybrid_errors(run.detail, scenario)
+    print({k: round(v, 5) for k, v in e.items()})
+    # CH §5: the open loop misses (I*, J*) through the model's error; the hybrid loop
+    # closes the image error to the scenario's tolerance (0.5 px), the depth by the
+    # encoders (through the wrong model: the true depth misses by about the error).
+    assert e["open_loop_true_image_error_px"] > 2.0
+    assert e["final_error_px"] <= scenario.hybrid.tolerance_px
+    assert e["final_true_image_error_px"] <= 0.5
+    assert e["final_depth_error_m"] <= scenario.hybrid.tolerance_m
+    assert e["ray_motion_travel_m"] >= 0.8 * scenario.hybrid.ray_travel_m
+    assert np.all(run.log.signals["visible"] == 1.0)
+
+
+@pytest.mark.parametrize("override, key", [
+    ("kinematic_error.encoder_count_scale=1", "kinematic_error.encoder_count_scale"),
+    ("kinematic_error.dh_length_sd_m=0.001", "kinematic_error.dh_length_sd_m"),
+])
+def test_the_pumas_counts_and_dh_errors_are_options_of_the_puma_only(tmp_path, override, key):
+    with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
+        six_joint(tmp_path, [override])
+
+
+def test_chs_scheme_needs_six_joints(tmp_path):
+    urdf = tmp_path / "arm6.urdf"
+    urdf.write_text(SIX_JOINTS.replace('type="revolute"><parent link="wrist2"/>',
+                                       'type="fixed"><parent link="wrist2"/>'))
+    with pytest.raises(ScenarioError, match=r"robot\.model.*6 joints"):
+        load_scenario("puma-hybrid", [f"robot.model={urdf}", *ARM])
+
+
+def test_the_calibration_motion_reaches_its_positions_on_the_arm(tmp_path):
+    scenario = six_joint(tmp_path)
+    model = puma_controller_model(scenario)
+    frame = robot_parameters(scenario).tool_frame
+    plan, targets = calibration_plan(scenario, model)
+    assert model.n == 6 and len(targets) == scenario.calibration.points
+    start = model.pose(np.radians(scenario.robot.q0_deg), frame).rotation()
+    for (begin, end), target in zip(plan.dwells, targets, strict=True):
+        q = plan.trajectory.value((begin + end) / 2).ravel()
+        pose = model.pose(q, frame)
+        assert np.linalg.norm(pose.translation() - target) < 1e-6   # the arm's own IK
+        assert np.allclose(pose.rotation().matrix(), start.matrix(), atol=1e-6)   # held
