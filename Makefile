@@ -13,8 +13,12 @@ demo: $(VENV)/.installed
 	$(BIN)/vservo run kelly-circle --video --html
 	$(BIN)/vservo analyze kelly-static --report out/kelly-static
 
+# The suite in TEST_WORKERS processes (pytest-xdist), one per core of the 2-core machine
+# it is written for; `make test TEST_WORKERS=1` runs it in one.
+TEST_WORKERS ?= 2
+
 test: $(VENV)/.installed-test
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_WORKERS)
 
 # The quick subset for working on the code: no whole simulations, renders, browser or
 # cluster (under two minutes); `make test` runs everything.
