@@ -1,44 +1,24 @@
 """Stability analysis, maps and reports; builds every diagram through vservo.diagrams.
 
-The modules (import them by name, e.g. ``from vservo.analysis.analyze import ...``).
+Grouped by concern: the stability analysis and the scheme registry here (``analyze``,
+``stability``, ``lifted``, ``maps``, ``schemes``, ...), basins of attraction in
+``basin``, batch runs on Dask in ``batch``, reports and media in ``reporting``. Import
+the modules by name, e.g. ``from vservo.analysis.analyze import ...``.
 """
 
 __all__ = [
     "analyze",
     "basin",
-    "basin_certificate",
-    "basin_compare",
-    "basin_figure",
-    "basin_hybrid",
-    "basin_interval",
-    "basin_outcome",
-    "basin_region",
-    "basin_report",
-    "basin_sampled",
-    "basin_system",
-    "basin_worker",
+    "batch",
     "blocks",
     "budget",
-    "camera_video",
     "composed",
-    "diagram_picture",
     "equilibrium",
-    "html_report",
-    "hybrid_figures",
     "lifted",
     "lti",
     "maps",
-    "report",
-    "report_document",
-    "report_figures",
-    "report_maps",
-    "run_figures",
-    "run_media",
+    "reporting",
     "run_summary",
     "schemes",
     "stability",
-    "sweep",
-    "sweep_plot",
-    "sweep_spec",
-    "sweep_worker",
 ]

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo.analysis.sweep import run_sweep
-from vservo.analysis.sweep_spec import RandomParameter, SweepSpec
+from vservo.analysis.batch.spec import RandomParameter, SweepSpec
+from vservo.analysis.batch.sweep import run_sweep
 from vservo.diagrams.scenario import apply_overrides, scenario_to_data
 from vservo.diagrams.scenario_types import PumaHybridScenario
 from vservo.support.files import atomic_output
@@ -156,7 +156,7 @@ def error_budget(scenario: PumaHybridScenario, out_dir, *, samples: int = 20, se
     camera : {"analytic", "rendered"}
         The runs' camera.
     workers, scheduler :
-        As for :func:`vservo.analysis.sweep.run_sweep`.
+        As for :func:`vservo.analysis.batch.sweep.run_sweep`.
     progress : bool
         Progress bars.
     scenario_ref : str

@@ -15,8 +15,8 @@ import sys
 import numpy as np
 
 from vservo.analysis.equilibrium import hybrid_equilibrium, kelly_equilibrium
-from vservo.analysis.hybrid_figures import save_hybrid_figures
-from vservo.analysis.run_figures import save_kelly_figures
+from vservo.analysis.reporting.hybrid_figures import save_hybrid_figures
+from vservo.analysis.reporting.run_figures import save_kelly_figures
 from vservo.analysis.run_summary import TAIL_S, image_summary
 from vservo.diagrams.handle import Equilibrium, ServoDiagram
 from vservo.diagrams.health import STATUSES

@@ -97,8 +97,8 @@ _WHERE = {
     "calibrate": "vservo.systems.calibration",
     "open_loop_point": "vservo.systems.open_loop",
     "plan_hybrid_task": "vservo.diagrams.puma_hybrid",
-    "run_sweep": "vservo.analysis.sweep",
-    "SweepSpec": "vservo.analysis.sweep_spec",
+    "run_sweep": "vservo.analysis.batch.sweep",
+    "SweepSpec": "vservo.analysis.batch.spec",
     "error_budget": "vservo.analysis.budget",
 }
 """Where each public name lives (imported on first use)."""

@@ -13,8 +13,8 @@ import time
 from pathlib import Path
 
 import vservo
-from vservo.analysis.basin import BasinSpec, default_spec, run_basin, summarise
-from vservo.analysis.basin_worker import image_placement
+from vservo.analysis.basin.starts import BasinSpec, default_spec, run_basin, summarise
+from vservo.analysis.basin.worker import image_placement
 from vservo.diagrams.scenario import load_scenario
 
 N = 40

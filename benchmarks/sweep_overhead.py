@@ -31,10 +31,10 @@ from pathlib import Path
 from dask.distributed import Client, LocalCluster
 from distributed.utils import silence_logging_cmgr
 
+from vservo.analysis.batch.spec import SweepSpec, check_keys, overrides_for, parse_param
+from vservo.analysis.batch.sweep import _write, run_sweep
+from vservo.analysis.batch.worker import run_overrides, run_sample
 from vservo.analysis.schemes import SchemeRun, scheme_for
-from vservo.analysis.sweep import _write, run_sweep
-from vservo.analysis.sweep_spec import SweepSpec, check_keys, overrides_for, parse_param
-from vservo.analysis.sweep_worker import run_overrides, run_sample
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import (
     load_scenario,

@@ -12,9 +12,9 @@ from pathlib import Path
 
 from dask.distributed import Client, LocalCluster
 
-from vservo.analysis.sweep import run_sweep
-from vservo.analysis.sweep_spec import SweepSpec, parse_param
-from vservo.analysis.sweep_worker import run_sample
+from vservo.analysis.batch.spec import SweepSpec, parse_param
+from vservo.analysis.batch.sweep import run_sweep
+from vservo.analysis.batch.worker import run_sample
 from vservo.diagrams.scenario import load_scenario, scenario_to_data
 
 RUNS = 24
@@ -58,7 +58,7 @@ def dask_rate(scenario, workers: int) -> float:
                            dashboard_address=None)
     client = Client(cluster)
     try:
-        client.run(lambda: __import__("vservo.analysis.sweep_worker"))
+        client.run(lambda: __import__("vservo.analysis.batch.worker"))
         with tempfile.TemporaryDirectory() as folder:
             start = time.perf_counter()
             run_sweep(scenario, spec, Path(folder) / "bench.parquet", options=OPTIONS,

@@ -21,7 +21,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
-from vservo.analysis.camera_video import write_camera_video
+from vservo.analysis.reporting.camera_video import write_camera_video
 from vservo.diagrams.kelly import MakeKellyDiagram
 from vservo.diagrams.replay import AddReplayVisualizer, draw_camera, draw_trail, write_replay
 from vservo.diagrams.runner import prime_holds, simulate

@@ -34,8 +34,8 @@ def _write_report(result, folder: Path, out: Path, basin: int | None = None) -> 
     ``folder`` becomes (is moved to) ``out``: a run's replay already in ``out`` is linked
     from the page. Returns the names written.
     """
-    from vservo.analysis.diagram_picture import render_diagram
-    from vservo.analysis.report import write_report
+    from vservo.analysis.reporting.diagram_picture import render_diagram
+    from vservo.analysis.reporting.report import write_report
 
     handle = result.setup.build("multirate")
     extra = {}
@@ -48,7 +48,7 @@ def _write_report(result, folder: Path, out: Path, basin: int | None = None) -> 
     replay = folder / "replay.html" if (out / "replay.html").is_file() else None
     more, names = [], []
     if basin:
-        from vservo.analysis.basin_report import basin_section
+        from vservo.analysis.basin.report import basin_section
 
         section, names = basin_section(result.setup.scenario, folder, out, basin)
         more.append(section)

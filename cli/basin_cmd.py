@@ -91,8 +91,8 @@ def _basin(args) -> int:
     name = f"{scenario.name}-basin-{args.over}" + (f"-{args.law}" if args.law else "")
     out = check_output_folder(args.out or Path("out") / name, "--out")
     budget = _read_budget(args.budget) if args.budget else None
-    from vservo.analysis.basin import BasinSpec, default_spec, run_basin, with_law
-    from vservo.analysis.basin_report import describe
+    from vservo.analysis.basin.report import describe
+    from vservo.analysis.basin.starts import BasinSpec, default_spec, run_basin, with_law
 
     if args.law:
         if scenario.kind != "kelly":

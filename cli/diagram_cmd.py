@@ -20,7 +20,7 @@ def register(sub) -> None:
 
 
 def _diagram(args) -> int:
-    from vservo.analysis.diagram_picture import FORMATS, render_diagram
+    from vservo.analysis.reporting.diagram_picture import FORMATS, render_diagram
     from vservo.analysis.schemes import scheme_for
     from vservo.diagrams.scenario import load_scenario
 

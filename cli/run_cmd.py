@@ -74,7 +74,10 @@ def _run(args) -> int:
             print(f"initial feature: {snap.round(3)} px")
         return 0
     out = check_output_folder(args.out or Path("out") / scenario.name, "--out")
-    from vservo.analysis.run_media import save_camera_video, save_replay  # the work's modules
+    from vservo.analysis.reporting.run_media import (  # the work's modules
+        save_camera_video,
+        save_replay,
+    )
     from vservo.analysis.schemes import scheme_for
 
     scheme = scheme_for(scenario)

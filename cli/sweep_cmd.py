@@ -4,7 +4,9 @@ import argparse
 import signal
 import sys
 
-from vservo.analysis.sweep import (
+from vservo.analysis.batch.plot import MAP_FILE, metrics_help, plot_sweep
+from vservo.analysis.batch.spec import SweepSpec, parse_param, parse_random
+from vservo.analysis.batch.sweep import (
     SWEEP_FILE,
     not_ok,
     rerun_command,
@@ -12,8 +14,6 @@ from vservo.analysis.sweep import (
     status_counts,
     worst_row,
 )
-from vservo.analysis.sweep_plot import MAP_FILE, metrics_help, plot_sweep
-from vservo.analysis.sweep_spec import SweepSpec, parse_param, parse_random
 from vservo.cli.output import print_json
 from vservo.diagrams.scenario import load_scenario
 from vservo.support.files import check_output_file, output_file

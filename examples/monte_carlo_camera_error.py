@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 
 import vservo
-from vservo.analysis.sweep_spec import parse_random
+from vservo.analysis.batch.spec import parse_random
 
 
 def main(out: Path, fast: bool) -> list[dict]:

@@ -335,10 +335,12 @@ def test_subpackages_list_their_modules():
     import importlib
     import pathlib
 
-    for package in ("systems", "diagrams", "analysis", "cli", "support"):
+    for package in ("systems", "diagrams", "analysis", "analysis.basin", "analysis.batch",
+                    "analysis.reporting", "cli", "support"):
         module = importlib.import_module(f"vservo.{package}")
-        files = sorted(p.stem for p in pathlib.Path(module.__file__).parent.glob("*.py")
-                       if p.stem != "__init__")
+        folder = pathlib.Path(module.__file__).parent
+        files = sorted([p.stem for p in folder.glob("*.py") if p.stem != "__init__"]
+                       + [p.parent.name for p in folder.glob("*/__init__.py")])
         assert sorted(module.__all__) == files, package
 
 

@@ -13,9 +13,9 @@ import pyarrow.parquet as pq
 import pytest
 from synthetic_images import disc_image
 
-from vservo.analysis.sweep import METADATA_KEY
-from vservo.analysis.sweep_plot import metric_columns, metrics, plot_sweep
-from vservo.analysis.sweep_worker import run_sample
+from vservo.analysis.batch.plot import metric_columns, metrics, plot_sweep
+from vservo.analysis.batch.sweep import METADATA_KEY
+from vservo.analysis.batch.worker import run_sample
 from vservo.cli.calibrate_cmd import read_points_csv
 from vservo.cli.main import build_parser
 from vservo.diagrams.scenario import (

@@ -9,9 +9,9 @@ import time
 import numpy as np
 import pytest
 
-from vservo.analysis.basin import BasinSpec, run_basin, summarise, with_law
-from vservo.analysis.basin_worker import image_placement, run_start
-from vservo.analysis.sweep import read_rows
+from vservo.analysis.basin.starts import BasinSpec, run_basin, summarise, with_law
+from vservo.analysis.basin.worker import image_placement, run_start
+from vservo.analysis.batch.sweep import read_rows
 from vservo.diagrams.scenario import load_scenario, scenario_to_data
 
 SHORT = ["simulation.duration=1.0", "simulation.basin.settle_s=0.8",
@@ -43,7 +43,7 @@ def test_a_start_outside_the_image_is_outside_the_image():
 def test_an_image_start_puts_the_marker_there():
     scenario = load_scenario("kelly-static")
     q = image_placement(scenario, 300.0, 120.0)
-    from vservo.analysis.basin_certificate import reduction
+    from vservo.analysis.basin.certificate import reduction
 
     np.testing.assert_allclose(reduction(scenario).image(q), [300.0, 120.0], atol=1e-9)
     assert np.sign(q[1]) == np.sign(scenario.robot.q0_deg[1])   # the elbow as at q(0)
@@ -129,7 +129,7 @@ def test_bad_basin_input_is_one_line(vservo, tmp_path, args, message):
 @pytest.mark.slow
 def test_the_linear_law_basin_is_not_larger_than_the_tanh_laws(tmp_path):
     """Kelly §3.4 at the same K Gamma, torque limits on: the claim, and its reason."""
-    from vservo.analysis.basin_compare import claim_note, compare_laws
+    from vservo.analysis.basin.compare import claim_note, compare_laws
 
     scenario = load_scenario("kelly-static")
     assert scenario.robot.torque_limits

@@ -1,10 +1,12 @@
 """The certified estimate of kelly-static's continuous loop: proved, and never contradicted."""
 
+import warnings
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from vservo.analysis.basin_certificate import certify, reduction
+from vservo.analysis.basin.certificate import _sos, certify, reduction
 from vservo.analysis.stability import setup
 from vservo.diagrams.handle import Equilibrium
 from vservo.diagrams.scenario import load_scenario
@@ -62,3 +64,12 @@ def test_every_start_inside_the_certified_set_converges(certificate):
         image = loop.image(state[:2])
         assert np.linalg.norm(loop.target - image) < tolerance / 4, x
         assert np.max(np.abs(state[2:])) < 0.05, x
+
+
+def test_a_form_that_is_not_finite_proves_nothing_and_warns_of_nothing():
+    # A J box unbounded at some level (near the singularity) gives forms with inf: the
+    # level is not certified, without NaN arithmetic on the way.
+    forms = [np.full((8, 8), np.inf), np.eye(8)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert _sos(forms, [np.zeros((8, 8))] * 2, "clarabel") is None

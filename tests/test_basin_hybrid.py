@@ -2,7 +2,7 @@
 
 import pytest
 
-from vservo.analysis.basin_hybrid import budget_margin, hybrid_start
+from vservo.analysis.basin.hybrid import budget_margin, hybrid_start
 from vservo.diagrams.scenario import load_scenario
 
 SHORT = ["simulation.duration=4.0", "simulation.basin.settle_s=3.0"]

@@ -13,14 +13,14 @@ from pydrake.symbolic import Variable
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import SymbolicVectorSystem
 
-from vservo.analysis.basin_region import (
+from vservo.analysis.basin.region import (
     basin_area,
     boundary_rows,
     largest_disc,
     nearest_failure,
     spacing,
 )
-from vservo.analysis.basin_system import region_of_attraction, system_starts
+from vservo.analysis.basin.system import region_of_attraction, system_starts
 
 Q = np.array([[1.0, 0.3], [0.3, 2.0]])
 A = np.array([[-1.0, 2.0], [-2.0, -1.0]])

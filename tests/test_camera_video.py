@@ -8,7 +8,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from vservo.analysis.camera_video import (
+from vservo.analysis.reporting.camera_video import (
     CameraVideoWriter,
     analytic_frame,
     annotate_frame,

@@ -9,7 +9,7 @@ import time
 import pytest
 
 from vservo.analysis.analyze import analysis_json, analyze, claims
-from vservo.analysis.report import why_discretisations_differ
+from vservo.analysis.reporting.report import why_discretisations_differ
 from vservo.diagrams.scenario import load_scenario
 
 TOO_HIGH = ["controller.K=[1e4, 1e4]"]

@@ -16,8 +16,8 @@ import pytest
 from dask.distributed import Client
 from test_sweep import TIMING, rows_without_timing, wait_for_rows
 
-from vservo.analysis.sweep_spec import SweepSpec, parse_param
-from vservo.analysis.sweep_worker import run_sample
+from vservo.analysis.batch.spec import SweepSpec, parse_param
+from vservo.analysis.batch.worker import run_sample
 from vservo.diagrams.scenario import load_scenario, scenario_to_data
 
 pytestmark = pytest.mark.cluster

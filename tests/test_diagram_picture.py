@@ -11,7 +11,7 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Saturation, ZeroOrderHold
 
-from vservo.analysis.diagram_picture import (
+from vservo.analysis.reporting.diagram_picture import (
     DefaultName,
     default_names,
     diagram_graphviz,
@@ -111,7 +111,7 @@ import resource, signal, sys
 sys.path.insert(0, sys.argv[1])
 from pydrake.systems.framework import DiagramBuilder
 from test_diagram_picture import named_pair
-from vservo.analysis.diagram_picture import render_diagram
+from vservo.analysis.reporting.diagram_picture import render_diagram
 
 builder = DiagramBuilder()
 named_pair(builder)

@@ -8,9 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from vservo.analysis.camera_video import analytic_frame, write_camera_video
-from vservo.analysis.html_report import html_report
-from vservo.analysis.report_document import (
+from vservo.analysis.reporting.camera_video import analytic_frame, write_camera_video
+from vservo.analysis.reporting.document import (
     Document,
     Figure,
     Paragraph,
@@ -22,6 +21,7 @@ from vservo.analysis.report_document import (
     strong,
     to_markdown,
 )
+from vservo.analysis.reporting.html import html_report
 
 SVG = ('<svg xmlns="http://www.w3.org/2000/svg" width="120" height="80">'
        '<rect width="120" height="80" fill="#36c"/></svg>')

@@ -8,8 +8,8 @@ from browser import changed_pixels, pixel_spread
 from test_camera_video import decode, ring_centre
 from test_replay import assert_upright_and_framed, plant_gravity
 
-from vservo.analysis.diagram_picture import default_names, diagram_graphviz
-from vservo.analysis.run_media import vision_samples
+from vservo.analysis.reporting.diagram_picture import default_names, diagram_graphviz
+from vservo.analysis.reporting.run_media import vision_samples
 from vservo.analysis.schemes import scheme_for
 from vservo.diagrams.scenario import list_scenarios, load_scenario
 

@@ -18,7 +18,10 @@ import pyarrow.parquet as pq
 import pytest
 from test_bad_input import sweep_file
 
-from vservo.analysis import analyze, basin, budget, sweep, sweep_plot
+from vservo.analysis import analyze, budget
+from vservo.analysis.basin import starts as basin
+from vservo.analysis.batch import plot as sweep_plot
+from vservo.analysis.batch import sweep
 from vservo.analysis.budget import CAUSES
 from vservo.analysis.schemes import SCHEMES
 from vservo.cli import snapshot_cmd

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import vservo
-from vservo.analysis.report import write_report
+from vservo.analysis.batch.spec import SweepSpec, parse_param
+from vservo.analysis.batch.sweep import run_sweep
+from vservo.analysis.reporting.report import write_report
 from vservo.analysis.schemes import Scheme, register_scheme
-from vservo.analysis.sweep import run_sweep
-from vservo.analysis.sweep_spec import SweepSpec, parse_param
 from vservo.diagrams.handle import Equilibrium
 from vservo.diagrams.outer_loop import add_outer_law
 from vservo.diagrams.scenario import load_scenario

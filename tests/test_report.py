@@ -12,9 +12,9 @@ from test_api import proportional_law
 from test_html_report import html_tables, markdown_tables, markdown_unescaped
 
 from vservo.analysis.analyze import analysis_json, analyze
-from vservo.analysis.report import period_limit_texts, write_report
-from vservo.analysis.report_figures import gain_latency_figure, gain_period_figure
-from vservo.analysis.report_maps import report_maps
+from vservo.analysis.reporting.figures import gain_latency_figure, gain_period_figure
+from vservo.analysis.reporting.maps import report_maps
+from vservo.analysis.reporting.report import period_limit_texts, write_report
 from vservo.diagrams.scenario import load_scenario
 
 KELLY_ONLY = ("eq. 14", "eq. 15", "J(q) qdot", "K Gamma", "(Kelly)", "Kelly's outer law",

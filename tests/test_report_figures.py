@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from vservo.analysis.report_figures import RHO_CLIP, RHO_COLOURS, spectral_radius_norm
+from vservo.analysis.reporting.figures import RHO_CLIP, RHO_COLOURS, spectral_radius_norm
 
 
 def colour(rho: float) -> np.ndarray:

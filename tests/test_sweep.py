@@ -18,16 +18,17 @@ import pyarrow.parquet as pq
 import pytest
 from dask.distributed import Client, LocalCluster
 
-from vservo.analysis import sweep, sweep_spec
-from vservo.analysis.sweep import read_rows, rerun_command, run_sweep, worst_row
-from vservo.analysis.sweep_spec import (
+from vservo.analysis.batch import spec as sweep_spec
+from vservo.analysis.batch import sweep
+from vservo.analysis.batch.spec import (
     SweepSpec,
     SweepSpecError,
     check_keys,
     parse_param,
     parse_random,
 )
-from vservo.analysis.sweep_worker import run_sample
+from vservo.analysis.batch.sweep import read_rows, rerun_command, run_sweep, worst_row
+from vservo.analysis.batch.worker import run_sample
 from vservo.cli.main import build_parser
 from vservo.cli.run_cmd import scenario_for_run
 from vservo.diagrams.health import EXIT_CODES

@@ -7,12 +7,12 @@ A basin is a grid (or Monte-Carlo draws) of starts over two coordinates (:data:`
 * ``joints`` -- the initial joint configuration (q1, q2) deg, at rest;
 * ``velocity`` -- the initial joint velocity (qdot1, qdot2) deg/s at the scenario's q(0);
 * ``offset`` -- CH's hybrid loop: the initial image offset (px, along a direction) and
-  depth offset (m) from the target (:mod:`vservo.analysis.basin_hybrid`).
+  depth offset (m) from the target (:mod:`vservo.analysis.basin.hybrid`).
 
-Every start is one sample of :func:`vservo.analysis.sweep.run_sweep` (Dask, a Parquet
+Every start is one sample of :func:`vservo.analysis.batch.sweep.run_sweep` (Dask, a Parquet
 file rewritten as rows arrive, resumed by running again), run by
-:func:`vservo.analysis.basin_worker.run_start`; :func:`summarise` reads the rows
-(:mod:`vservo.analysis.basin_region`): the basin's area, the largest disc about the
+:func:`vservo.analysis.basin.worker.run_start`; :func:`summarise` reads the rows
+(:mod:`vservo.analysis.basin.region`): the basin's area, the largest disc about the
 target inside it, and what stops the starts nearest to it.
 """
 
@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from vservo.analysis.basin_region import (
+from vservo.analysis.basin.region import (
     CONVERGED,
     basin_area,
     cell_area,
@@ -31,10 +31,10 @@ from vservo.analysis.basin_region import (
     outcome_counts,
     spacing,
 )
-from vservo.analysis.basin_worker import image_placement, run_start
+from vservo.analysis.basin.worker import image_placement, run_start
+from vservo.analysis.batch.spec import GridParameter, RandomParameter, SweepSpec
+from vservo.analysis.batch.sweep import SweepResult, run_sweep
 from vservo.analysis.schemes import scheme_for
-from vservo.analysis.sweep import SweepResult, run_sweep
-from vservo.analysis.sweep_spec import GridParameter, RandomParameter, SweepSpec
 from vservo.diagrams.scenario import apply_overrides
 
 __all__ = ["AXES", "UNITS", "KINDS", "BasinSpec", "BasinError", "default_spec", "centre",
@@ -177,7 +177,7 @@ def run_basin(scenario, spec: BasinSpec, out, *, scenario_ref: str, camera: str 
         The runs' camera (``analytic`` by default), sampling (the scenario's) and
         simulated time (the scenario's ``simulation.duration``).
     workers, scheduler, progress, write_every_s
-        As :func:`vservo.analysis.sweep.run_sweep`.
+        As :func:`vservo.analysis.batch.sweep.run_sweep`.
 
     """
     _check(scenario, spec, duration)

@@ -1,7 +1,7 @@
 """Sweeps on Dask distributed: one code path from a laptop's LocalCluster to a cluster.
 
-The sweep's samples (:mod:`vservo.analysis.sweep_spec`) are mapped onto Dask workers as
-plain data (:func:`vservo.analysis.sweep_worker.run_sample`); rows are collected as they
+The sweep's samples (:mod:`vservo.analysis.batch.spec`) are mapped onto Dask workers as
+plain data (:func:`vservo.analysis.batch.worker.run_sample`); rows are collected as they
 finish and the Parquet file is rewritten atomically every few seconds, so Ctrl-C, a
 killed client or a crash keeps every row written so far. A re-run with the same file
 skips the samples it already holds (the file records which sweep it belongs to, and a
@@ -34,9 +34,9 @@ from dask.distributed import Client, LocalCluster, WorkerPlugin, as_completed
 from distributed.utils import silence_logging_cmgr
 from tqdm import tqdm
 
+from vservo.analysis.batch.spec import SweepSpec, check_keys, overrides_between, overrides_for
+from vservo.analysis.batch.worker import run_overrides, run_sample
 from vservo.analysis.schemes import SCHEMES, plugin_files
-from vservo.analysis.sweep_spec import SweepSpec, check_keys, overrides_between, overrides_for
-from vservo.analysis.sweep_worker import run_overrides, run_sample
 from vservo.diagrams.health import STATUSES
 from vservo.diagrams.scenario import load_scenario, scenario_to_data
 from vservo.diagrams.scenario_types import Scenario
@@ -262,7 +262,7 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
         long (and the first is written at once).
     worker : callable, optional
         ``worker(scenario_data, sample, options) -> row``, a module-level function run on
-        each sample; by default :func:`~vservo.analysis.sweep_worker.run_sample`, whose
+        each sample; by default :func:`~vservo.analysis.batch.worker.run_sample`, whose
         sample values are scenario keys, checked here first (another worker reads its
         values its own way and checks them itself).
 

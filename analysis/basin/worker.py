@@ -1,10 +1,10 @@
 """One start of a basin, run where Dask puts it: plain data in, one row out.
 
 A start is a sample of the sweep machinery whose values are the start's coordinates
-(:data:`vservo.analysis.basin.AXES`), not scenario keys: the marker's image (the arm
+(:data:`vservo.analysis.basin.starts.AXES`), not scenario keys: the marker's image (the arm
 placed there at rest by the planar arm's inverse kinematics, elbow as at q(0)), the
 joint configuration at rest, or the joint velocity at q(0); CH's hybrid loop has its own
-placement (:mod:`vservo.analysis.basin_hybrid`). The run is the scenario's own
+placement (:mod:`vservo.analysis.basin.hybrid`). The run is the scenario's own
 (``scheme_for(scenario).run``) and the start is classified from its log at every control
 instant (:func:`classify`): the run's health first, then whether the true image error
 stayed within ``simulation.basin.tolerance_px`` from ``simulation.basin.settle_s`` on.
@@ -16,11 +16,11 @@ import time
 
 import numpy as np
 
-from vservo.analysis.basin_hybrid import hybrid_start
-from vservo.analysis.basin_outcome import CAUSES, COLUMNS, cause, classify
+from vservo.analysis.basin.hybrid import hybrid_start
+from vservo.analysis.basin.outcome import CAUSES, COLUMNS, cause, classify
+from vservo.analysis.batch.worker import run_overrides
 from vservo.analysis.equilibrium import kelly_equilibrium
 from vservo.analysis.schemes import scheme_for
-from vservo.analysis.sweep_worker import run_overrides
 from vservo.diagrams.scenario import ScenarioError, apply_overrides, scenario_from_data
 
 __all__ = ["run_start", "kelly_start", "image_placement"]

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from vservo.analysis.analyze import Analysis
 from vservo.analysis.lifted import to_continuous
-from vservo.analysis.report_maps import ReportMaps
+from vservo.analysis.reporting.maps import ReportMaps
 
 __all__ = ["COLOURS", "RHO_COLOURS", "RHO_CLIP", "caption", "spectral_radius_norm",
            "eigenvalue_figure", "discretisation_figure", "gain_period_figure",

@@ -3,7 +3,7 @@
 import numpy as np
 from matplotlib.figure import Figure
 
-from vservo.analysis.run_figures import mark_status, save_figure
+from vservo.analysis.reporting.run_figures import mark_status, save_figure
 from vservo.diagrams.puma_hybrid import HybridRun
 
 __all__ = ["save_hybrid_figures"]

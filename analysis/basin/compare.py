@@ -11,7 +11,7 @@ the largest disc, what bounds it, and the peak torques along the starts.
 
 import numpy as np
 
-from vservo.analysis.basin import run_basin, summarise, with_law
+from vservo.analysis.basin.starts import run_basin, summarise, with_law
 from vservo.diagrams.scenario import apply_overrides
 
 __all__ = ["compare_laws", "claim_note"]

@@ -2,7 +2,7 @@
 
 Everything here comes from the composed block models the analysis already built (one
 per discretisation), so a full report costs seconds, not the minutes of AutoDiff per
-point. :mod:`vservo.analysis.report_figures` draws them, :mod:`vservo.analysis.report`
+point. :mod:`vservo.analysis.reporting.figures` draws them, :mod:`vservo.analysis.reporting.report`
 writes them up.
 """
 

@@ -1,9 +1,9 @@
 """A basin's results: its summary with the estimates beside it, the picture and the JSON.
 
 For Kelly's loop over the image plane or the joints the summary carries both estimates
-and says which is which: ``certified`` (proved, :mod:`vservo.analysis.basin_certificate`,
+and says which is which: ``certified`` (proved, :mod:`vservo.analysis.basin.certificate`,
 of the continuous loop) and ``sampled`` (not proved,
-:mod:`vservo.analysis.basin_sampled`, of the multirate loop); each with the radius of
+:mod:`vservo.analysis.basin.sampled`, of the multirate loop); each with the radius of
 its slice at rest about the target and how many simulated starts inside that slice
 converged.
 """
@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from vservo.analysis.basin import centre, summarise
-from vservo.analysis.basin_figure import plot_basin
-from vservo.analysis.basin_region import CONVERGED, largest_disc
+from vservo.analysis.basin.figure import plot_basin
+from vservo.analysis.basin.region import CONVERGED, largest_disc
+from vservo.analysis.basin.starts import centre, summarise
 
 __all__ = ["describe", "estimates_of", "basin_section"]
 
@@ -41,8 +41,8 @@ def _slice(rows, scenario, spec, ratio) -> dict:
 
 def estimates_of(rows, scenario, spec, *, solver: str = "clarabel"):
     """[(label, ratio)] for the picture and {name: data} for the JSON, of Kelly's loop."""
-    from vservo.analysis.basin_certificate import certify
-    from vservo.analysis.basin_sampled import sampled_estimate
+    from vservo.analysis.basin.certificate import certify
+    from vservo.analysis.basin.sampled import sampled_estimate
 
     pictures, data = [], {}
     try:
@@ -79,7 +79,7 @@ def estimates_of(rows, scenario, spec, *, solver: str = "clarabel"):
 def describe(rows, scenario, spec, folder, *, estimates: bool, solver: str = "clarabel",
              budget: dict | None = None) -> dict:
     """Write ``basin.png`` and ``basin.json`` into ``folder``; return the summary."""
-    from vservo.analysis.basin_hybrid import budget_margin
+    from vservo.analysis.basin.hybrid import budget_margin
 
     summary = summarise(rows, scenario, spec)
     pictures = []
@@ -110,9 +110,9 @@ def basin_section(scenario, folder, out, n: int):
     (``basin.png``), and the tanh/linear comparison at the same K Gamma at the scenario's
     vision period (their rows, ``basin-*.parquet``, kept in ``out`` to resume).
     """
-    from vservo.analysis.basin import BasinSpec, default_spec, run_basin
-    from vservo.analysis.basin_compare import claim_note, compare_laws
-    from vservo.analysis.report_document import Figure, Paragraph, Section, Table
+    from vservo.analysis.basin.compare import claim_note, compare_laws
+    from vservo.analysis.basin.starts import BasinSpec, default_spec, run_basin
+    from vservo.analysis.reporting.document import Figure, Paragraph, Section, Table
 
     if scenario.kind != "kelly":
         raise ValueError("--basin is of Kelly's loop (a kelly scenario)")

@@ -25,7 +25,7 @@ of this holds; V is the Lyapunov function of the linearisation (scaled so that i
 units agree).
 
 Not covered, and said where it is used: the multirate loop (sampled:
-:mod:`vservo.analysis.basin_sampled`), friction, model errors, lens distortion.
+:mod:`vservo.analysis.basin.sampled`), friction, model errors, lens distortion.
 """
 
 import dataclasses as dc
@@ -36,7 +36,7 @@ from pydrake.solvers import ClarabelSolver, CsdpSolver, MathematicalProgram, Scs
 from pydrake.symbolic import Monomial, Polynomial
 from scipy.linalg import solve_continuous_lyapunov
 
-from vservo.analysis.basin_interval import INTERVAL_MATH, Interval, hull
+from vservo.analysis.basin.interval import INTERVAL_MATH, Interval, hull
 from vservo.analysis.equilibrium import kelly_equilibrium
 from vservo.analysis.schemes import scheme_for
 from vservo.analysis.stability import setup
@@ -343,15 +343,22 @@ def _sos(forms, sectors, solver: str):
     """Multipliers lambda >= 0 making every form minus sum lambda G a sum of squares, checked.
 
     Returns the multipliers, or None when the program is infeasible or its solution does
-    not check (the smallest eigenvalue of a certified form below -1e-9 of its size).
+    not check (the smallest eigenvalue of a certified form below -1e-9 of its size), and
+    at once when a form is not finite (a J box unbounded there): nothing is proved.
     """
+    if not all(np.all(np.isfinite(form)) for form in forms):
+        return None
     prog = MathematicalProgram()
     y = prog.NewIndeterminates(8, "y")
     lam = prog.NewContinuousVariables(len(forms), len(sectors), "lambda")
     prog.AddBoundingBoxConstraint(0.0, np.inf, lam)
     scale = max(np.max(np.abs(f)) for f in forms)
     for k, form in enumerate(forms):
-        H = form / scale - sum(lam[k, i] * sectors[i] for i in range(len(sectors)))
+        # numpy reads the processor's floating-point flags after its loops over these
+        # symbolic objects, and Drake's symbolic arithmetic leaves "invalid" set there;
+        # the numbers are finite (checked above), so that flag means nothing here.
+        with np.errstate(invalid="ignore"):
+            H = form / scale - sum(lam[k, i] * sectors[i] for i in range(len(sectors)))
         form = sum(H[i, j] * y[i] * y[j] for i in range(8) for j in range(8))
         prog.AddSosConstraint(Polynomial(form, y), monomial_basis=[Monomial(v) for v in y])
     result = SOLVERS[solver]().Solve(prog)

@@ -20,8 +20,8 @@ import math
 import numpy as np
 from pydrake.math import RotationMatrix
 
-from vservo.analysis.basin_outcome import cause, classify
-from vservo.analysis.basin_region import CONVERGED
+from vservo.analysis.basin.outcome import cause, classify
+from vservo.analysis.basin.region import CONVERGED
 from vservo.analysis.stability import setup
 from vservo.diagrams.puma import puma_controller_model
 from vservo.diagrams.runner import simulate

@@ -1,8 +1,8 @@
 """The stability report: an analysis, its maps and figures, as ``report.md`` and ``report.html``.
 
-The report is built once as data (:mod:`vservo.analysis.report_document`) from the
+The report is built once as data (:mod:`vservo.analysis.reporting.document`) from the
 analysis and its claims, and written from that data as Markdown and as one HTML page
-(:mod:`vservo.analysis.html_report`).
+(:mod:`vservo.analysis.reporting.html`).
 """
 
 from pathlib import Path
@@ -10,8 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from vservo.analysis.analyze import Analysis, analysis_json
-from vservo.analysis.html_report import html_report
-from vservo.analysis.report_document import (
+from vservo.analysis.reporting.document import (
     Document,
     Figure,
     Paragraph,
@@ -21,7 +20,7 @@ from vservo.analysis.report_document import (
     strong,
     to_markdown,
 )
-from vservo.analysis.report_figures import (
+from vservo.analysis.reporting.figures import (
     camera_error_figure,
     discretisation_figure,
     eigenvalue_figure,
@@ -29,8 +28,9 @@ from vservo.analysis.report_figures import (
     gain_period_figure,
     step_figure,
 )
-from vservo.analysis.report_maps import ReportMaps, report_maps
-from vservo.analysis.run_figures import save_figure
+from vservo.analysis.reporting.html import html_report
+from vservo.analysis.reporting.maps import ReportMaps, report_maps
+from vservo.analysis.reporting.run_figures import save_figure
 from vservo.analysis.stability import GAIN_SEARCH_BOUND, GAIN_SEARCH_TOLERANCE
 from vservo.support.files import atomic_output
 
@@ -170,7 +170,7 @@ def report_document(a: Analysis, maps: ReportMaps, figures: dict[str, str],
     a : Analysis
         The analysis.
     maps : ReportMaps
-        Its maps (:func:`vservo.analysis.report_maps.report_maps`).
+        Its maps (:func:`vservo.analysis.reporting.maps.report_maps`).
     figures : dict
         The file name of each figure of :func:`write_report` by its key (``eigenvalues``,
         ``discretisations``, ``gain_period``, ``gain_latency``, ``camera_error``, ``step``).

@@ -2,7 +2,7 @@
 
 The stability report is built once as a :class:`Document` and written from it twice:
 as Markdown by :func:`to_markdown` and as one HTML page by
-:mod:`vservo.analysis.html_report`. No text is parsed back, and each format escapes every
+:mod:`vservo.analysis.reporting.html`. No text is parsed back, and each format escapes every
 piece of text it writes, so a ``|`` in a table cell stays in its cell and a ``*``, ``_``
 or ``<`` stays a character (Markdown: a backslash before each character that could start
 markup, as CommonMark and GitHub's tables read it; HTML: ``html.escape``).

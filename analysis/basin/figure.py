@@ -19,8 +19,8 @@ from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from vservo.analysis.basin import UNITS, centre  # noqa: E402
-from vservo.analysis.basin_region import OUTCOMES, outcome_grid  # noqa: E402
+from vservo.analysis.basin.region import OUTCOMES, outcome_grid  # noqa: E402
+from vservo.analysis.basin.starts import UNITS, centre  # noqa: E402
 from vservo.diagrams.scene import kelly_camera_parameters, robot_parameters  # noqa: E402
 from vservo.systems.kelly_camera import kelly_scale_matrix  # noqa: E402
 from vservo.systems.planar_kinematics import tip_terms  # noqa: E402

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from vservo.analysis.batch.spec import overrides_for
 from vservo.analysis.schemes import scheme_for
 from vservo.analysis.stability import largest_stable_gain, sampled_analysis, setup
-from vservo.analysis.sweep_spec import overrides_for
 from vservo.diagrams.scenario import scenario_from_data
 
 __all__ = ["run_sample", "run_overrides"]

@@ -1,4 +1,4 @@
-"""A report (:class:`~vservo.analysis.report_document.Document`) as one self-contained page.
+"""A report (:class:`~vservo.analysis.reporting.document.Document`) as one self-contained page.
 
 The page is written from the document's data, every text escaped (``html.escape``);
 every figure is read from the report's folder and embedded as a base64 ``data:`` URI, so
@@ -13,7 +13,7 @@ import html
 import os
 from pathlib import Path
 
-from vservo.analysis.report_document import Document, Figure, Paragraph, Styled, Table, plain
+from vservo.analysis.reporting.document import Document, Figure, Paragraph, Styled, Table, plain
 from vservo.support.files import atomic_output
 
 __all__ = ["MEDIA_TYPES", "data_uri", "html_page", "html_report"]

@@ -1,14 +1,14 @@
 """The basin of any small Drake system: simulated starts, and Drake's certified estimate.
 
 :func:`system_starts` simulates a system with continuous state from each start and
-classifies it as :mod:`vservo.analysis.basin_region` reads rows: ``converged`` (within a
+classifies it as :mod:`vservo.analysis.basin.region` reads rows: ``converged`` (within a
 tolerance of the equilibrium at the end), ``diverged`` (beyond a bound, not finite, or
 the integrator gave up) or ``not_converged``. :func:`region_of_attraction` is Drake's
 ``RegionOfAttraction`` (a sum-of-squares search on a system whose dynamics are
 polynomial): a Lyapunov function V whose sublevel set {V <= 1} is proved to lie in the
 basin. Kelly's loop is neither small nor polynomial: its simulated basin runs on the
-sweep machinery (:mod:`vservo.analysis.basin`) and its certificate is
-:mod:`vservo.analysis.basin_certificate`.
+sweep machinery (:mod:`vservo.analysis.basin.starts`) and its certificate is
+:mod:`vservo.analysis.basin.certificate`.
 """
 
 import dataclasses as dc

@@ -3,8 +3,8 @@
 import numpy as np
 from matplotlib.figure import Figure
 
-from vservo.analysis.run_figures import save_figure
-from vservo.analysis.sweep import read_rows
+from vservo.analysis.batch.sweep import read_rows
+from vservo.analysis.reporting.run_figures import save_figure
 from vservo.support.files import check_output_file
 
 __all__ = ["plot_sweep", "metrics", "COMMON_METRICS", "metric_columns", "metrics_help",

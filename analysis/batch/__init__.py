@@ -1,0 +1,11 @@
+"""Batch runs on Dask: sweeps over scenario values, their workers, specifications and maps.
+
+The modules (import them by name, e.g. ``from vservo.analysis.batch.sweep import ...``).
+"""
+
+__all__ = [
+    "plot",
+    "spec",
+    "sweep",
+    "worker",
+]
