@@ -626,7 +626,7 @@ class HybridScheme(Scheme):
         """CH's claims."""
         return {
             "inner": "joint-velocity inner loop exponentially stable (the loop of Kelly eq. "
-                     "8-9 on the PUMA), linearised with the outer loop open",
+                     "8-9 on the 6-joint arm), linearised with the outer loop open",
             "continuous": "hybrid loop locally asymptotically stable, continuous (CH eq. 18)",
             "closed_form": "eigenvalues of the inner loop, -k_R and -gain J_true J_est^-1 "
                            "(CH §5)",
