@@ -21,9 +21,9 @@ test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -n $(TEST_WORKERS)
 
 # The quick subset for working on the code: no whole simulations, renders, browser or
-# cluster (under two minutes); `make test` runs everything.
+# cluster (under two minutes, in TEST_WORKERS processes); `make test` runs everything.
 test-fast: $(VENV)/.installed-test
-	$(BIN)/python -m pytest -m "not slow and not rendering and not browser and not cluster"
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) -m "not slow and not rendering and not browser and not cluster"
 
 bench: $(VENV)/.installed
 	@set -e; shopt -s nullglob; for script in benchmarks/*.py; do \

@@ -45,6 +45,8 @@ class XDisplay:
     """The display is an Xvfb started by this process."""
     problem: str = ""
     """Why there is no usable display (empty when there is one)."""
+    pid: int | None = None
+    """The process id of the private Xvfb (None for the user's display)."""
 
     def __str__(self) -> str:
         if self.name is None:
@@ -131,7 +133,7 @@ def _start_xvfb(xvfb: str, libx11) -> XDisplay:
     log.close()
     _keep.extend([process, connection])
     os.environ["DISPLAY"] = name
-    return XDisplay(name, private=True)
+    return XDisplay(name, private=True, pid=process.pid)
 
 
 def _read_number(fd: int) -> str:

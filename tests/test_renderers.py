@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 
 from vservo.diagrams.scenario import ScenarioError, load_scenario
@@ -47,12 +48,13 @@ import json, os, sys
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import initial_positions
 from vservo.diagrams.snapshot import take_snapshot
+from vservo.support.display import x_display
 from vservo.systems.rendered_camera import engine_choice
 
 scenario = load_scenario("kelly-circle")
 snap = take_snapshot(scenario, initial_positions(scenario))
 print(json.dumps({"display": os.environ["DISPLAY"], "engine": engine_choice().engine,
-                  "visible": snap.detected is not None}), flush=True)
+                  "visible": snap.detected is not None, "xvfb": x_display().pid}), flush=True)
 sys.stdin.read()
 """
 
@@ -136,6 +138,14 @@ def test_forced_gl_without_a_display_is_one_line(tmp_path):
     assert not (tmp_path / "view.png").exists()
 
 
+def running(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie waiting for its reaper has ended)."""
+    try:
+        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
 @needs_xvfb
 def test_processes_at_once_get_their_own_xvfb_which_ends_with_them():
     processes = [subprocess.Popen([sys.executable, "-c", RENDER_AND_WAIT], text=True,
@@ -149,14 +159,18 @@ def test_processes_at_once_get_their_own_xvfb_which_ends_with_them():
         assert all(r["engine"] == "gl" and r["visible"] for r in reports)
         sockets = [Path(f"/tmp/.X11-unix/X{d.lstrip(':')}") for d in displays]
         assert all(socket.exists() for socket in sockets)
+        servers = [r["xvfb"] for r in reports]
+        assert all(running(pid) for pid in servers)
     finally:
         for p in processes:
             p.communicate("")
     assert all(p.returncode == 0 for p in processes)
+    # Each Xvfb's own process, not its socket: a display number it freed may be taken at
+    # once by another process's Xvfb (the suite runs in several processes).
     deadline = time.monotonic() + XVFB_EXIT_WAIT_S
-    while any(socket.exists() for socket in sockets) and time.monotonic() < deadline:
+    while any(running(pid) for pid in servers) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert not any(socket.exists() for socket in sockets), "an Xvfb outlived its process"
+    assert not any(running(pid) for pid in servers), "an Xvfb outlived its process"
 
 
 def test_unknown_renderer_is_named():
