@@ -8,6 +8,7 @@ __all__ = [
     "basin_cmd",
     "budget_cmd",
     "calibrate_cmd",
+    "cluster_options",
     "diagram_cmd",
     "features_cmd",
     "main",

@@ -1,9 +1,8 @@
 """``vservo basin``: a scenario's basin of attraction, simulated, with its estimates."""
 
-import signal
-import sys
 from pathlib import Path
 
+from vservo.cli.cluster_options import add_cluster_arguments, check_workers, interrupted_exit
 from vservo.cli.output import print_json
 from vservo.diagrams.scenario import load_scenario
 from vservo.support.files import check_output_folder, output_folder
@@ -56,11 +55,7 @@ def register(sub) -> None:
     p.add_argument("--budget", default=None, metavar="FILE.json",
                    help="offset: a budget.json of `vservo budget`, to set the basin beside "
                         "its open-loop miss")
-    group = p.add_mutually_exclusive_group()
-    group.add_argument("--workers", type=int, default=None, metavar="N",
-                       help="worker processes of the local cluster (default: one per core)")
-    group.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                       help="use an existing Dask cluster instead")
+    add_cluster_arguments(p)
     p.add_argument("--out", default=None, metavar="DIR",
                    help="folder of the results (default out/<scenario>-basin-<over>): new, "
                         "empty, or holding vservo's earlier results")
@@ -83,8 +78,7 @@ def _basin(args) -> int:
         raise ValueError("--grid must be at least 2")
     if args.draws < 0:
         raise ValueError("--draws must be at least 0")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError("--workers must be at least 1")
+    check_workers(args)
     if args.duration is not None and not args.duration > 0:
         raise ValueError("--duration must be positive")
     scenario = load_scenario(args.scenario, args.overrides)
@@ -118,9 +112,7 @@ def _basin(args) -> int:
     else:
         _print(summary)
     if result.interrupted:
-        print(f"vservo: basin interrupted: {len(result.rows)} of {result.total} starts "
-              f"written to {result.path}", file=sys.stderr)
-        return 128 + (result.signum or signal.SIGINT)
+        return interrupted_exit("basin", result, "starts")
     return 0
 
 

@@ -3,6 +3,7 @@
 import sys
 from pathlib import Path
 
+from vservo.cli.cluster_options import add_cluster_arguments, check_workers
 from vservo.cli.output import print_json
 from vservo.diagrams.scenario import load_scenario
 from vservo.support.files import check_output_folder, output_folder
@@ -29,11 +30,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws")
     p.add_argument("--camera", choices=("analytic", "rendered"), default="analytic",
                    help="camera of the runs (default analytic: the same lens and silhouette)")
-    group = p.add_mutually_exclusive_group()
-    group.add_argument("--workers", type=int, default=None, metavar="N",
-                       help="worker processes of the local cluster (default: one per core)")
-    group.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                       help="use an existing Dask cluster instead")
+    add_cluster_arguments(p)
     p.add_argument("--out", default=None, metavar="DIR",
                    help="folder of the results (default out/<scenario>-budget): new, empty, "
                         "or holding vservo's earlier results")
@@ -44,8 +41,7 @@ def register(sub) -> None:
 def _budget(args) -> int:
     if args.samples < 1:
         raise ValueError("--samples must be at least 1")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError("--workers must be at least 1")
+    check_workers(args)
     scenario = load_scenario(args.scenario, args.overrides)
     out = check_output_folder(args.out or Path("out") / f"{scenario.name}-budget", "--out")
     from vservo.analysis.budget import budget_table, error_budget, write_budget  # the work's

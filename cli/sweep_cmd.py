@@ -1,8 +1,6 @@
 """``vservo sweep`` and ``vservo sweep-plot``: parameter sweeps on Dask, and their maps."""
 
 import argparse
-import signal
-import sys
 
 from vservo.analysis.batch.plot import MAP_FILE, metrics_help, plot_sweep
 from vservo.analysis.batch.spec import SweepSpec, parse_param, parse_random
@@ -14,6 +12,7 @@ from vservo.analysis.batch.sweep import (
     status_counts,
     worst_row,
 )
+from vservo.cli.cluster_options import add_cluster_arguments, check_workers, interrupted_exit
 from vservo.cli.output import print_json
 from vservo.diagrams.scenario import load_scenario
 from vservo.support.files import check_output_file, output_file
@@ -43,11 +42,7 @@ def register(sub) -> None:
     p.add_argument("--sampling", choices=("multirate", "continuous"), default=None)
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="simulated time of each run (default: the scenario's)")
-    group = p.add_mutually_exclusive_group()
-    group.add_argument("--workers", type=int, default=None, metavar="N",
-                       help="worker processes of the local cluster (default: one per core)")
-    group.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                       help="use an existing Dask cluster instead")
+    add_cluster_arguments(p)
     p.add_argument("--out", required=True, metavar="FILE.parquet", help="Parquet file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_sweep)
@@ -74,8 +69,7 @@ def _sweep(args) -> int:
     randoms = [parse_random(text) for text in args.random]
     if args.samples < 1:
         raise ValueError("--samples must be at least 1")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError("--workers must be at least 1")
+    check_workers(args)
     if args.duration is not None and not args.duration > 0:
         raise ValueError("--duration must be positive")
     keys = [p.key for p in grid] + [r.key for r in randoms]
@@ -113,9 +107,7 @@ def _sweep(args) -> int:
         if command:
             print(f"worst row (sample {worst['sample_id']}): {command}")
     if result.interrupted:
-        print(f"vservo: sweep interrupted: {len(result.rows)} of {result.total} samples "
-              f"written to {result.path}", file=sys.stderr)
-        return 128 + (result.signum or signal.SIGINT)
+        return interrupted_exit("sweep", result, "samples")
     return 0
 
 

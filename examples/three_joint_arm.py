@@ -44,14 +44,17 @@ URDF = """<?xml version="1.0"?>
 """
 
 
-def scenario_of(urdf: Path, name: str):
-    """The paper's scenario ``name`` on the arm of ``urdf``, the camera aimed at its marker."""
+def scenario_of(urdf: Path, name: str, extra=()):
+    """The paper's scenario ``name`` on the arm of ``urdf``, the camera aimed at its marker.
+
+    ``extra`` are further ``--set`` overrides.
+    """
     return vservo.load_scenario(name, [
         f"robot.model={urdf}", "robot.preset=", "robot.marker_frame=tool",
         "robot.marker_offset_m=[0, 0, 0.02]", "robot.gravity=[0, -9.81, 0]",
         "robot.q0_deg=[10, 40, 30]", "robot.coulomb_friction=false",
         "inner_loop.Kp=[900, 900, 900]", "inner_loop.Kv=[60, 60, 60]",
-        "camera.aim_distance_m=0.64", "simulation.camera=analytic"])
+        "camera.aim_distance_m=0.64", "simulation.camera=analytic", *extra])
 
 
 def main(out: Path, fast: bool) -> dict:

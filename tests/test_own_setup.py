@@ -1,7 +1,10 @@
 """A researcher's own set-up: an arm from a URDF the test writes, a camera of any pose."""
 
+import importlib.util
 import math
 import shutil
+from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import pytest
@@ -14,40 +17,26 @@ from vservo.diagrams.scenario import ScenarioError, load_scenario
 from vservo.models import MODELS_DIR
 from vservo.systems.robots import PlanarArmParameters, read_preset
 
-THREE_JOINTS = """<?xml version="1.0"?>
-<robot name="arm3">
-  <link name="base"/>
-  <link name="l1"><inertial><origin xyz="0 -0.15 0"/><mass value="3"/>
-    <inertia ixx="0.03" iyy="0.03" izz="0.03" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <link name="l2"><inertial><origin xyz="0 -0.12 0"/><mass value="2"/>
-    <inertia ixx="0.02" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <link name="l3"><inertial><origin xyz="0 -0.08 0"/><mass value="1"/>
-    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
-    <axis xyz="0 0 1"/><limit lower="-3.1" upper="3.1" effort="80"/>
-    <dynamics damping="0.5"/></joint>
-  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
-    <origin xyz="0 -0.3 0"/><axis xyz="0 0 1"/><limit lower="-3.1" upper="3.1" effort="40"/>
-    <dynamics damping="0.3"/></joint>
-  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
-    <origin xyz="0 -0.25 0"/><axis xyz="0 0 1"/><limit lower="-3.1" upper="3.1" effort="20"/>
-    <dynamics damping="0.1"/></joint>
-  <frame name="tool" link="l3" xyz="0 -0.16 0"/>
-</robot>
-"""
-"""A three-joint planar arm of the test's own, in the vertical plane z = 0."""
+EXAMPLES = Path(__file__).parents[1] / "examples"
+
+def _example(name: str):
+    """The module of ``examples/NAME.py`` (the arm is the example's own)."""
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+ARM3 = _example("three_joint_arm")
+THREE_JOINTS = ARM3.URDF
+"""A three-joint planar arm of the user's own, in the vertical plane z = 0 (its URDF)."""
 
 
 def own_arm(path, scenario: str, extra=()):
     """kelly-circle or kelly-static on the three-joint arm, the camera aimed at its marker."""
     urdf = path / "arm3.urdf"
     urdf.write_text(THREE_JOINTS)
-    return load_scenario(scenario, [
-        f"robot.model={urdf}", "robot.preset=", "robot.marker_frame=tool",
-        "robot.marker_offset_m=[0, 0, 0.02]", "robot.gravity=[0, -9.81, 0]",
-        "robot.q0_deg=[10, 40, 30]", "robot.coulomb_friction=false",
-        "inner_loop.Kp=[900, 900, 900]", "inner_loop.Kv=[60, 60, 60]",
-        "camera.aim_distance_m=0.64", "simulation.camera=analytic", *extra])
+    return ARM3.scenario_of(urdf, scenario, extra)
 
 
 @pytest.fixture(scope="module")
@@ -59,10 +48,14 @@ def arm3_analysis(tmp_path_factory):
 def test_the_arm_is_read_from_its_file(tmp_path):
     scenario = own_arm(tmp_path, "kelly-static")
     arm = scenario.robot.description()
-    assert arm.joint_names == ("j1", "j2", "j3")
-    np.testing.assert_allclose(arm.torque_limits, [80, 40, 20])
-    np.testing.assert_allclose(arm.viscous, [0.5, 0.3, 0.1])
-    np.testing.assert_allclose(arm.joint_limits[1], [3.1] * 3)
+    joints = ElementTree.fromstring(THREE_JOINTS).findall("joint")   # the file, read as XML
+    assert arm.joint_names == tuple(j.get("name") for j in joints)
+    np.testing.assert_allclose(arm.torque_limits,
+                               [float(j.find("limit").get("effort")) for j in joints])
+    np.testing.assert_allclose(arm.viscous,
+                               [float(j.find("dynamics").get("damping")) for j in joints])
+    np.testing.assert_allclose(arm.joint_limits[1],
+                               [float(j.find("limit").get("upper")) for j in joints])
 
 
 @pytest.mark.slow
