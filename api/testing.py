@@ -27,6 +27,8 @@ import numpy as np
 import pytest
 
 from vservo.analysis.analyze import analysis_json, analyze
+from vservo.analysis.lifted import spectral_radius
+from vservo.analysis.run_summary import TAIL_S, feature_error
 from vservo.analysis.schemes import scheme_for
 from vservo.analysis.stability import sampled_analysis, setup
 from vservo.diagrams.runner import simulate
@@ -60,14 +62,14 @@ def assert_stable(scenario, *, outer_loop=None, gain_scale: float = 1.0,
     """
     s = setup(scenario, outer_loop=outer_loop)
     result = sampled_analysis(s, differences=False)
-    rho = result.spectral_radius
+    Phi = result.lifted.Phi
     if gain_scale != 1.0:
         timing = s.scenario.timing
         Phi = result.composed.Phi(timing.steps_per_image, gain_scale=gain_scale,
                                   latency=timing.latency_steps)
-        rho = float(np.max(np.abs(np.linalg.eigvals(Phi))))
-    if not rho < below:
-        largest = sorted(np.abs(np.linalg.eigvals(result.lifted.Phi)))[-3:]
+    rho = spectral_radius(Phi)
+    if not rho < below:   # the eigenvalues of the map that was judged
+        largest = sorted(np.abs(np.linalg.eigvals(Phi)))[-3:]
         raise AssertionError(
             f"the loop is not stable enough: spectral radius {rho:.6g} >= {below:g} "
             f"(gain scale {gain_scale:g}; the lifted map's largest |eigenvalues| "
@@ -78,11 +80,10 @@ def assert_stable(scenario, *, outer_loop=None, gain_scale: float = 1.0,
 
 def tracking_error(log) -> np.ndarray:
     """|target - true image| at every control instant of a run (px)."""
-    s = log.control
-    return np.linalg.norm(s["target"][:, :2] - s["feature_true"], axis=1)
+    return np.linalg.norm(feature_error(log.control), axis=1)
 
 
-def assert_tracks(scenario, *, bound_px: float, outer_loop=None, tail_s: float = 3.0,
+def assert_tracks(scenario, *, bound_px: float, outer_loop=None, tail_s: float = TAIL_S,
                   duration: float | None = None):
     """Assert that a run ends ``ok`` with a small RMS image error at its end.
 

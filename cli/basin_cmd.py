@@ -102,11 +102,12 @@ def _basin(args) -> int:
                        scheduler=args.scheduler, progress=not args.json)
     with output_folder(out, "basin") as written:
         summary = describe(result.rows, scenario, spec, written.folder,
-                           estimates=not args.no_estimates and scenario.kind == "kelly",
+                           estimates=(not args.no_estimates and scenario.kind == "kelly"
+                                      and not result.interrupted),
                            solver=args.solver, budget=budget)
         written.complete = not result.interrupted
-    summary["outputs"] = [str(written.final / n) for n in ("basin.parquet", "basin.png",
-                                                            "basin.json")]
+    summary["outputs"] = [str(result.path),   # the rows stay where they are resumed
+                          *(str(written.final / n) for n in ("basin.png", "basin.json"))]
     if args.json:
         print_json(summary)
     else:

@@ -59,7 +59,6 @@ __all__ = [
     "controller_pinhole",
     "paper_setting",
     "law_posture",
-    "AddServoLoop",
     "KELLY_OUTPUTS",
 ]
 

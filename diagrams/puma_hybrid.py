@@ -222,7 +222,8 @@ def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
     return MakeLoopDiagram(scenario, loop, form=form or scenario.simulation.form,
                            camera=camera, sampling=sampling, discretisation=discretisation,
                            name="puma-hybrid", meshcat=meshcat, record_images=record_images,
-                           plan=task.plan, task=task, random_seed=noise_seed(scenario))
+                           plan=task.plan if phases else None, task=task,
+                           random_seed=noise_seed(scenario))
 
 
 @dc.dataclass

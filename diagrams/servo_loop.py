@@ -272,7 +272,7 @@ def users_vision(setting: LoopSetting, camera_model=None, extractor=None) -> tup
                  as_element(camera_model(setting), "camera_model", ("state",), ("feature",)))
     found = (None if extractor is None else
              as_element(extractor(setting), "feature_extractor", ("color_image",),
-                        ("feature", "visible")))
+                        ("feature", "visible", "feature_age")))
     return measuring, found
 
 

@@ -30,7 +30,7 @@ stays bounded; the law says so on its output ``limited``.
 
 import numpy as np
 
-from vservo.systems.ch_projection import CHParameters, ch_image_jacobian
+from vservo.systems.ch_projection import CHParameters, ch_image_jacobian, ch_project
 from vservo.systems.element import Element, Kernel, Port, scalar_math
 from vservo.systems.robot_model import RobotModel
 
@@ -43,7 +43,7 @@ def image_jacobian(model: RobotModel, context, frame: str, camera: CHParameters,
     P = model.position(q, frame, context=context)
     J_P = model.translational_jacobian(q, frame, context=context)
     d = P @ camera.a - camera.C_a
-    feature = np.array([(P @ camera.H - camera.C_H) / d, (P @ camera.V - camera.C_V) / d])
+    feature = ch_project(P, camera)                                    # CH eq. 8
     D = ch_image_jacobian(feature[0], feature[1], d, camera)          # CH eq. 17-18
     return feature, D @ J_P, P, J_P, D, d
 

@@ -105,9 +105,11 @@ def test_the_command_writes_rows_picture_and_summary(vservo, tmp_path):
     summary = json.loads(result.stdout)
     assert summary["outcomes"]["singular"] == 3      # the q2 = 0 row of the grid
     rows = read_rows(out / "basin.parquet")[0]
-    for row in rows:
-        assert (row["outcome"] == "singular") == (row["q2_deg"] == 0.0), row
-        assert row["cause"] == ("singularity" if row["q2_deg"] == 0.0 else row["cause"])
+    for row in rows:   # stretched out: singular; bent by 60 deg here: out of view
+        expected = (("singular", "singularity") if row["q2_deg"] == 0.0
+                    else ("outside_image", "image border"))
+        assert (row["outcome"], row["cause"]) == expected, row
+    assert summary["outputs"][0] == str(out / "basin.parquet")
     for name in ("basin.parquet", "basin.png", "basin.json"):
         assert (out / name).stat().st_size > 0
     assert json.loads((out / "basin.json").read_text())["outcomes"] == summary["outcomes"]
@@ -140,3 +142,19 @@ def test_the_linear_law_basin_is_not_larger_than_the_tanh_laws(tmp_path):
     # What the paper says the tanh buys: smaller torques (the linear law's peak exceeds).
     assert max(np.divide(linear["peak_torque_Nm"], tanh["peak_torque_Nm"])) > 1.5
     assert "holds" in claim_note(rows)[0]
+
+
+@pytest.mark.slow
+def test_a_new_basin_replaces_an_earlier_one_in_its_file(tmp_path):
+    # Resumed when it is the same basin, replaced when it is another (its grid changed):
+    # a second `analyze --report DIR --basin N` or `basin --grid` in the same folder.
+    scenario = load_scenario("kelly-static", SHORT)
+    out = tmp_path / "basin.parquet"
+    for n in (2, 3):
+        spec = BasinSpec(over="image", ranges=((150.0, 300.0), (150.0, 280.0)), n=(n, n))
+        result = run_basin(scenario, spec, out, scenario_ref="kelly-static", workers=1,
+                           progress=False)
+        assert result.skipped == 0 and len(read_rows(out)[0]) == n * n
+    again = run_basin(scenario, spec, out, scenario_ref="kelly-static", workers=1,
+                      progress=False)
+    assert again.skipped == 9

@@ -30,7 +30,7 @@ from vservo.diagrams.scene import true_robot_model
 from vservo.diagrams.servo_diagram import MakeLoopDiagram
 from vservo.diagrams.servo_loop import LoopSetting, add_inner_loop, sensing
 from vservo.systems.camera import CameraConfig
-from vservo.systems.ch_projection import ch_parameters_from_camera
+from vservo.systems.ch_projection import ch_parameters_from_camera, ch_project
 from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.fields import ANY, POSITIVE, check_fields, within
 from vservo.systems.loop import Loop
@@ -137,21 +137,22 @@ class PendulumScheme(Scheme):
         model, camera = true_robot_model(scenario), ch_parameters_from_camera(scenario.camera)
         q = np.radians(scenario.robot.q0_deg)
         slope = self._slope(scenario)
-        for _ in range(50):   # Newton on u(q) = u*
-            P = model.position(q, model.params.tool_frame)
-            d = P @ camera.a - camera.C_a
-            u, v = (P @ camera.H - camera.C_H) / d, (P @ camera.V - camera.C_V) / d
-            q = q + (scenario.column_px - u) / slope
-        return model, q, [float(u), float(v)]
+        for _ in range(50):   # Newton on u(q) = u* (the slope of q(0): linear convergence)
+            image = ch_project(model.position(q, model.params.tool_frame), camera)
+            if abs(scenario.column_px - image[0]) < 1e-10:
+                return model, q, [float(x) for x in image]
+            q = q + (scenario.column_px - image[0]) / slope
+        raise ValueError(f"no rest point near q(0) images the column {scenario.column_px} px")
 
     def goal(self, scenario):
         """The target: the column u*, at the row v* the marker has there."""
         return self._rest(scenario)[2]
 
     def equilibrium(self, scenario, task) -> Equilibrium:
-        model, q, _ = self._rest(scenario)
-        z = np.linalg.solve(model.mass_matrix(q) * np.asarray(scenario.inner_loop.Kp),
-                            model.gravity(q) - model.gravity(q))
+        truth, q, _ = self._rest(scenario)   # at rest Kelly eq. 8 gives M_c Kp z + g_c = g
+        controller = RobotModel.build(scenario.robot.description())
+        z = np.linalg.solve(controller.mass_matrix(q) * np.asarray(scenario.inner_loop.Kp),
+                            truth.gravity(q) - controller.gravity(q))
         return Equilibrium(q=q, z=z)
 
     def nominal_gain(self, scenario):

@@ -14,7 +14,12 @@ import numpy as np
 from vservo.analysis.basin.starts import run_basin, summarise, with_law
 from vservo.diagrams.scenario import apply_overrides
 
-__all__ = ["compare_laws", "claim_note"]
+__all__ = ["compare_laws", "claim_note", "case_file"]
+
+
+def case_file(law: str, period: float) -> str:
+    """The name of the rows of one case of :func:`compare_laws` (resumed by name)."""
+    return f"{law}-Tv{1000 * period:g}ms.parquet"
 
 
 def compare_laws(scenario, spec, folder, *, periods=None, workers=None, scheduler=None,
@@ -27,9 +32,9 @@ def compare_laws(scenario, spec, folder, *, periods=None, workers=None, schedule
     for period in periods:
         for law in ("tanh", "linear"):
             case = apply_overrides(with_law(scenario, law), [f"timing.T_v={period!r}"])
-            name = f"{law}-Tv{1000 * period:g}ms.parquet"
-            result = run_basin(case, spec, folder / name, scenario_ref=scenario.name,
-                               workers=workers, scheduler=scheduler, progress=progress)
+            result = run_basin(case, spec, folder / case_file(law, period),
+                               scenario_ref=scenario.name, workers=workers,
+                               scheduler=scheduler, progress=progress)
             summary = summarise(result.rows, case, spec)
             converged = [r for r in result.rows if r["outcome"] == "converged"]
             peaks = [r["peak_torque_Nm"] for r in result.rows if r.get("peak_torque_Nm")]

@@ -170,7 +170,8 @@ def run_basin(scenario, spec: BasinSpec, out, *, scenario_ref: str, camera: str 
     spec : BasinSpec
         The starts.
     out : path
-        The Parquet file, resumed when it holds rows of the same basin.
+        The Parquet file, resumed when it holds rows of the same basin, replaced when it
+        holds an earlier basin's (another grid, law or scenario value).
     scenario_ref : str
         How the user named the scenario.
     camera, sampling, duration
@@ -184,7 +185,8 @@ def run_basin(scenario, spec: BasinSpec, out, *, scenario_ref: str, camera: str 
     return run_sweep(scenario, spec.sweep_spec(), out,
                      options=spec.options(camera=camera, sampling=sampling, duration=duration),
                      scenario_ref=scenario_ref, workers=workers, scheduler=scheduler,
-                     progress=progress, write_every_s=write_every_s, worker=run_start)
+                     progress=progress, write_every_s=write_every_s, worker=run_start,
+                     replace_other=True)
 
 
 def _point(row, axes) -> list[float]:

@@ -236,7 +236,7 @@ def _close(client, cluster, pending) -> None:
 def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
               scenario_ref: str, workers: int | None = None, scheduler: str | None = None,
               progress: bool = True, write_every_s: float = 2.0,
-              worker=None) -> SweepResult:
+              worker=None, replace_other: bool = False) -> SweepResult:
     """Run every sample of ``spec`` not yet in ``out`` on Dask; write rows as they finish.
 
     Parameters
@@ -265,6 +265,10 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
         each sample; by default :func:`~vservo.analysis.batch.worker.run_sample`, whose
         sample values are scenario keys, checked here first (another worker reads its
         values its own way and checks them itself).
+    replace_other : bool
+        Rows of a different sweep in ``out`` (a vservo sweep file) are replaced rather
+        than refused: a result that lives in its own folder (a basin) replaces its earlier
+        one there, as the folder's other files are.
 
     Returns
     -------
@@ -281,7 +285,9 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
     info = {"fingerprint": fingerprint, "scenario": scenario_ref, "kind": scenario.kind,
             "options": options, "grid": [p.key for p in spec.grid],
             "random": [r.key for r in spec.randoms]}
-    if rows and old.get("fingerprint") != fingerprint:
+    if rows and old.get("fingerprint") != fingerprint and replace_other:
+        rows = []
+    elif rows and old.get("fingerprint") != fingerprint:
         raise ValueError(f"{out} holds the rows of a different sweep; give another --out "
                          "or remove it")
     claim_file(out, "sweep")
