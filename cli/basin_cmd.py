@@ -35,8 +35,10 @@ def register(sub) -> None:
                         "scenario's law)")
     p.add_argument("--grid", type=int, default=21, metavar="N", help="grid points per "
                    "coordinate (default 21)")
-    p.add_argument("--x", default=None, metavar="LO:HI", help="range of the first coordinate")
-    p.add_argument("--y", default=None, metavar="LO:HI", help="range of the second coordinate")
+    p.add_argument("--x", default=None, metavar="LO:HI",
+                   help="range of the first coordinate (a negative LO as --x=-180:180)")
+    p.add_argument("--y", default=None, metavar="LO:HI",
+                   help="range of the second coordinate (--y=-60:60)")
     p.add_argument("--draws", type=int, default=0, metavar="N",
                    help="N uniform draws in the ranges instead of the grid")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws")

@@ -53,8 +53,6 @@ class Instant(typing.NamedTuple):
     """Time (s), as a float."""
     step: int
     """Index of the control instant, t = step T_c."""
-    first: bool = False
-    """Whether this is the start (the initialisation at t = 0), not an update."""
 
 
 def scalar_math(T: type):

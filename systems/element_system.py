@@ -125,9 +125,9 @@ def ElementSystem_(T):
                     values.append(lambda port=port: port.Eval(context))
             return values
 
-        def _instant(self, context, first: bool = False) -> Instant:
+        def _instant(self, context) -> Instant:
             t = to_float(context.get_time())
-            return Instant(t=t, step=control_step(t, self.T_c), first=first)
+            return Instant(t=t, step=control_step(t, self.T_c))
 
         def _scratch_of(self, context) -> list:
             return [entry.Eval(context) for entry in self._scratch]
@@ -144,7 +144,7 @@ def ElementSystem_(T):
 
         def _start(self, context, discrete_state):
             discrete_state.set_value(self._state, self._kernel.start(
-                self._instant(context, first=True), self.state(context),
+                self._instant(context), self.state(context),
                 self._u(context, False), self._scratch_of(context)))
 
         def DoCalcTimeDerivatives(self, context, derivatives):

@@ -126,7 +126,7 @@ def FusedLoop_(T):
         def _run(self, context, discrete_state, first: bool) -> None:
             program = self._program
             t = context.get_time() if T is float else to_float(context.get_time())
-            instant = Instant(t, 0 if first else control_step(t, self.loop.T_c), first)
+            instant = Instant(t, 0 if first else control_step(t, self.loop.T_c))
             x = self._read_x(context.get_discrete_state(self._x))
             plant = {name: self._plant[name].Eval(context).tolist()
                      for name in program.plant_read}

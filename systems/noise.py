@@ -1,7 +1,8 @@
 """Gaussian noise on a signal: standard normal draws from Drake's RandomSource, scaled, added.
 
-Used for the camera's pixel noise, the pixel noise of CH's calibration and the encoder
-noise fault: :func:`noise_element` adds ``sigma`` times the draws of its input, which
+Used for the camera's pixel noise and the pixel noise of CH's calibration (the encoders
+add their own noise before counting, :mod:`vservo.systems.encoders`):
+:func:`noise_element` adds ``sigma`` times the draws of its input, which
 :func:`AddDraws` makes fresh every period. The random source is seeded through the
 diagram's random context (the handle's ``random_seed``), so a noisy run is repeatable.
 """

@@ -12,7 +12,8 @@ from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import AddRobot
 
 DISTURBANCE = [3.0, -1.0]
-"""A constant torque on the joints (N m): a fifth of joint 2's limit."""
+"""A constant torque on the joints (N m), well inside their limits (150 and 15 N m), so
+that the loop rejects it unsaturated."""
 
 
 def static(extra=()):
