@@ -40,8 +40,7 @@ __all__ = ["image_jacobian", "image_jacobian_rate", "general_kelly_command",
 
 def image_jacobian(model: RobotModel, context, frame: str, camera: CHParameters, q):
     """(feature [I, J], J(q) 2 x n, the marker's P and J_P) of the marker in ``frame``."""
-    P = model.position(q, frame, context=context)
-    J_P = model.translational_jacobian(q, frame, context=context)
+    P, J_P = model.translational_kinematics(q, frame, context=context)
     d = P @ camera.a - camera.C_a
     feature = ch_project(P, camera)                                    # CH eq. 8
     D = ch_image_jacobian(feature[0], feature[1], d, camera)          # CH eq. 17-18
@@ -58,14 +57,9 @@ def image_jacobian_rate(model: RobotModel, context, frame: str, camera: CHParame
     d_dot = camera.a @ P_dot
     D_dot = np.vstack([(-camera.a * feature_dot[0] - D[0] * d_dot) / d,
                        (-camera.a * feature_dot[1] - D[1] * d_dot) / d])
-    columns = []
-    for j in range(n):
-        e = np.zeros(n)
-        e[j] = 1.0
-        ahead = model.translational_bias(q, qdot + e, frame, context=context)
-        behind = model.translational_bias(q, qdot - e, frame, context=context)
-        columns.append((ahead - behind) / 4.0)                     # dJ_P/dt e_j
-    J_P_dot = np.column_stack(columns)
+    E = np.eye(n)
+    bias = model.translational_biases(q, [*(qdot + E), *(qdot - E)], frame, context=context)
+    J_P_dot = (np.column_stack(bias[:n]) - np.column_stack(bias[n:])) / 4.0   # dJ_P/dt e_j
     return D_dot @ J_P + D @ J_P_dot
 
 

@@ -170,17 +170,25 @@ class RobotModel:
         return (F.CalcPoseInWorld(context), J,
                 np.concatenate([bias.rotational(), bias.translational()]))
 
-    def translational_jacobian(self, q, frame: str, *, context=None):
-        """Jacobian J_P (3 x n) of the world position of ``frame``'s origin."""
-        world = self.plant.world_frame()
-        return self.plant.CalcJacobianTranslationalVelocity(
-            self.set_state(q, context=context), JacobianWrtVariable.kV, self.frame(frame),
-            np.zeros(3), world, world)
+    def translational_kinematics(self, q, frame: str, *, context=None):
+        """World position of ``frame``'s origin and its Jacobian J_P (3 x n), q set once."""
+        context = self.set_state(q, context=context)
+        world, F = self.plant.world_frame(), self.frame(frame)
+        return (F.CalcPoseInWorld(context).translation(),
+                self.plant.CalcJacobianTranslationalVelocity(
+                    context, JacobianWrtVariable.kV, F, np.zeros(3), world, world))
 
-    def translational_bias(self, q, v, frame: str, *, context=None):
-        """Bias acceleration Jdot_P(q, v) v of ``frame``'s origin in the world (3,)."""
-        world = self.plant.world_frame()
-        return self.plant.CalcBiasTranslationalAcceleration(
-            self.set_state(q, v, context=context), JacobianWrtVariable.kV, self.frame(frame),
-            np.zeros(3), world, world).ravel()
+    def translational_biases(self, q, velocities, frame: str, *, context=None) -> list:
+        """Jdot_P(q, v) v of ``frame``'s origin (3,) for each v of ``velocities``.
 
+        The configuration is set once, so that only the velocity kinematics is computed
+        again from one v to the next.
+        """
+        context = self.set_state(q, context=context)
+        world, F, plant = self.plant.world_frame(), self.frame(frame), self.plant
+        out = []
+        for v in velocities:
+            plant.SetVelocities(context, v)
+            out.append(plant.CalcBiasTranslationalAcceleration(
+                context, JacobianWrtVariable.kV, F, np.zeros(3), world, world).ravel())
+        return out

@@ -10,7 +10,7 @@ reference diagram, by :meth:`~vservo.systems.loop.Loop.fused_refusal`'s rule.
 """
 
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import ValueProducer
+from pydrake.systems.framework import PortDataType, ValueProducer
 
 from vservo.systems.element import Element, Kernel, Port
 
@@ -23,15 +23,35 @@ def has_state(system) -> bool:
     return (context.num_total_states() > 0 or context.num_abstract_states() > 0)
 
 
+class _Evaluation:
+    """A context of the system with its inputs fixed once, then set in place at each call.
+
+    Fixing an input anew costs a Drake allocation per port and call; setting the fixed
+    value's data in place marks it changed just as well (the outputs are computed again).
+    """
+
+    def __init__(self, system, context):
+        self.system, self.context = system, context
+        self.fixed = [port.FixValue(context, port.Allocate()) for port in
+                      (system.get_input_port(i) for i in range(system.num_input_ports()))]
+
+    def Clone(self) -> "_Evaluation":
+        """Another context of the system, with inputs of its own."""
+        return _Evaluation(self.system, self.context.Clone())
+
+    def __deepcopy__(self, memo) -> "_Evaluation":   # Drake copies a cache entry's value
+        return self.Clone()
+
+
 class _Scratch:
-    """A context of the system, per context of the block that evaluates it."""
+    """An evaluation context of the system, per context of the block that evaluates it."""
 
     def __init__(self, system):
         self.system = system
-        self.context = system.CreateDefaultContext()
+        self.context = _Evaluation(system, system.CreateDefaultContext())
 
     def DeclareScratchContext(self, block):
-        """Declare, on ``block``, a cache entry holding a context of the system."""
+        """Declare, on ``block``, a cache entry holding an evaluation context of the system."""
         return block.DeclareCacheEntry(
             f"context of {self.system.get_name()}",
             ValueProducer(allocate=lambda: AbstractValue.Make(self.context.Clone()),
@@ -43,14 +63,19 @@ class _SystemKernel(Kernel):
     def __init__(self, system):
         self.system = system
         self.models = (_Scratch(system),)
-        self._inputs = [system.get_input_port(i) for i in range(system.num_input_ports())]
+        self._vector = [system.get_input_port(i).get_data_type() == PortDataType.kVectorValued
+                        for i in range(system.num_input_ports())]
         self._outputs = [system.get_output_port(i) for i in range(system.num_output_ports())]
 
     def output(self, instant, x, u, scratch):
-        context = scratch[0]
+        evaluation = scratch[0]
+        context = evaluation.context
         context.SetTime(instant.t)
-        for port, value in zip(self._inputs, u, strict=True):
-            port.FixValue(context, value() if callable(value) else value)
+        for fixed, vector, value in zip(evaluation.fixed, self._vector, u, strict=True):
+            if vector:
+                fixed.GetMutableData().get_mutable_value().SetFromVector(value)
+            else:   # an image, read when needed
+                fixed.GetMutableData().set_value(value() if callable(value) else value)
         return [port.Eval(context).tolist() for port in self._outputs]
 
 

@@ -88,6 +88,17 @@ def test_user_law_simulates_in_every_discretisation(overrides, discretisation):
     assert np.all(masked == 0.0) == (discretisation == "held-velocity"), "the guard's mask"
 
 
+def test_user_law_runs_fused_as_its_reference_form():
+    """A user's Drake system in the fused form (evaluated on a scratch context of its
+    own, inputs set in place) logs what its reference block does."""
+    from vservo.testing import assert_forms_agree
+
+    circle = load_scenario("kelly-circle", ["simulation.camera=analytic"])
+    fused = vservo.MakeServoDiagram(circle, outer_loop=proportional_law, form="fast")
+    assert fused.form == "fast", fused.form_note
+    assert_forms_agree(circle, outer_loop=proportional_law, duration=0.5)
+
+
 def test_user_law_continuous_eigenvalues_equal_its_own_linearisation(static):
     result = analyze(static, outer_loop=proportional_law)
     # Independently: central differences of the continuous closed loop's derivatives.
