@@ -53,13 +53,12 @@ def image_jacobian_rate(model: RobotModel, context, frame: str, camera: CHParame
     feature, J, P, J_P, D, d = parts
     n = len(q)
     P_dot = J_P @ qdot
-    feature_dot = D @ P_dot
-    d_dot = camera.a @ P_dot
-    D_dot = np.vstack([(-camera.a * feature_dot[0] - D[0] * d_dot) / d,
-                       (-camera.a * feature_dot[1] - D[1] * d_dot) / d])
+    feature_dot, d_dot = D @ P_dot, camera.a @ P_dot
+    D_dot = -(np.outer(feature_dot, camera.a) + D * d_dot) / d
     E = np.eye(n)
-    bias = model.translational_biases(q, [*(qdot + E), *(qdot - E)], frame, context=context)
-    J_P_dot = (np.column_stack(bias[:n]) - np.column_stack(bias[n:])) / 4.0   # dJ_P/dt e_j
+    bias = np.array(model.translational_biases(q, [*(qdot + E), *(qdot - E)], frame,
+                                               context=context))
+    J_P_dot = (bias[:n] - bias[n:]).T / 4.0                          # dJ_P/dt e_j, by column
     return D_dot @ J_P + D @ J_P_dot
 
 

@@ -168,6 +168,27 @@ def test_the_general_image_jacobian_of_the_papers_camera_is_kelly_eq_5():
         np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-11)
 
 
+def test_the_general_image_jacobian_rate_is_dj_dt_along_the_motion(tmp_path):
+    """On the three-joint arm and its aimed camera, dJ/dt (bias accelerations, by
+    polarisation) is the central difference of J(q) along q + t qdot."""
+    from vservo.diagrams.kelly import controller_pinhole, kelly_controller_model
+    from vservo.systems.image_jacobian import image_jacobian, image_jacobian_rate
+
+    scenario = own_arm(tmp_path, "kelly-circle")
+    model, camera = kelly_controller_model(scenario), controller_pinhole(scenario)
+    frame, context = scenario.robot.description().marker_frame, model.context.Clone()
+    q0, h = np.radians(scenario.robot.q0_deg), 1e-6
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q, qdot = q0 + rng.uniform(-0.2, 0.2, 3), rng.uniform(-1, 1, 3)
+        parts = image_jacobian(model, context, frame, camera, q)
+        got = image_jacobian_rate(model, context, frame, camera, q, qdot, parts)
+        ahead, behind = (image_jacobian(model, context, frame, camera, q + s * h * qdot)[1]
+                         for s in (1, -1))
+        want = (ahead - behind) / (2 * h)
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6 * np.abs(want).max())
+
+
 def test_a_preset_that_contradicts_its_description_is_refused_naming_both(tmp_path):
     text = (MODELS_DIR / "cicese" / "reyes-kelly.yaml").read_text()
     assert "length: 0.45" in text
