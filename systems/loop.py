@@ -116,6 +116,8 @@ class Loop:
                         for name, text in exports.items()}
         self.order = self._order()
         self._kept = self._find_kept()
+        self._layout = self._find_layout()
+        self._evaluated = [(name, s) for name, s in self.exports.items() if s not in self._kept]
         self._programs = {}
 
     def program(self, T: type) -> "LoopProgram":
@@ -210,8 +212,7 @@ class Loop:
 
     def evaluated(self) -> list[tuple[str, Source]]:
         """The exported signals computed from a log row (they read the robot or the time)."""
-        kept = self.kept()
-        return [(name, s) for name, s in self.exports.items() if s not in kept]
+        return list(self._evaluated)
 
     def fused_refusal(self) -> str | None:
         """Why this loop cannot run fused (None when it can): the one rule, in one place."""
@@ -231,6 +232,10 @@ class Loop:
 
     def layout(self) -> dict[str, slice]:
         """Where each element's state, and each kept signal, sits in the fused state."""
+        return dict(self._layout)
+
+    def _find_layout(self) -> dict[str, slice]:
+        """The fused state's layout (:meth:`layout`), found once."""
         out, start = {}, 0
         for e in self.elements:
             out[e.name] = slice(start, start + len(e.state))
