@@ -6,8 +6,8 @@ import threading
 
 import numpy as np
 import pytest
-from pydrake.systems.framework import LeafSystem, LeafSystem_
-from pydrake.systems.scalar_conversion import TemplateSystem
+from example_modules import example
+from pydrake.systems.framework import LeafSystem
 
 import vservo
 from vservo.analysis.analyze import analysis_json, analyze
@@ -21,44 +21,14 @@ GAIN = 3.0
 """The test law's gain (1/s)."""
 
 
-@TemplateSystem.define("ProportionalLaw_")
-def ProportionalLaw_(T):
-    """qdot_d = k J(q)^-1 (target - feature), qddot_d = 0: no tanh, no feed-forward."""
-
-    class Impl(LeafSystem_[T]):
-        def _construct(self, S, lengths, k, converter=None):
-            LeafSystem_[T].__init__(self, converter)
-            self.S, self.lengths, self.k = S, lengths, k
-            self.feature = self.DeclareVectorInputPort("feature", 2)
-            self.state = self.DeclareVectorInputPort("state", 4)
-            self.target = self.DeclareVectorInputPort("target", 6)
-            inputs = {self.input_port_ticket(p.get_index())
-                      for p in (self.feature, self.state, self.target)}
-            self.DeclareVectorOutputPort("desired", 4, self._calc, prerequisites_of_calc=inputs)
-
-        def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.S, other.lengths, other.k, converter=converter)
-
-        def _calc(self, context, output):
-            x = self.state.Eval(context)
-            J = self.S @ planar_jacobian(x[:2], *self.lengths)
-            e = self.target.Eval(context)[:2] - self.feature.Eval(context)
-            qdot_d = np.linalg.solve(J, self.k * e) if T is float else \
-                _solve2(J, self.k * e)
-            output.SetFromVector(np.concatenate([qdot_d, 0.0 * qdot_d]))
-
-    return Impl
-
-
-def _solve2(A, b):
-    det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
-    return np.array([A[1, 1] * b[0] - A[0, 1] * b[1], A[0, 0] * b[1] - A[1, 0] * b[0]]) / det
+LAW = example("proportional_law")
+ProportionalLaw_ = LAW.ProportionalImageLaw_
+"""The README's proportional law (examples/proportional_law.py), a scalar-generic system."""
 
 
 def proportional_law(setting):
-    """The factory the extension point takes."""
-    return ProportionalLaw_[None](kelly_scale_matrix(controller_camera(setting.scenario)),
-                                  [k.length for k in setting.model.params.links], GAIN)
+    """The factory the extension point takes: the example's law at gain GAIN."""
+    return LAW.proportional_law(GAIN)(setting)
 
 
 @pytest.fixture(scope="module")

@@ -1,13 +1,12 @@
 """A researcher's own set-up: an arm from a URDF the test writes, a camera of any pose."""
 
-import importlib.util
 import math
 import shutil
-from pathlib import Path
 from xml.etree import ElementTree
 
 import numpy as np
 import pytest
+from example_modules import example
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 import vservo
@@ -17,17 +16,7 @@ from vservo.diagrams.scenario import ScenarioError, load_scenario
 from vservo.models import MODELS_DIR
 from vservo.systems.robots import PlanarArmParameters, read_preset
 
-EXAMPLES = Path(__file__).parents[1] / "examples"
-
-def _example(name: str):
-    """The module of ``examples/NAME.py`` (the arm is the example's own)."""
-    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-ARM3 = _example("three_joint_arm")
+ARM3 = example("three_joint_arm")
 THREE_JOINTS = ARM3.URDF
 """A three-joint planar arm of the user's own, in the vertical plane z = 0 (its URDF)."""
 
