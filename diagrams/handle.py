@@ -142,12 +142,15 @@ class ServoDiagram:
     """Its SceneGraph."""
     params: object
     """The simulated robot's parameter set."""
+    loop: object
+    """The element list both forms are built from (a :class:`~vservo.systems.loop.Loop`)."""
+    loggers: object
+    """The loop's own loggers, in its diagram (every control instant and the log period)."""
+    exported: dict
+    """The loop's logged signals: name -> output port (for the caller to export)."""
     blocks: dict = dc.field(default_factory=dict)
     """The loop's blocks by name (an element's name, :data:`ROLES`): a Drake system, or
     a :class:`FusedRole` in the fused form."""
-    loop: object = None
-    """The element list both forms are built from (a :class:`~vservo.systems.loop.Loop`),
-    or None for a diagram wired by hand."""
     sensor: object = None
     """The rendered camera (RgbdSensor), or None."""
     plan: object = None
@@ -173,11 +176,6 @@ class ServoDiagram:
     renderer: object = None
     """The engine rendering the camera and why (an ``EngineChoice``), or None for the
     analytic camera."""
-    logged: object = None
-    """The runner's (diagram with loggers, loggers), built on first use and reused."""
-    loggers: object = None
-    """The loop's own loggers, in its diagram (every control instant and the log period),
-    or None: the runner then wraps the diagram with loggers on its exported ports."""
     robot: object = None
     """The robot's model instance in ``plant`` (None: the plant holds the robot only)."""
     disturbance_input: object = None
@@ -185,8 +183,6 @@ class ServoDiagram:
     ``applied_generalized_force`` port; unconnected, none."""
     target_input: object = None
     """The loop's input of an external target (``target.kind: external``), or None."""
-    exported: dict = dc.field(default_factory=dict)
-    """The loop's logged signals: name -> output port (for the caller to export)."""
 
     def attach(self, diagram) -> "ServoDiagram":
         """Use ``diagram``, built from the builder the loop was added to, as the root.
@@ -259,16 +255,10 @@ class ServoDiagram:
         """The zero-order holds, by what they sample."""
         return Holds(**{field: self.blocks.get(name) for field, name in HOLD_ROLES.items()})
 
-    @property
-    def ports(self) -> tuple[str, ...]:
-        """Names of the diagram's exported output ports (what the runner logs)."""
-        d = self.diagram
-        return tuple(d.get_output_port(i).get_name() for i in range(d.num_output_ports()))
-
     @functools.cached_property
     def outputs(self) -> tuple[str, ...]:
         """Names of the logged signals (the columns of the log)."""
-        return self.ports if self.loop is None else tuple(self.loop.exports)
+        return tuple(self.loop.exports)
 
     def signal(self, name: str, context) -> np.ndarray:
         """The current value of a logged signal, from the diagram's root ``context``."""
@@ -276,12 +266,8 @@ class ServoDiagram:
 
     def signals_now(self, context, names) -> dict:
         """The current values of logged signals (name -> value) from the root ``context``."""
-        if self.exported:   # the loop's own ports, wherever its diagram is composed
-            raw = {name: port.Eval(self.context_of(port.get_system(), context))
-                   for name, port in self.exported.items()}
-        else:
-            own = self.context_of(self.diagram, context)
-            raw = {name: self.diagram.GetOutputPort(name).Eval(own) for name in self.ports}
+        raw = {name: port.Eval(self.context_of(port.get_system(), context))  # wherever its
+               for name, port in self.exported.items()}                  # diagram is composed
         if self.derive is None:
             return {name: raw[name] for name in names}
         time = self.context_of(self.plant, context).get_time()
@@ -358,8 +344,6 @@ class ServoDiagram:
         its elements in that order itself).
         """
         self.diagram.ExecuteInitializationEvents(self.context_of(self.diagram, context))
-        if self.loop is None:
-            return
         for i in self.loop.order:
             block = self.blocks[self.loop.elements[i].name]
             if self.loop.elements[i].state and not isinstance(block, FusedRole):

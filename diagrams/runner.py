@@ -1,7 +1,8 @@
 """Simulate a servo diagram and log its exported outputs.
 
-The diagram of a :class:`~vservo.diagrams.handle.ServoDiagram` is wrapped with Drake
-VectorLogSinks on every exported output port, put at the scenario's initial state,
+The diagram of a :class:`~vservo.diagrams.handle.ServoDiagram` (built with Drake
+VectorLogSinks on the loop's logged ports, :func:`AddLoopLoggers`) is put at the
+scenario's initial state,
 simulated with the scenario's integrator settings in chunks of simulated time (so that
 a progress bar can follow it and Ctrl-C stops it between two chunks), and checked for
 divergence after every chunk (:mod:`vservo.diagrams.health`): no NaN leaves a run.
@@ -22,7 +23,6 @@ import traceback
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, InitializeParams, Simulator
-from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 from tqdm import tqdm
 
@@ -249,26 +249,11 @@ def AddLoopLoggers(builder, ports: dict, scenario) -> _Loggers:
 
 
 def _logged(handle: ServoDiagram):
-    """The handle's root diagram and its loggers.
-
-    A loop built with its loggers inside (:func:`AddLoopLoggers`) is its own root; any
-    other diagram is wrapped, once, with loggers on its exported ports.
-    """
-    if handle.loggers is not None:
-        if handle.diagram is None:
-            raise ValueError("the loop is part of a diagram still being built: build it, "
-                             "then loop.attach(diagram)")
-        return handle.diagram, handle.loggers
-    if handle.logged is None:
-        diagram = handle.diagram
-        builder = DiagramBuilder()
-        builder.AddSystem(diagram)
-        logs = AddLoopLoggers(builder, {name: diagram.GetOutputPort(name)
-                                        for name in handle.ports}, handle.scenario)
-        root = builder.Build()
-        root.set_name(f"{diagram.get_name()}_logged")
-        handle.logged = (root, logs)
-    return handle.logged
+    """The handle's root diagram and its loggers (a loop is built with its loggers inside)."""
+    if handle.diagram is None:
+        raise ValueError("the loop is part of a diagram still being built: build it, "
+                         "then loop.attach(diagram)")
+    return handle.diagram, handle.loggers
 
 
 def _every(signals: dict, every: int) -> dict:
