@@ -25,12 +25,17 @@ sampling, inner loop) are :mod:`vservo.diagrams.servo_loop`'s.
 
 from vservo.diagrams.outer_loop import add_outer_law
 from vservo.diagrams.scene import robot_parameters
-from vservo.diagrams.servo_loop import LoopParts, LoopSetting, add_inner_loop, sensing
+from vservo.diagrams.servo_loop import (
+    LoopParts,
+    LoopSetting,
+    add_inner_loop,
+    add_pixel_noise,
+    sensing,
+)
 from vservo.systems.calibration_recorder import recorder_element
 from vservo.systems.element import Element
 from vservo.systems.loop import Loop
 from vservo.systems.motion_plan import DwellPlan, plan_element
-from vservo.systems.noise import noise_element
 from vservo.systems.phase_switch import phase_element, switch_element
 from vservo.systems.vision_sampling import sample_hold_element
 
@@ -115,10 +120,7 @@ def calibration_loop(setting: LoopSetting, *, plan: DwellPlan, camera: str = "an
     add_inner_loop(parts, desired)
     measured = parts.feature
     if sigma > 0:
-        parts.add(noise_element("feature", [sigma, sigma], name="calibration_noise"),
-                  {"feature": measured, "draws": "input.calibration_noise"})
-        parts.inputs["calibration_noise"] = 2
-        measured = "calibration_noise.feature"
+        measured = add_pixel_noise(parts, measured, sigma, "calibration_noise")
     windows = [(start + 0.5 * (end - start), end) for start, end in plan.dwells]
     parts.add(recorder_element(setting.model, robot_parameters(scenario).tool_frame, windows,
                                T_c=timing.T_c, steps_per_image=timing.steps_per_image,

@@ -51,7 +51,8 @@ from vservo.systems.robot_model import RobotModel
 from vservo.systems.system_element import system_element
 from vservo.systems.vision_hold import vision_hold_element
 
-__all__ = ["LoopSetting", "LoopParts", "sensing", "add_inner_loop", "users_vision",
+__all__ = ["LoopSetting", "LoopParts", "sensing", "add_inner_loop", "add_pixel_noise",
+           "users_vision",
            "as_element", "require_ports", "encoder_counts"]
 
 
@@ -208,7 +209,8 @@ def _vision(parts: LoopParts, camera: str, extractor, measured: str, seen: str):
     if camera == "analytic":
         vision = vision_hold_element(timing.T_c, timing.steps_per_image, faults)
         parts.add(vision, {"visible": seen,
-                           "feature": _pixel_noise(parts, measured) if sigma > 0 else measured})
+                           "feature": add_pixel_noise(parts, measured, sigma) if sigma > 0
+                           else measured})
         return vision, "vision_hold.feature"
     if extractor is None:
         vision = extractor_element(timing.T_c, timing.steps_per_image, marker_search(scenario),
@@ -222,17 +224,20 @@ def _vision(parts: LoopParts, camera: str, extractor, measured: str, seen: str):
     parts.inputs["color_image"] = vision.input("color_image")
     feature = f"{vision.name}.feature"
     if sigma > 0 and extractor is not None:
-        feature = _pixel_noise(parts, feature)
+        feature = add_pixel_noise(parts, feature, sigma)
     return vision, feature
 
 
-def _pixel_noise(parts: LoopParts, feature: str) -> str:
-    """Add the camera's pixel noise (``camera.feature_noise_px``) on ``feature``; its source."""
-    sigma = parts.setting.scenario.camera.feature_noise_px
-    parts.add(noise_element("feature", [sigma, sigma], name="feature_noise"),
-              {"feature": feature, "draws": "input.feature_noise"})
-    parts.inputs["feature_noise"] = 2
-    return "feature_noise.feature"
+def add_pixel_noise(parts: LoopParts, feature: str, sigma: float,
+                    name: str = "feature_noise") -> str:
+    """Add Gaussian pixel noise of ``sigma`` px on ``feature``; the noisy feature's source.
+
+    Its standard normal draws are the loop input ``name`` (drawn at T_v).
+    """
+    parts.add(noise_element("feature", [sigma, sigma], name=name),
+              {"feature": feature, "draws": f"input.{name}"})
+    parts.inputs[name] = 2
+    return f"{name}.feature"
 
 
 def add_inner_loop(parts: LoopParts, desired: str) -> None:
