@@ -12,16 +12,15 @@ stayed within ``simulation.basin.tolerance_px`` from ``simulation.basin.settle_s
 
 import dataclasses as dc
 import math
-import time
 
 import numpy as np
 
 from vservo.analysis.basin.hybrid import hybrid_start
 from vservo.analysis.basin.outcome import CAUSES, COLUMNS, cause, classify
-from vservo.analysis.batch.worker import run_overrides
+from vservo.analysis.batch.worker import run_overrides, sample_row
 from vservo.analysis.equilibrium import kelly_equilibrium
 from vservo.analysis.schemes import scheme_for
-from vservo.diagrams.scenario import ScenarioError, apply_overrides, scenario_from_data
+from vservo.diagrams.scenario import ScenarioError, apply_overrides
 
 __all__ = ["run_start", "kelly_start", "image_placement"]
 
@@ -78,18 +77,11 @@ def run_start(scenario_data: dict, sample: dict, options: dict) -> dict:
     ``options`` are a sweep's run options (camera, sampling, duration) and ``basin``,
     the basin's description (``over``: which coordinates the values are).
     """
-    began = time.perf_counter()
-    row = {"sample_id": sample["index"], "seed": sample["seed"], **sample["values"]}
-    try:
-        scenario = scenario_from_data(scenario_data, run_overrides(options),
-                                      source=f"scenario '{scenario_data.get('name', '')}'")
+    def measure(scenario) -> dict:
         if options["basin"]["over"] == "offset":
-            row.update(hybrid_start(scenario, sample["values"],
-                                    options["basin"]["direction_deg"]))
-        else:
-            row.update(kelly_start(scenario, sample["values"]))
-        row["error"] = None
-    except (ValueError, RuntimeError) as e:
-        row.update(outcome="error", cause=CAUSES["error"], error=" ".join(str(e).split()))
-    row["sample_wall_time_s"] = time.perf_counter() - began
+            return hybrid_start(scenario, sample["values"], options["basin"]["direction_deg"])
+        return kelly_start(scenario, sample["values"])
+
+    row = sample_row(scenario_data, sample, run_overrides(options), measure,
+                     failed=lambda message: {"outcome": "error", "cause": CAUSES["error"]})
     return {**dict.fromkeys(COLUMNS), **row}

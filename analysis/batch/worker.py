@@ -17,7 +17,7 @@ from vservo.analysis.schemes import scheme_for
 from vservo.analysis.stability import largest_stable_gain, sampled_analysis, setup
 from vservo.diagrams.scenario import scenario_from_data
 
-__all__ = ["run_sample", "run_overrides"]
+__all__ = ["run_sample", "run_overrides", "sample_row"]
 
 
 def run_overrides(options: dict) -> list[str]:
@@ -71,16 +71,34 @@ def load_plugins(files) -> None:
         spec.loader.exec_module(module)
 
 
+def sample_row(scenario_data: dict, sample: dict, overrides: list[str], measure,
+               failed) -> dict:
+    """The row of one sample: its values and seed, what it measured, its error and time.
+
+    ``measure(scenario)`` gives the row's figures for the sample's scenario (the data
+    with ``overrides``); a scenario or a run refused with ValueError or RuntimeError
+    gives ``failed(message)``'s columns instead. ``error`` is the message, or None.
+    """
+    began = time.perf_counter()
+    row = {"sample_id": sample["index"], "seed": sample["seed"], **sample["values"]}
+    try:
+        scenario = scenario_from_data(scenario_data, overrides,
+                                      source=f"scenario '{scenario_data.get('name', '')}'")
+        row.update(measure(scenario))
+        row["error"] = None
+    except (ValueError, RuntimeError) as e:
+        message = " ".join(str(e).split())
+        row.update(failed(message), error=message)
+    row["sample_wall_time_s"] = time.perf_counter() - began
+    return row
+
+
 def run_sample(scenario_data: dict, sample: dict, options: dict) -> dict:
     """Run one sample; return its row (the sample's values, seed, metrics, analysis)."""
     load_plugins(options.get("plugins", ()))
-    start = time.perf_counter()
-    row = {"sample_id": sample["index"], "seed": sample["seed"], **sample["values"]}
-    try:
-        scenario = scenario_from_data(scenario_data, overrides_for(scenario_data, sample["values"])
-                                      + run_overrides(options),
-                                      source=f"scenario '{scenario_data.get('name', '')}'")
-        row.update(_metrics(scenario))
+
+    def measure(scenario) -> dict:
+        row = _metrics(scenario)
         if options.get("analysis"):
             s = setup(scenario)
             sampled = sampled_analysis(s, differences=False)
@@ -89,8 +107,8 @@ def run_sample(scenario_data: dict, sample: dict, options: dict) -> dict:
             row["largest_stable_gain"] = float(np.max(s.scheme.nominal_gain(s.scenario))) * (
                 largest_stable_gain(sampled.composed, timing.steps_per_image,
                                     latency=timing.latency_steps))
-        row["error"] = None
-    except (ValueError, RuntimeError) as e:
-        row["error"] = " ".join(str(e).split())
-    row["sample_wall_time_s"] = time.perf_counter() - start
-    return row
+        return row
+
+    return sample_row(scenario_data, sample,
+                      overrides_for(scenario_data, sample["values"]) + run_overrides(options),
+                      measure, failed=lambda message: {})
