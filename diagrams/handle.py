@@ -95,7 +95,8 @@ class FusedRole:
         self.block.set_element_state(context, self.element.name, values)
 
     def __str__(self) -> str:
-        return (f"{self.element.name} (no block of its own: inside the fused block "
+        what = f"{self.element.doc}; " if self.element.doc else ""
+        return (f"{self.element.name} ({what}no block of its own: inside the fused block "
                 f"'{self.block.get_name()}')")
 
 

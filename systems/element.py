@@ -140,7 +140,7 @@ class Element:
     kernel: typing.Callable = None
     """``kernel(T)``: its :class:`Kernel` for the scalar type T (float, AutoDiffXd, ...)."""
     doc: str = ""
-    """What it is, one line (with the paper's equation)."""
+    """What it is, one line (with the paper's equation); a fused role prints it."""
     doubles_only: bool = False
     """Whether it runs in double only (it reads an image)."""
     system: object = None

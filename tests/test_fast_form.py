@@ -338,6 +338,7 @@ def test_both_forms_have_the_same_roles_and_columns():
         ref, fast = getattr(reference, role), getattr(fused, role)
         assert ref.get_name() == fast.get_name(), role
         assert "inside the fused block" in str(fast)
+        assert fast.element.doc and fast.element.doc in str(fast), "says what it is"
 
 
 @pytest.mark.slow
@@ -438,5 +439,6 @@ def test_both_hybrid_forms_have_the_same_roles_and_columns():
         ref, fast = getattr(reference, role), getattr(fused, role)
         assert ref.get_name() == fast.get_name(), role
         assert "inside the fused block" in str(fast)
+        assert fast.element.doc and fast.element.doc in str(fast), "says what it is"
     for hold in ("encoders", "vision", "image_state", "plan", "phase"):
         assert getattr(fused.holds, hold) is not None, hold
