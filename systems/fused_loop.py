@@ -64,7 +64,8 @@ def FusedLoop_(T):
                     allocate=lambda: AbstractValue.Make(program.scratch_by_element(
                         [m.context.Clone() for m in program.models])),
                     calc=lambda context, value: None),
-                prerequisites_of_calc={self.nothing_ticket()})
+                prerequisites_of_calc={self.nothing_ticket()}) if program.models else None
+            self._no_scratch = program.scratch_by_element([])   # no model: no context
             self._plant = {name: self.DeclareVectorInputPort(f"plant_{name}", size)
                            for name, size in loop.plant.items()}
             self._inputs = {}
@@ -72,6 +73,9 @@ def FusedLoop_(T):
                 self._inputs[name] = (self.DeclareVectorInputPort(name, port.size) if port.size
                                       else self.DeclareAbstractInputPort(
                                           name, AbstractValue.Make(port.model)))
+            self._plant_read = [(name, self._plant[name]) for name in program.plant_read]
+            self._input_read = [(name, port, bool(loop.inputs[name]))
+                                for name, port in self._inputs.items()]
             self._size = len(loop.labels())
             actuation = loop.element(loop.actuation.name).output(loop.actuation.port).size
             initial = [v for e in loop.elements for v in e.default_state]
@@ -118,22 +122,25 @@ def FusedLoop_(T):
             x = context.get_discrete_state(self._x).CopyToVector()
             program = self._program
             kept, actuation = program.kept_from(list(x[:program.size]),
-                                                self._scratch.Eval(context))
+                                                self._scratch_of(context))
             x[program.size:] = kept
             context.SetDiscreteState(self._x, x)
             context.SetDiscreteState(self._u, actuation)
+
+        def _scratch_of(self, context) -> list:
+            """The models' scratch contexts of ``context``, by element."""
+            return self._scratch.Eval(context) if self._scratch else self._no_scratch
 
         def _run(self, context, discrete_state, first: bool) -> None:
             program = self._program
             t = context.get_time() if T is float else to_float(context.get_time())
             instant = Instant(t, 0 if first else control_step(t, self.loop.T_c))
             x = self._read_x(context.get_discrete_state(self._x))
-            plant = {name: self._plant[name].Eval(context).tolist()
-                     for name in program.plant_read}
-            inputs = {name: (port.Eval(context).tolist() if self.loop.inputs[name]
+            plant = {name: port.Eval(context).tolist() for name, port in self._plant_read}
+            inputs = {name: (port.Eval(context).tolist() if vector
                              else lambda port=port: port.Eval(context))   # read when needed
-                      for name, port in self._inputs.items()}
-            scratch = self._scratch.Eval(context)
+                      for name, port, vector in self._input_read}
+            scratch = self._scratch_of(context)
             if first:
                 x, actuation = program.start(instant, program.states(x), plant, inputs, scratch)
             else:
