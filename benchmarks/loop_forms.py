@@ -2,14 +2,17 @@
 
 Each round times, one after another on the same machine: the plant alone (zero torque,
 the scenario's integrator), the plant with one Python block that does nothing but read
-the plant's state at each T_c and hold a zero torque in its state (the floor of any
-fused Python block), and each form of the loop through ``vservo.simulate`` (its two
-logs and their conversion included). The machine's speed drifts by up to 2x within a
-minute, so each figure is the median over ROUNDS of its ratio to the floors timed in
-the same round. Three loops: 10 s of analytic ``kelly-circle`` (Kelly's law and a
-user's), the same on the three-joint arm of ``examples/three_joint_arm.py`` (the
-general law on the controller's MultibodyPlant), and CH's hybrid run of
-``puma-hybrid`` (steps 2-4, every cause of error on, analytic camera) on the PUMA.
+the plant's state at each T_c and hold a zero torque in its state (the do-nothing block
+the targets are stated against), the ceiling of any fused Python block (one that also
+reads and stores a state of the fused loop's size, logged at T_c as the loop is: its
+state, the robot's state and its actuation), and each form of the loop through
+``vservo.simulate`` (its two logs and their conversion included). The machine's speed
+drifts by up to 2x within a minute, so each figure is the median over ROUNDS of its
+ratio to the floors timed in the same round. Three loops: 10 s of analytic
+``kelly-circle`` (Kelly's law and a user's), the same on the three-joint arm of
+``examples/three_joint_arm.py`` (the general law on the controller's MultibodyPlant),
+and CH's hybrid run of ``puma-hybrid`` (steps 2-4, every cause of error on, analytic
+camera) on the PUMA.
 """
 
 import statistics
@@ -21,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from vservo.diagrams.kelly import MakeServoDiagram
 from vservo.diagrams.runner import simulate
@@ -47,17 +50,50 @@ class DoNothing(LeafSystem):
         discrete_state.set_value(self._torque, [0.0] * discrete_state.get_vector(0).size())
 
 
-def floor(scenario, python_block: bool, duration: float = DURATION) -> float:
-    """Wall time of ``duration`` s of the plant alone, or with the do-nothing block."""
+class FusedCeiling(LeafSystem):
+    """Reads the plant's state and its own each T_c and stores both (a zero torque).
+
+    What a fused Python block does besides its elements' arithmetic; with the loop's
+    loggers beside it, its speed is the most any fused Python block can reach.
+    """
+
+    def __init__(self, n: int, T_c: float, size: int):
+        super().__init__()
+        self._state = self.DeclareVectorInputPort("plant_state", 2 * n)
+        self._x = self.DeclareDiscreteState(BasicVector(np.zeros(size)))
+        self._torque = self.DeclareDiscreteState(BasicVector(np.zeros(n)))
+        self.DeclarePeriodicDiscreteUpdateEvent(T_c, 0.0, self._update)
+        self.DeclareStateOutputPort("torque", self._torque)
+        self.controller_state = self.DeclareStateOutputPort("controller_state", self._x)
+
+    def _update(self, context, discrete_state):
+        x = context.get_discrete_state(self._x).get_value().tolist()
+        self._state.Eval(context).tolist()
+        discrete_state.set_value(self._x, x)
+        discrete_state.set_value(self._torque, [0.0] * discrete_state.get_vector(1).size())
+
+
+def floor(scenario, python_block: bool, duration: float = DURATION, *,
+          ceiling_size: int = 0) -> float:
+    """Wall time of ``duration`` s of the plant alone, or with the do-nothing block.
+
+    With ``ceiling_size``, the block is a :class:`FusedCeiling` of that state size,
+    logged at T_c as a fused loop is.
+    """
     builder = DiagramBuilder()
     scene = AddScene(builder, scenario, rendered=False)
     plant = scene.plant
     plant.SetDefaultPositions(initial_positions(scenario))
-    n = plant.num_actuators()
+    n, T_c = plant.num_actuators(), scenario.timing.T_c
     if python_block:
-        block = builder.AddSystem(DoNothing(n, scenario.timing.T_c))
+        block = builder.AddSystem(FusedCeiling(n, T_c, ceiling_size) if ceiling_size
+                                  else DoNothing(n, T_c))
         builder.Connect(plant.get_state_output_port(), block.get_input_port())
-        builder.Connect(block.get_output_port(), plant.get_actuation_input_port())
+        builder.Connect(block.get_output_port(0), plant.get_actuation_input_port())
+        if ceiling_size:
+            for port in (block.controller_state, plant.get_state_output_port(),
+                         plant.get_net_actuation_output_port()):
+                LogVectorOutput(port, builder, T_c)
     else:
         zero = builder.AddSystem(ConstantVectorSource(np.zeros(n)))
         builder.Connect(zero.get_output_port(), plant.get_actuation_input_port())
@@ -90,19 +126,27 @@ def forms(scenario, laws: dict) -> dict:
 
 
 def measure(scenario, loops: dict, duration: float = DURATION) -> dict:
-    """Per loop: medians of (its speed / the do-nothing block's, / the plant alone's)."""
-    ratios = {name: ([], []) for name in loops}
+    """Per loop: medians of (its speed / the do-nothing block's, / the plant alone's).
+
+    The ceiling of a fused Python block (:class:`FusedCeiling`, of the size of the
+    first fused loop's state) is measured beside them, as the row ``ceiling``.
+    """
+    size = next(len(h.loop.labels()) for h in (make() for make in loops.values())
+                if h.form == "fast")
+    ratios = {name: ([], []) for name in ("ceiling", *loops)}
     alone_rate, block_rate = [], []
     for _ in range(ROUNDS):
         alone, block = floor(scenario, False, duration), floor(scenario, True, duration)
         alone_rate.append(duration / alone)
         block_rate.append(duration / block)
-        for name, make in loops.items():
-            wall = loop_time(make, duration)
+        walls = {"ceiling": floor(scenario, True, duration, ceiling_size=size)}
+        walls.update({name: loop_time(make, duration) for name, make in loops.items()})
+        for name, wall in walls.items():
             ratios[name][0].append(block / wall)
             ratios[name][1].append(alone / wall)
     print(f"plant alone {statistics.median(alone_rate):.0f}x real time; do-nothing block "
-          f"{statistics.median(block_rate):.0f}x (median of {ROUNDS} rounds)")
+          f"{statistics.median(block_rate):.0f}x (median of {ROUNDS} rounds); the ceiling "
+          f"is a fused Python block of {size} states without elements")
     return {name: (statistics.median(a), statistics.median(b))
             for name, (a, b) in ratios.items()}
 
