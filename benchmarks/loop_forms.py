@@ -30,6 +30,7 @@ from vservo.diagrams.kelly import MakeServoDiagram
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import AddScene, initial_positions
+from vservo.systems.element import Instant
 
 ROUNDS = 7
 DURATION = 10.0
@@ -54,11 +55,14 @@ class FusedCeiling(LeafSystem):
     """Reads the plant's state and its own each T_c and stores both (a zero torque).
 
     What a fused Python block does besides its elements' arithmetic; with the loop's
-    loggers beside it, its speed is the most any fused Python block can reach.
+    loggers beside it, its speed is the most any fused Python block can reach. With
+    ``work``, it also makes the calls of its loop no kernel can take out of Python
+    (``work(state)``: a user's Drake system, the MultibodyPlant's).
     """
 
-    def __init__(self, n: int, T_c: float, size: int):
+    def __init__(self, n: int, T_c: float, size: int, work=None):
         super().__init__()
+        self._work = work
         self._state = self.DeclareVectorInputPort("plant_state", 2 * n)
         self._x = self.DeclareDiscreteState(BasicVector(np.zeros(size)))
         self._torque = self.DeclareDiscreteState(BasicVector(np.zeros(n)))
@@ -68,17 +72,19 @@ class FusedCeiling(LeafSystem):
 
     def _update(self, context, discrete_state):
         x = context.get_discrete_state(self._x).get_value().tolist()
-        self._state.Eval(context).tolist()
+        state = self._state.Eval(context).tolist()
+        if self._work is not None:
+            self._work(state)
         discrete_state.set_value(self._x, x)
         discrete_state.set_value(self._torque, [0.0] * discrete_state.get_vector(1).size())
 
 
 def floor(scenario, python_block: bool, duration: float = DURATION, *,
-          ceiling_size: int = 0) -> float:
+          ceiling_size: int = 0, work=None) -> float:
     """Wall time of ``duration`` s of the plant alone, or with the do-nothing block.
 
-    With ``ceiling_size``, the block is a :class:`FusedCeiling` of that state size,
-    logged at T_c as a fused loop is.
+    With ``ceiling_size``, the block is a :class:`FusedCeiling` of that state size
+    (making the calls ``work``), logged at T_c as a fused loop is.
     """
     builder = DiagramBuilder()
     scene = AddScene(builder, scenario, rendered=False)
@@ -86,7 +92,7 @@ def floor(scenario, python_block: bool, duration: float = DURATION, *,
     plant.SetDefaultPositions(initial_positions(scenario))
     n, T_c = plant.num_actuators(), scenario.timing.T_c
     if python_block:
-        block = builder.AddSystem(FusedCeiling(n, T_c, ceiling_size) if ceiling_size
+        block = builder.AddSystem(FusedCeiling(n, T_c, ceiling_size, work) if ceiling_size
                                   else DoNothing(n, T_c))
         builder.Connect(plant.get_state_output_port(), block.get_input_port())
         builder.Connect(block.get_output_port(0), plant.get_actuation_input_port())
@@ -125,21 +131,58 @@ def forms(scenario, laws: dict) -> dict:
     return out
 
 
-def measure(scenario, loops: dict, duration: float = DURATION) -> dict:
+def law_calls(handle):
+    """Per period, the user's law (a Drake system) evaluated as the fused form does."""
+    kernel = handle.loop.element("outer_loop").kernel(float)
+    scratch = [m.context.Clone() for m in kernel.models]
+    feature, target = [300.0, 200.0], [300.0, 200.0, 0.0, 0.0, 0.0, 0.0]
+
+    def work(state):
+        kernel.output(Instant(0.0, 0), [], [feature, state, target], scratch)
+
+    return work
+
+
+def plant_calls(handle, *, law: bool):
+    """Per period, the controller MultibodyPlant's calls of the loop.
+
+    The inner loop's inverse dynamics; with ``law``, the general law's marker position
+    and Jacobian and its 2n bias accelerations (:mod:`vservo.systems.image_jacobian`).
+    """
+    model = handle.loop.element("inner_loop").kernel(float).models[0]
+    context, n, E = model.context.Clone(), model.n, np.eye(model.n)
+    frame = handle.scenario.robot.description().marker_frame if law else None
+
+    def work(state):
+        q, v = np.array(state[:n]), np.array(state[n:])
+        if law:
+            model.translational_kinematics(q, frame, context=context)
+            model.translational_biases(q, [*(v + E), *(v - E)], frame, context=context)
+        model.inverse_dynamics(q, v, v, context=context)
+
+    return work
+
+
+def measure(scenario, loops: dict, duration: float = DURATION, ceilings=None) -> dict:
     """Per loop: medians of (its speed / the do-nothing block's, / the plant alone's).
 
-    The ceiling of a fused Python block (:class:`FusedCeiling`, of the size of the
-    first fused loop's state) is measured beside them, as the row ``ceiling``.
+    Beside them, the ceiling of a fused Python block (:class:`FusedCeiling`, of the
+    size of the first fused loop's state), as the row ``ceiling``, and one row per
+    entry of ``ceilings`` (name -> (a loop's name, ``work(its handle)``: the calls
+    that block makes too)).
     """
-    size = next(len(h.loop.labels()) for h in (make() for make in loops.values())
-                if h.form == "fast")
-    ratios = {name: ([], []) for name in ("ceiling", *loops)}
+    fused = next(h for h in (make() for make in loops.values()) if h.form == "fast")
+    size = len(fused.loop.labels())
+    works = {"ceiling": None, **{name: work(loops[loop]()) for name, (loop, work)
+                                 in (ceilings or {}).items()}}
+    ratios = {name: ([], []) for name in (*works, *loops)}
     alone_rate, block_rate = [], []
     for _ in range(ROUNDS):
         alone, block = floor(scenario, False, duration), floor(scenario, True, duration)
         alone_rate.append(duration / alone)
         block_rate.append(duration / block)
-        walls = {"ceiling": floor(scenario, True, duration, ceiling_size=size)}
+        walls = {name: floor(scenario, True, duration, ceiling_size=size, work=work)
+                 for name, work in works.items()}
         walls.update({name: loop_time(make, duration) for name, make in loops.items()})
         for name, wall in walls.items():
             ratios[name][0].append(block / wall)
@@ -193,13 +236,19 @@ if __name__ == "__main__":   # ``loop_forms.py puma``: the PUMA's section only
         kelly = load_scenario("kelly-circle", ["simulation.camera=analytic"])
         print(f"10 s of analytic kelly-circle ({ROUNDS} interleaved rounds)")
         report(measure(kelly, forms(kelly, {"Kelly's law": kelly_law,
-                                            "the README's proportional law": users_law()})))
+                                            "the README's proportional law": users_law()}),
+                       ceilings={"ceiling + the user's law": (
+                           "the README's proportional law, fast", law_calls)}))
         with tempfile.TemporaryDirectory() as folder:
             arm = three_joint_arm(Path(folder))
             print(f"10 s of analytic kelly-circle on a three-joint arm ({ROUNDS} rounds)")
-            report(measure(arm, forms(arm, {"the general law (n = 3)": kelly_law})))
+            report(measure(arm, forms(arm, {"the general law (n = 3)": kelly_law}), ceilings={
+                "ceiling + its plant calls": ("the general law (n = 3), fast",
+                                              lambda h: plant_calls(h, law=True))}))
     puma = load_scenario("puma-hybrid", ["simulation.camera=analytic"])
     loops, duration = hybrid_forms(puma)
     print(f"puma-hybrid steps 2-4 ({duration:.1f} s), every cause on, analytic camera, on "
           f"the PUMA ({ROUNDS} interleaved rounds)")
-    report(measure(puma, loops, duration))
+    report(measure(puma, loops, duration, ceilings={
+        "ceiling + its plant calls": ("CH's hybrid run, fast",
+                                      lambda h: plant_calls(h, law=False))}))
