@@ -52,8 +52,7 @@ from vservo.systems.system_element import system_element
 from vservo.systems.vision_hold import vision_hold_element
 
 __all__ = ["LoopSetting", "LoopParts", "sensing", "add_inner_loop", "add_pixel_noise",
-           "users_vision",
-           "as_element", "require_ports", "encoder_counts"]
+           "users_vision", "as_element", "require_ports", "encoder_counts"]
 
 
 @dc.dataclass(frozen=True)
