@@ -3,9 +3,10 @@
 Each round times, one after another on the same machine: the plant alone (zero torque,
 the scenario's integrator), the plant with one Python block that does nothing but read
 the plant's state at each T_c and hold a zero torque in its state (the do-nothing block
-the targets are stated against), the ceiling of any fused Python block (one that also
-reads and stores a state of the fused loop's size, logged at T_c as the loop is: its
-state, the robot's state and its actuation), and each form of the loop through
+the targets are stated against), the ceiling of vservo's fused block (one that also
+reads a state of the fused loop's size and the robot's as lists and stores them whole,
+as vservo's does, logged at T_c as the loop is: its state, the robot's state and its
+actuation), and each form of the loop through
 ``vservo.simulate`` (its two logs and their conversion included). The machine's speed
 drifts by up to 2x within a minute, so each figure is the median over ROUNDS of its
 ratio to the floors timed in the same round. Three loops: 10 s of analytic
@@ -54,9 +55,11 @@ class DoNothing(LeafSystem):
 class FusedCeiling(LeafSystem):
     """Reads the plant's state and its own each T_c and stores both (a zero torque).
 
-    What a fused Python block does besides its elements' arithmetic; with the loop's
-    loggers beside it, its speed is the most any fused Python block can reach. With
-    ``work``, it also makes the calls of its loop no kernel can take out of Python
+    What vservo's fused block does besides its elements' arithmetic (its state read as
+    a list, stored whole); with the loop's loggers beside it, its speed is the most that
+    block can reach with elements that cost nothing. (A compiled step that works on the
+    state's memory in place, with no list between, can go a little further.) With
+    ``work``, it also makes the calls of its loop that no kernel of vservo's replaces
     (``work(state)``: a user's Drake system, the MultibodyPlant's).
     """
 
@@ -166,7 +169,7 @@ def plant_calls(handle, *, law: bool):
 def measure(scenario, loops: dict, duration: float = DURATION, ceilings=None) -> dict:
     """Per loop: medians of (its speed / the do-nothing block's, / the plant alone's).
 
-    Beside them, the ceiling of a fused Python block (:class:`FusedCeiling`, of the
+    Beside them, the ceiling of vservo's fused block (:class:`FusedCeiling`, of the
     size of the first fused loop's state), as the row ``ceiling``, and one row per
     entry of ``ceilings`` (name -> (a loop's name, ``work(its handle)``: the calls
     that block makes too)).
@@ -189,7 +192,7 @@ def measure(scenario, loops: dict, duration: float = DURATION, ceilings=None) ->
             ratios[name][1].append(alone / wall)
     print(f"plant alone {statistics.median(alone_rate):.0f}x real time; do-nothing block "
           f"{statistics.median(block_rate):.0f}x (median of {ROUNDS} rounds); the ceiling "
-          f"is a fused Python block of {size} states without elements")
+          f"is vservo's fused block of {size} states without elements")
     return {name: (statistics.median(a), statistics.median(b))
             for name, (a, b) in ratios.items()}
 
