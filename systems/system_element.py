@@ -4,9 +4,10 @@ A law, a camera model or an extractor given as a Drake system with the ports of 
 role's contract (:mod:`vservo.diagrams.outer_loop`) becomes an element whose kernel
 evaluates the system: in the reference diagram the system itself is the block; in the
 fused form its inputs are fixed once on a scratch context of its own (one per context
-of the fused block), set in place at each call, and its outputs evaluated. A system with a state of its own (discrete
-or continuous) has updates the fused form does not run: its loop is run as the
-reference diagram, by :meth:`~vservo.systems.loop.Loop.fused_refusal`'s rule.
+of the fused block), set in place at each call, and its outputs evaluated. A system
+with a state of its own (discrete or continuous) has updates the fused form does not
+run: its loop is run as the reference diagram, by
+:meth:`~vservo.systems.loop.Loop.fused_refusal`'s rule.
 """
 
 from pydrake.common.value import AbstractValue
