@@ -204,12 +204,13 @@ def report(results: dict) -> None:
               "the plant alone")
 
 
-def users_law():
-    """The proportional law of examples/proportional_law.py (a user's Drake system), k = 4 1/s."""
+def users_law(element: bool = False):
+    """The proportional law of examples/proportional_law.py, k = 4 1/s: a user's Drake
+    system, or (``element``) the same law as a user's element of pure functions."""
     sys.path.insert(0, "examples")
-    from proportional_law import proportional_law
+    from proportional_law import proportional_element, proportional_law
 
-    return proportional_law(4.0)
+    return (proportional_element if element else proportional_law)(4.0)
 
 
 def three_joint_arm(folder: Path):
@@ -239,7 +240,8 @@ if __name__ == "__main__":   # ``loop_forms.py puma``: the PUMA's section only
         kelly = load_scenario("kelly-circle", ["simulation.camera=analytic"])
         print(f"10 s of analytic kelly-circle ({ROUNDS} interleaved rounds)")
         report(measure(kelly, forms(kelly, {"Kelly's law": kelly_law,
-                                            "the README's proportional law": users_law()}),
+                                            "the README's proportional law": users_law(),
+                                            "the same law as an element": users_law(True)}),
                        ceilings={"ceiling + the user's law": (
                            "the README's proportional law, fast", law_calls)}))
         with tempfile.TemporaryDirectory() as folder:

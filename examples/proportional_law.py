@@ -5,8 +5,12 @@
 The law qdot_d = k J(q)^-1 (x_d - x), qddot_d = 0 (no tanh, no feed-forward of the
 target's motion) goes through the documented extension point
 (``vservo.MakeServoDiagram(scenario, outer_loop=...)``); vservo wires it for every
-discretisation. Its lifted spectral radius over the gain is compared with Kelly's law's
-(eq. 14-15) at the same linear gain K Gamma, both held-feature at T_v = 50 ms.
+discretisation. Its equation is one scalar function (``proportional_command``), given
+to vservo in either of two forms: a Drake system with the law's ports
+(``proportional_law``), or an element of pure functions (``proportional_element``),
+which the fused form runs without evaluating a Drake system at every period. Its
+lifted spectral radius over the gain is compared with Kelly's law's (eq. 14-15) at the
+same linear gain K Gamma, both held-feature at T_v = 50 ms.
 """
 
 import argparse
@@ -17,20 +21,38 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from pydrake.math import inv  # noqa: E402
+import pydrake.math as drake_math  # noqa: E402
 from pydrake.systems.framework import LeafSystem_  # noqa: E402
 from pydrake.systems.scalar_conversion import TemplateSystem  # noqa: E402
 
 import vservo  # noqa: E402
 from vservo.analysis.lifted import spectral_radius  # noqa: E402
 from vservo.diagrams.kelly import controller_camera  # noqa: E402
+from vservo.systems.element import Kernel, scalar_math  # noqa: E402
 from vservo.systems.kelly_camera import kelly_scale_matrix  # noqa: E402
-from vservo.systems.planar_kinematics import planar_jacobian  # noqa: E402
+from vservo.systems.planar_kinematics import jacobian_terms  # noqa: E402
+
+
+def proportional_command(S, lengths, gain, feature, state, target, m=drake_math) -> list:
+    """[qdot_d, qddot_d] = [k J(q)^-1 (x_d - x), 0] in scalars, J(q) = S J_A(q).
+
+    Scalar-generic (float, AutoDiffXd): ``m`` is the math module (``pydrake.math``, or
+    ``math`` for floats only).
+    """
+    (a, b), (c, d) = jacobian_terms(state[0], state[1], *lengths, m)       # Kelly eq. 3
+    J = ((S[0][0] * a + S[0][1] * c, S[0][0] * b + S[0][1] * d),          # Kelly eq. 10
+         (S[1][0] * a + S[1][1] * c, S[1][0] * b + S[1][1] * d))
+    w0, w1 = gain * (target[0] - feature[0]), gain * (target[1] - feature[1])
+    det = J[0][0] * J[1][1] - J[0][1] * J[1][0]
+    if det == 0:
+        raise ZeroDivisionError("the image Jacobian J(q) is singular")
+    return [(J[1][1] * w0 - J[0][1] * w1) / det, (J[0][0] * w1 - J[1][0] * w0) / det,
+            0.0 * w0, 0.0 * w1]
 
 
 @TemplateSystem.define("ProportionalImageLaw_")
 def ProportionalImageLaw_(T):
-    """A scalar-generic proportional image law (so the analysis can use AutoDiffXd)."""
+    """The law as a scalar-generic Drake system (so the analysis can use AutoDiffXd)."""
 
     class Impl(LeafSystem_[T]):
         def _construct(self, S, lengths, gain, converter=None):
@@ -47,24 +69,55 @@ def ProportionalImageLaw_(T):
             Impl._construct(self, other.S, other.lengths, other.gain, converter=converter)
 
         def _calc(self, context, output):
-            x = self.state.Eval(context)
-            J = self.S @ planar_jacobian(x[:2], *self.lengths)
-            e = self.target.Eval(context)[:2] - self.feature.Eval(context)
-            qdot_d = inv(J) @ (self.gain * e)
-            output.SetFromVector(np.concatenate([qdot_d, 0.0 * qdot_d]))
+            output.SetFromVector(proportional_command(
+                self.S, self.lengths, self.gain, self.feature.Eval(context),
+                self.state.Eval(context), self.target.Eval(context)))
 
     return Impl
 
 
+class _ProportionalKernel(Kernel):
+    """The law's output in one scalar type (an element's kernel)."""
+
+    def __init__(self, T, S, lengths, gain):
+        self.m, self.S, self.lengths, self.gain = scalar_math(T), S, lengths, gain
+
+    def output(self, instant, x, u, scratch):
+        feature, state, target = u
+        return [proportional_command(self.S, self.lengths, self.gain, feature, state, target,
+                                     self.m)]
+
+
+def _camera_and_lengths(setting):
+    """The controller's camera scale S (Kelly eq. 5) and link lengths, as tuples."""
+    S = kelly_scale_matrix(controller_camera(setting.scenario))
+    return tuple(map(tuple, S.tolist())), tuple(k.length for k in setting.model.params.links)
+
+
 def proportional_law(gain: float):
-    """A factory of the law for ``outer_loop=`` (gain k in 1/s)."""
+    """A factory of the law as a Drake system, for ``outer_loop=`` (gain k in 1/s)."""
 
     def make(setting):
-        camera = controller_camera(setting.scenario)
-        lengths = [link.length for link in setting.model.params.links]
-        return ProportionalImageLaw_[None](kelly_scale_matrix(camera), lengths, gain)
+        return ProportionalImageLaw_[None](*_camera_and_lengths(setting), gain)
 
     make.__name__ = f"proportional (k = {gain:g} 1/s)"
+    return make
+
+
+def proportional_element(gain: float):
+    """A factory of the law as an element (pure functions), for ``outer_loop=``."""
+
+    def make(setting):
+        S, lengths = _camera_and_lengths(setting)
+        return vservo.Element(
+            "outer_loop", inputs=(vservo.Port("feature", 2), vservo.Port("state", 4),
+                                  vservo.Port("target", 6)),
+            outputs=(vservo.Port("desired", 4),),
+            direct=frozenset({"feature", "state", "target"}),
+            kernel=lambda T: _ProportionalKernel(T, S, lengths, gain),
+            doc=f"a proportional image law, k = {gain:g} 1/s")
+
+    make.__name__ = f"proportional element (k = {gain:g} 1/s)"
     return make
 
 

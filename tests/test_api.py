@@ -69,6 +69,23 @@ def test_user_law_runs_fused_as_its_reference_form():
     assert_forms_agree(circle, outer_loop=proportional_law, duration=0.5)
 
 
+def test_a_law_given_as_an_element_runs_as_the_same_law_given_as_a_system(static):
+    """The README's law as pure functions (an Element) in both forms: the run of the same
+    law given as a Drake system, and its lifted map (AutoDiffXd through the kernel)."""
+    from vservo.analysis.stability import sampled_analysis
+    from vservo.testing import assert_forms_agree, assert_laws_agree
+
+    element = LAW.proportional_element(GAIN)
+    circle = load_scenario("kelly-circle", ["simulation.camera=analytic"])
+    fused = vservo.MakeServoDiagram(circle, outer_loop=element, form="fast")
+    assert fused.form == "fast" and fused.outer_loop.element.system is None
+    assert_laws_agree(circle, proportional_law, element, duration=0.5)
+    assert_forms_agree(circle, outer_loop=element, duration=0.5)
+    Phi = [sampled_analysis(setup(static, outer_loop=law), differences=False).lifted.Phi
+           for law in (proportional_law, element)]
+    np.testing.assert_allclose(Phi[1], Phi[0], rtol=1e-9, atol=1e-12)
+
+
 def test_user_law_continuous_eigenvalues_equal_its_own_linearisation(static):
     result = analyze(static, outer_loop=proportional_law)
     # Independently: central differences of the continuous closed loop's derivatives.
