@@ -19,10 +19,8 @@ idealisation the paper's eq. 13 is about (reference form only).
 """
 
 import dataclasses as dc
-import math
 
 import numpy as np
-from pydrake.math import RollPitchYaw, RotationMatrix
 
 from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.kelly_loop import LOG_COLUMNS, kelly_loop
@@ -32,7 +30,11 @@ from vservo.diagrams.scenario_types import KellyScenario, TargetConfig
 from vservo.diagrams.scene import kelly_camera_parameters, noise_seed
 from vservo.diagrams.servo_diagram import AddLoop, MakeLoopDiagram
 from vservo.diagrams.servo_loop import LoopSetting, as_element, users_vision
-from vservo.systems.ch_projection import CHParameters, ch_parameters_from_camera
+from vservo.systems.ch_projection import (
+    CHParameters,
+    ch_parameters_from_camera,
+    perturb_ch_parameters,
+)
 from vservo.systems.element import Element
 from vservo.systems.image_jacobian import general_law_element, image_jacobian
 from vservo.systems.kelly_camera import KellyParameters
@@ -118,24 +120,21 @@ def paper_setting(scenario: KellyScenario, model: RobotModel) -> bool:
 def controller_pinhole(scenario: KellyScenario) -> CHParameters:
     """The controller's camera as a pinhole of any pose (CH eq. 8), with its errors.
 
-    The true camera turned by ``camera_error.theta_deg`` about its optical axis, its
-    focal lengths times ``alpha_scale``, and moved along its axis so that the marker's
-    depth at q(0) is ``depth_scale`` times the true one: Kelly's three errors, for any pose.
+    The true camera with its focal lengths times ``alpha_scale``, turned by
+    ``camera_error.theta_deg`` about its optical axis as Kelly eq. 6's theta turns it
+    (about the normal to the arm's plane, which the optical axis points away from), and
+    moved along its axis so that the marker's depth at q(0) is ``depth_scale`` times the
+    true one: Kelly's three errors, for any pose. The first two are Kelly's exactly on
+    the paper's arm and camera; the depth error is the pinhole's, not Kelly eq. 5's
+    (which scales o_C3 with its lens lambda in the factor lambda / (lambda - o_C3)).
     """
     error, camera = scenario.controller.camera_error, scenario.camera
     depth = scenario.marker_depth_range()[0]
-    axis = camera.R_WC[:, 2]
-    wrong = dc.replace(camera, fx=camera.fx * error.alpha_scale,
-                       fy=camera.fy * error.alpha_scale,
-                       position=(camera.C + (1.0 - error.depth_scale) * depth * axis).tolist(),
-                       rpy_deg=_turned_about_axis(camera.R_WC, error.theta_deg))
-    return ch_parameters_from_camera(wrong)
-
-
-def _turned_about_axis(R_WC, theta_deg: float) -> list[float]:
-    """Roll-pitch-yaw (deg) of the camera frame turned by theta about its optical axis."""
-    R = RotationMatrix(R_WC) @ RotationMatrix.MakeZRotation(math.radians(theta_deg))
-    return np.degrees(RollPitchYaw(R).vector()).tolist()
+    scaled = dc.replace(camera, fx=camera.fx * error.alpha_scale,
+                        fy=camera.fy * error.alpha_scale)
+    return perturb_ch_parameters(ch_parameters_from_camera(scaled),
+                                 [0.0, 0.0, -error.theta_deg],
+                                 [0.0, 0.0, (1.0 - error.depth_scale) * depth])
 
 
 def law_posture(scenario: KellyScenario) -> np.ndarray:

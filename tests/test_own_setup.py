@@ -131,14 +131,19 @@ def test_a_camera_tilted_15_degrees_is_simulated_and_analysed():
     assert 0 < result.sampled.spectral_radius < 1
 
 
-def test_the_general_image_jacobian_of_the_papers_camera_is_kelly_eq_5():
-    """For the planar arm and the normal camera the general law is Kelly's, at any state."""
+@pytest.mark.parametrize("errors", [[], ["controller.camera_error.theta_deg=10",
+                                          "controller.camera_error.alpha_scale=1.1"]])
+def test_the_general_image_jacobian_of_the_papers_camera_is_kelly_eq_5(errors):
+    """For the planar arm and the normal camera the general law is Kelly's, at any state,
+    with the controller's camera turned and scaled as Kelly's is. (A depth error is not
+    the same: Kelly's scales o_C3 in his thin-lens model, whose lambda the pinhole lacks;
+    at depth_scale 0.9 the two laws differ by 0.14 %.)"""
     from vservo.diagrams.kelly import controller_pinhole, kelly_controller_model, kelly_law
     from vservo.diagrams.servo_loop import LoopSetting
     from vservo.systems.element import Instant
     from vservo.systems.image_jacobian import general_law_element
 
-    scenario = load_scenario("kelly-circle")
+    scenario = load_scenario("kelly-circle", errors)
     model = kelly_controller_model(scenario)
     setting = LoopSetting(scenario=scenario, discretisation="held-feature", model=model)
     paper = kelly_law(setting).kernel(float)
