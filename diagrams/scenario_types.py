@@ -546,8 +546,8 @@ class KellyScenario:
                      "takes a second file for the controller: robot.controller_model")
             _parameters(self.robot.model, self.controller.model_preset, "robot.model",
                         "controller.model_preset")
-        _place_camera(self)
         self.camera.validate()
+        _place_camera(self)
         self.inner_loop.validate(params.num_joints)
         self.controller.validate(params.num_joints)
         self.target.validate()
@@ -572,7 +572,10 @@ def _marker_depth(scenario, point) -> float:
 
 
 def _place_camera(scenario) -> None:
-    """Aim the camera at the marker at q(0) when ``camera.aim_distance_m`` says so."""
+    """Aim the camera at the marker (CH: the tool) at q(0) if ``camera.aim_distance_m`` > 0.
+
+    Once: the placed camera's ``aim_distance_m`` is 0.
+    """
     if scenario.camera.aim_distance_m > 0:
         scenario.camera = scenario.camera.aimed_at(_marker_at_start(scenario.robot),
                                                    scenario.camera.aim_distance_m)
@@ -817,6 +820,7 @@ def _validate_ch(scenario) -> None:
                      "arm of your own takes its error as a second file "
                      "(robot.controller_model)")
     scenario.camera.validate()
+    _place_camera(scenario)
     scenario.inner_loop.validate(n)
     scenario.timing.validate()
     scenario.simulation.validate()

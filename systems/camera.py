@@ -72,9 +72,9 @@ class CameraConfig:
     the frame with x along u, y along v, z along the optical axis); when given, it sets
     the orientation instead of ``look_at`` and ``up``."""
     aim_distance_m: float = within(NON_NEGATIVE, 0.0)
-    """When > 0: place the camera this far from the marker at q(0), looking at it, along
-    its viewing direction as given (from ``look_at`` to ``position``, or ``rpy_deg``);
-    ``position`` and ``look_at`` are then set at load (m)."""
+    """When > 0: place the camera this far from the marker (CH: the tool) at q(0), looking
+    at it, along its viewing direction as given (from ``look_at`` to ``position``, or
+    ``rpy_deg``); ``position`` and ``look_at`` are then set at load, once (m; 0 after)."""
     distortion: list[float] = within(ANY, factory=list)
     """Lens distortion (k1, k2, p1, p2, k3), OpenCV's Brown-Conrady coefficients; empty
     for a pin-hole lens."""
@@ -136,12 +136,14 @@ class CameraConfig:
         """The camera moved to look at ``point`` from ``distance``, along its own view.
 
         Its viewing direction (the optical axis as given) and ``up`` are kept; the
-        position becomes ``point - distance z_C`` and ``look_at`` the point.
+        position becomes ``point - distance z_C`` and ``look_at`` the point. The placement
+        is then resolved (``aim_distance_m`` 0): a scenario checked again, with another
+        q(0) say, keeps its camera where it was placed.
         """
         axis = self.R_WC[:, 2]
         point = np.asarray(point, dtype=float)
         return dc.replace(self, position=(point - distance * axis).tolist(),
-                          look_at=point.tolist())
+                          look_at=point.tolist(), aim_distance_m=0.0)
 
     @property
     def X_WC(self) -> RigidTransform:

@@ -54,13 +54,18 @@ class RobotModel:
         joint_offsets : sequence of float
             Encoder offsets (rad): the model is evaluated at q + offset. Empty for none.
         origin_offsets : sequence of 3-vectors
-            Per joint, an error added to the joint origin in its parent link's frame (m).
+            Per joint (in the order of q), an error added to the joint origin in its
+            parent link's frame (m).
 
         """
         plant = make_robot_plant(params)
         context = plant.CreateDefaultContext()
-        for i, delta in enumerate(origin_offsets, start=1):
-            frame = plant.GetJointByName(f"joint{i}").frame_on_parent()
+        joints = sorted((plant.get_joint(i) for i in plant.GetJointIndices()
+                         if plant.get_joint(i).num_positions() > 0),
+                        key=lambda joint: joint.position_start())   # in the order of q
+        for joint, delta in zip(joints if len(origin_offsets) else [], origin_offsets,
+                                strict=True):
+            frame = joint.frame_on_parent()
             X = frame.GetPoseInParentFrame(context)
             X.set_translation(X.translation() + np.asarray(delta, dtype=float))
             frame.SetPoseInParentFrame(context, X)

@@ -44,7 +44,7 @@ SIX_JOINTS = "\n".join([
 
 ARM = ["robot.preset=", "robot.marker_frame=tool", "robot.q0_deg=[20, -25, 70, 0, 45, 0]",
        "camera.preset=", "camera.position=[0.4, -1.0, 0.6]",
-       "camera.look_at=[0.4, 0.0, 0.6]", "camera.up=[0, 0, 1]", "camera.aim_distance_m=1.3",
+       "camera.look_at=[0.4, 0.0, 0.6]", "camera.up=[0, 0, 1]",
        "camera.distortion=[]", "camera.feature_noise_px=0", "camera.centroid_bias=false",
        "calibration.distance_m=1.3", "calibration.depth_range_m=0.2",
        "calibration.image_margin_px=140", "calibration.points=12",
@@ -54,8 +54,8 @@ ARM = ["robot.preset=", "robot.marker_frame=tool", "robot.q0_deg=[20, -25, 70, 0
        "hybrid.distance_m=1.25", "hybrid.target_px=[340, 250]", "hybrid.open_loop_s=1.5",
        "hybrid.settle_s=2.0", "hybrid.ray_travel_m=0.1", "hybrid.ray_duration_s=3.0",
        "simulation.camera=analytic"]
-"""The hybrid scenario on the arm: the camera aimed at its marker at q(0) from 1.3 m,
-the calibration volume around it, every PUMA-only option off."""
+"""The hybrid scenario on the arm: the camera 1 m in front of the arm's shoulder height,
+the calibration volume 1.3 m from it, every PUMA-only option off."""
 
 
 def six_joint(path, extra=()):
@@ -118,3 +118,27 @@ def test_the_calibration_motion_reaches_its_positions_on_the_arm(tmp_path):
         pose = model.pose(q, frame)
         assert np.linalg.norm(pose.translation() - target) < 1e-6   # the arm's own IK
         assert np.allclose(pose.rotation().matrix(), start.matrix(), atol=1e-6)   # held
+
+
+def test_the_camera_is_aimed_at_the_tool_and_the_model_takes_origin_errors(tmp_path):
+    """camera.aim_distance_m places CH's camera too (it was ignored there), and the
+    controller model's joint-origin errors apply to an arm whose joints have names of
+    its own (they were looked up as joint1..joint6)."""
+    from vservo.systems.robot_model import RobotModel
+
+    aim = 1.3
+    scenario = six_joint(tmp_path, [f"camera.aim_distance_m={aim}",
+                                    "kinematic_error.joint_origin_offsets_m="
+                                    "[[0, 0, 0], [0, 0, 0], [0.01, 0, 0], [0, 0, 0], "
+                                    "[0, 0, 0], [0, 0, 0]]"])
+    params = robot_parameters(scenario)
+    q0 = np.radians(scenario.robot.q0_deg)
+    tool = RobotModel.build(params).position(q0, params.tool_frame)
+    camera = scenario.camera
+    assert (tool - camera.C) @ camera.R_WC[:, 2] == pytest.approx(aim, abs=1e-9)
+    assert camera.project(tool) == pytest.approx([camera.cx, camera.cy], abs=1e-6)
+    built = RobotModel.build(params, origin_offsets=scenario.kinematic_error
+                             .joint_origin_offsets_m)
+    moved = built.position(q0, params.tool_frame) - tool
+    assert 0.009 < np.linalg.norm(moved) < 0.011, moved   # the elbow moved 1 cm
+    puma_controller_model(scenario)                        # builds, with that error

@@ -114,6 +114,21 @@ def tilted(degrees: float) -> list[str]:
     return [f"camera.rpy_deg={rpy}", f"camera.aim_distance_m={camera.position[2] - 0.02}"]
 
 
+def test_an_aimed_camera_is_placed_once_at_load():
+    """Aimed at the marker at q(0) when loaded; a changed q(0) later (a basin's start)
+    keeps that camera instead of aiming it again."""
+    from vservo.diagrams.scenario import apply_overrides
+    from vservo.systems.robot_model import RobotModel
+
+    scenario = load_scenario("kelly-static", ["camera.aim_distance_m=1.0"])
+    camera, arm = scenario.camera, scenario.robot.description()
+    point = RobotModel.build(arm).position(np.radians(scenario.robot.q0_deg), arm.tool_frame)
+    assert (point - camera.C) @ camera.R_WC[:, 2] == pytest.approx(1.0, abs=1e-9)
+    assert camera.aim_distance_m == 0
+    moved = apply_overrides(scenario, ["robot.q0_deg=[30, 60]"])
+    assert moved.camera.position == camera.position
+
+
 @pytest.mark.slow
 def test_a_camera_tilted_15_degrees_is_simulated_and_analysed():
     scenario = load_scenario("kelly-static", [*tilted(15), "simulation.camera=analytic",
