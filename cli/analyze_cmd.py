@@ -61,6 +61,9 @@ def _analyze(args) -> int:
         raise ValueError("--basin N needs --report and N >= 2")
     out = check_output_folder(args.report, "--report") if args.report else None
     scenario = load_scenario(args.scenario, args.overrides)
+    if args.basin is not None and scenario.kind != "kelly":
+        raise ValueError(f"--basin is of Kelly's loop (a kelly scenario), not of "
+                         f"'{scenario.kind}'")
     from vservo.analysis.analyze import analysis_json, analyze  # the work's modules
 
     result = analyze(scenario)

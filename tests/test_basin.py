@@ -158,3 +158,35 @@ def test_a_new_basin_replaces_an_earlier_one_in_its_file(tmp_path):
     again = run_basin(scenario, spec, out, scenario_ref="kelly-static", workers=1,
                       progress=False)
     assert again.skipped == 9
+
+
+def test_an_interrupted_case_stops_the_law_comparison(tmp_path, monkeypatch):
+    """Ctrl-C in one case of compare_laws (run_sweep returns it as interrupted) stops the
+    comparison there, as a KeyboardInterrupt, instead of running the next case and
+    reporting a partial basin as whole."""
+    from types import SimpleNamespace
+
+    import vservo.analysis.basin.compare as compare
+
+    ran = []
+
+    def interrupted(case, spec, out, **options):
+        ran.append(out.name)
+        return SimpleNamespace(interrupted=True, rows=[])
+
+    monkeypatch.setattr(compare, "run_basin", interrupted)
+    scenario = load_scenario("kelly-static")
+    spec = BasinSpec(over="image", ranges=((20.0, 460.0), (20.0, 460.0)), n=(2, 2))
+    with pytest.raises(KeyboardInterrupt):
+        compare.compare_laws(scenario, spec, tmp_path, periods=[scenario.timing.T_v])
+    assert ran == [compare.case_file("tanh", scenario.timing.T_v)]
+
+
+def test_a_basin_in_the_report_of_another_scheme_is_refused_before_the_work(vservo, tmp_path):
+    out = tmp_path / "report"
+    result = vservo("analyze", "puma-hybrid", "--report", out, "--basin", "3")
+    assert result.returncode == 1, result.stderr
+    assert "--basin is of Kelly's loop" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists() or not any(p.name != ".vservo-manifest.json" for p in
+                                       out.iterdir())

@@ -24,7 +24,15 @@ def case_file(law: str, period: float) -> str:
 
 def compare_laws(scenario, spec, folder, *, periods=None, workers=None, scheduler=None,
                  progress: bool = False) -> list[dict]:
-    """One row per (vision period, law): the basin in numbers (rows in ``folder``)."""
+    """One row per (vision period, law): the basin in numbers (rows in ``folder``).
+
+    Raises
+    ------
+    KeyboardInterrupt
+        When a case's run was interrupted (Ctrl-C): its rows, and those of the cases
+        before it, stay in ``folder`` to be resumed; the cases after it are not run.
+
+    """
     T_v = scenario.timing.T_v
     T_c = scenario.timing.T_c
     periods = periods or [max(T_c, round(T_v / 2 / T_c) * T_c), T_v, 2 * T_v]
@@ -35,18 +43,15 @@ def compare_laws(scenario, spec, folder, *, periods=None, workers=None, schedule
             result = run_basin(case, spec, folder / case_file(law, period),
                                scenario_ref=scenario.name, workers=workers,
                                scheduler=scheduler, progress=progress)
+            if result.interrupted:
+                raise KeyboardInterrupt
             summary = summarise(result.rows, case, spec)
-            converged = [r for r in result.rows if r["outcome"] == "converged"]
             peaks = [r["peak_torque_Nm"] for r in result.rows if r.get("peak_torque_Nm")]
             out.append({"law": law, "T_v": period, "area": summary["area"],
                         "settled_area": summary["settled_area"],
                         "largest_disc": summary["largest_disc"]["radius"],
-                        "outcomes": summary["outcomes"],
                         "boundary_causes": summary["boundary_causes"],
-                        "peak_torque_Nm": (np.max(peaks, axis=0).tolist() if peaks else None),
-                        "peak_torque_ratio_converged": max(
-                            (r["peak_torque_ratio"] for r in converged), default=None),
-                        "interrupted": result.interrupted})
+                        "peak_torque_Nm": (np.max(peaks, axis=0).tolist() if peaks else None)})
     return out
 
 
@@ -56,11 +61,16 @@ def claim_note(rows: list[dict]) -> list[str]:
     for period in sorted({r["T_v"] for r in rows}):
         tanh = next(r for r in rows if r["T_v"] == period and r["law"] == "tanh")
         linear = next(r for r in rows if r["T_v"] == period and r["law"] == "linear")
-        ratio = linear["area"] / tanh["area"] if tanh["area"] else float("nan")
-        verdict = ("holds: the linear law's basin is not larger" if linear["area"] <=
-                   tanh["area"] else "fails here: the linear law's basin is larger")
-        lines.append(f"T_v = {1000 * period:g} ms: linear/tanh basin area {ratio:.3f} "
-                     f"({verdict}); linear law bounded by {linear['boundary_causes']}, "
-                     f"tanh by {tanh['boundary_causes']}; peak torques linear "
+        if not tanh["area"]:
+            verdict = ("not tested: neither law has a basin" if not linear["area"] else
+                       "fails here: only the linear law has a basin")
+            areas = f"tanh basin empty, linear {linear['area']:.4g} px^2"
+        else:
+            verdict = ("holds: the linear law's basin is not larger" if linear["area"] <=
+                       tanh["area"] else "fails here: the linear law's basin is larger")
+            areas = f"linear/tanh basin area {linear['area'] / tanh['area']:.3f}"
+        lines.append(f"T_v = {1000 * period:g} ms: {areas} ({verdict}); linear law "
+                     f"bounded by {linear['boundary_causes']}, tanh by "
+                     f"{tanh['boundary_causes']}; peak torques linear "
                      f"{linear['peak_torque_Nm']}, tanh {tanh['peak_torque_Nm']} N m")
     return lines

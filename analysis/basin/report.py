@@ -106,20 +106,22 @@ def _plain(value):
 def basin_section(scenario, folder, out, n: int):
     """The report's "Basin of attraction" section and the files it wrote into ``folder``.
 
-    The image-plane basin of the scenario's law on an n x n grid with both estimates
-    (``basin.png``), and the tanh/linear comparison at the same K Gamma at the scenario's
-    vision period (their rows, ``LAW-TvPERIODms.parquet``, kept in ``out`` to resume; the
-    scenario's own law's basin is that case's, simulated once).
+    The image-plane basin of the scenario's law (a Kelly scenario) on an n x n grid with
+    both estimates (``basin.png``), and the tanh/linear comparison at the same K Gamma at
+    the scenario's vision period (their rows, ``LAW-TvPERIODms.parquet``, kept in ``out``
+    to resume; the scenario's own law's basin is that case's, simulated once). Ctrl-C
+    during a basin raises KeyboardInterrupt, its rows kept.
     """
     from vservo.analysis.basin.compare import case_file, claim_note, compare_laws
     from vservo.analysis.basin.starts import BasinSpec, default_spec, run_basin
     from vservo.analysis.reporting.document import Figure, Paragraph, Section, Table
 
-    if scenario.kind != "kelly":
-        raise ValueError("--basin is of Kelly's loop (a kelly scenario)")
     spec = BasinSpec(over="image", ranges=default_spec(scenario, "image").ranges, n=(n, n))
     own = out / case_file(scenario.controller.law, scenario.timing.T_v)
-    rows = run_basin(scenario, spec, own, scenario_ref=scenario.name, progress=False).rows
+    result = run_basin(scenario, spec, own, scenario_ref=scenario.name, progress=False)
+    if result.interrupted:   # its rows stay in ``out``, to be resumed; no report
+        raise KeyboardInterrupt
+    rows = result.rows
     summary = describe(rows, scenario, spec, folder, estimates=True)
     laws = compare_laws(scenario, spec, out, periods=[scenario.timing.T_v])
     est = summary["estimates"]
