@@ -23,6 +23,8 @@ Simulate with the analytic camera (``simulation.camera=analytic``) and the fast 
 (the default), for a few seconds of simulated time.
 """
 
+import math
+
 import numpy as np
 import pytest
 
@@ -110,14 +112,25 @@ def assert_tracks(scenario, *, bound_px: float, outer_loop=None, tail_s: float =
 
 
 def _assert_same(a, b, names: str, tolerance: float) -> None:
-    columns = sorted(set(a.signals) & set(b.signals) - {"time"})
-    worst = max(columns, key=lambda c: float(np.max(np.abs(a.signals[c] - b.signals[c]),
-                                                    initial=0.0)))
-    difference = float(np.max(np.abs(a.signals[worst] - b.signals[worst]), initial=0.0))
-    if len(a.signals["time"]) != len(b.signals["time"]) or not difference <= tolerance:
-        raise AssertionError(f"{names} differ: largest difference {difference:.3g} in "
-                             f"'{worst}' (tolerance {tolerance:g}); "
-                             f"{len(a.signals['time'])} and {len(b.signals['time'])} samples")
+    """Assert that two runs logged the same columns, samples and values (within tolerance).
+
+    A difference that is not a number (one run's NaN) is a difference.
+    """
+    if set(a.signals) != set(b.signals):
+        raise AssertionError(f"{names} log different columns: "
+                             f"{sorted(set(a.signals) ^ set(b.signals))}")
+    if len(a.signals["time"]) != len(b.signals["time"]):
+        raise AssertionError(f"{names} differ: {len(a.signals['time'])} and "
+                             f"{len(b.signals['time'])} samples ({a.stop_reason or 'ran'}; "
+                             f"{b.stop_reason or 'ran'})")
+    differences = {c: np.abs(np.asarray(a.signals[c]) - np.asarray(b.signals[c]))
+                   for c in sorted(a.signals)}
+    worst = {c: (float(np.max(d, initial=0.0)) if np.all(np.isfinite(d)) else math.inf)
+             for c, d in differences.items()}
+    column = max(worst, key=worst.get)
+    if not worst[column] <= tolerance:
+        raise AssertionError(f"{names} differ: largest difference {worst[column]:.3g} in "
+                             f"'{column}' (tolerance {tolerance:g}; inf: a NaN on one side)")
 
 
 def assert_forms_agree(scenario, *, outer_loop=None, duration: float = 1.0,

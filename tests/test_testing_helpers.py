@@ -1,5 +1,8 @@
 """vservo.testing, used as a user's own pytest file would: passing and failing checks."""
 
+import dataclasses as dc
+
+import numpy as np
 import pytest
 
 import vservo
@@ -44,6 +47,14 @@ def test_forms_and_laws_agree():
         return kelly_law(setting)
 
     assert_laws_agree(circle, kelly_law, the_same_law, duration=0.5)
+
+    def stiffer_law(setting):   # K 10 % higher: another run, which the check must see
+        K = [1.1 * k for k in setting.scenario.controller.K]
+        return kelly_law(dc.replace(setting, scenario=vservo.replace(
+            setting.scenario, {"controller.K": K})))
+
+    with pytest.raises(AssertionError, match="the two laws' runs differ: largest difference"):
+        assert_laws_agree(circle, kelly_law, stiffer_law, duration=0.5)
     with pytest.raises(AssertionError, match="no fused form: reference form"):
         assert_forms_agree(vservo.load_scenario("kelly-circle", [
             "simulation.camera=analytic", "simulation.sampling=continuous"]), duration=0.1)
@@ -59,3 +70,25 @@ def test_claims_are_checked_by_name_with_the_fixture_analysing_once(analysed, st
     wild = analysed(static, **{"controller.K": "[5000, 5000]"})
     with pytest.raises(AssertionError, match="does not hold: spectral radius"):
         assert_claim(wild, "sampled at T_v")
+
+
+def test_runs_that_differ_by_a_nan_or_in_length_or_columns_do_not_agree():
+    """The comparison of two logs: a NaN in any column, another length, another column."""
+    from types import SimpleNamespace
+
+    from vservo.testing import _assert_same
+
+    def log(**columns):
+        return SimpleNamespace(signals={"time": np.arange(3.0), **columns}, stop_reason=None)
+
+    same = np.zeros(3)
+    _assert_same(log(a=same, b=same), log(a=same, b=same), "runs", 1e-9)
+    with pytest.raises(AssertionError, match="largest difference inf in 'b'"):
+        _assert_same(log(a=same, b=same), log(a=same, b=np.array([0, np.nan, 0])), "runs",
+                     1e-9)
+    longer = SimpleNamespace(signals={"time": np.arange(4.0), "a": np.zeros(4),
+                                      "b": np.zeros(4)}, stop_reason="diverged at t = 3 s")
+    with pytest.raises(AssertionError, match="3 and 4 samples"):
+        _assert_same(log(a=same, b=same), longer, "runs", 1e-9)
+    with pytest.raises(AssertionError, match=r"log different columns: \['b'\]"):
+        _assert_same(log(a=same, b=same), log(a=same), "runs", 1e-9)
