@@ -147,6 +147,6 @@ def _print(summary: dict) -> None:
         print(f"nearest start that did not converge: {nearest['outcome']} "
               f"({nearest['cause']}) at {nearest['distance']:.4g}")
     for name, estimate in summary.get("estimates", {}).items():
-        print(f"{name} estimate ({'proved' if estimate.get('proved') else 'sampled'}): "
+        print(f"{name} estimate ({'proved' if estimate.get('proved') else 'not proved'}): "
               f"{estimate.get('summary', estimate.get('note', ''))}")
     print(f"wrote {', '.join(summary['outputs'])}")

@@ -73,3 +73,13 @@ def test_a_form_that_is_not_finite_proves_nothing_and_warns_of_nothing():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert _sos(forms, [np.zeros((8, 8))] * 2, "clarabel") is None
+
+
+def test_an_unstable_lifted_map_gives_no_sampled_estimate():
+    """rho(Phi) >= 1: no discrete Lyapunov function exists, so no level and no samples
+    (an indefinite P once gave a level and samples 'below it')."""
+    from vservo.analysis.basin.sampled import sampled_estimate
+
+    estimate = sampled_estimate(load_scenario("kelly-static", ["controller.K=[5000, 5000]"]))
+    assert estimate.spectral_radius > 1
+    assert estimate.level == 0 and estimate.samples == 0 and estimate.inside == 0

@@ -40,6 +40,7 @@ from vservo.analysis.basin.interval import INTERVAL_MATH, Interval, hull
 from vservo.analysis.equilibrium import kelly_equilibrium
 from vservo.analysis.schemes import scheme_for
 from vservo.analysis.stability import setup
+from vservo.diagrams.kelly import kelly_controller_model, paper_setting
 from vservo.diagrams.scene import kelly_camera_parameters, robot_parameters
 from vservo.systems.inner_loop import velocity_loop_torque
 from vservo.systems.kelly_camera import kelly_scale_matrix
@@ -155,6 +156,9 @@ def reduction(scenario) -> KellyReduction:
     if scenario.kind != "kelly":
         raise ValueError("the certified estimate is of Kelly's continuous loop: a kelly "
                          f"scenario, not {scenario.kind}")
+    if not paper_setting(scenario, kelly_controller_model(scenario)):
+        raise ValueError("the certified estimate is of the paper's loop: the planar two-link "
+                         "arm seen along the normal to its plane (Kelly eq. 5)")
     s = setup(scenario).scenario
     error, camera = s.controller.camera_error, s.camera
     exact = (error.theta_deg == 0 and error.alpha_scale == 1 and error.depth_scale == 1
@@ -397,7 +401,7 @@ def _holds(loop, P, rho, solver) -> dict | None:
     torque = _torque(loop, bounds)
     limits = np.asarray(loop.params.torque_limits, float)
     if torque is None or (loop.scenario.robot.torque_limits and
-                          any(t.magnitude >= limit for t, limit in zip(torque, limits,
+                          any(not t.magnitude < limit for t, limit in zip(torque, limits,
                                                                        strict=True))):
         return None
     if _sos(*_forms(loop, P, bounds), solver) is None:

@@ -48,7 +48,7 @@ def estimates_of(rows, scenario, spec, *, solver: str = "clarabel"):
     try:
         certificate = certify(scenario, solver=solver)
     except ValueError as e:
-        data["certified"] = {"proved": True, "note": f"not applicable: {e}"}
+        data["certified"] = {"proved": False, "note": f"not applicable: {e}"}
     else:
         ratio = _ratio(certificate)
         b = certificate.bounds
@@ -70,8 +70,10 @@ def estimates_of(rows, scenario, spec, *, solver: str = "clarabel"):
         "largest_sampled": estimate.largest_sampled, "samples": estimate.samples,
         "samples_below_level": estimate.inside, "spectral_radius": estimate.spectral_radius,
         **_slice(rows, scenario, spec, ratio)}
-    data["sampled"]["summary"] = (f"level {data['sampled']['level']}, {estimate.inside} of "
-                                  f"{estimate.samples} samples below it, all decreasing")
+    data["sampled"]["summary"] = (
+        f"level {data['sampled']['level']}, {estimate.inside} of {estimate.samples} samples "
+        "below it, all decreasing" if estimate.spectral_radius < 1 else
+        f"none: the lifted map is unstable (spectral radius {estimate.spectral_radius:.4g})")
     pictures.append(("sampled, multirate loop (not proved)", ratio))
     return pictures, data
 

@@ -40,7 +40,8 @@ class SampledEstimate:
     x_star: np.ndarray
     """The equilibrium's lifted state."""
     level: float
-    """The smallest V of a sample that did not decrease (inf when every sample did)."""
+    """The smallest V of a sample that did not decrease (inf when every sample did; 0
+    when the lifted map is unstable, rho >= 1: no estimate)."""
     largest_sampled: float
     """The largest V sampled."""
     samples: int
@@ -107,8 +108,13 @@ def sampled_estimate(scenario, *, samples: int = 300, seed: int = 0) -> SampledE
     s = setup(scenario)
     sampled = sampled_analysis(s, differences=False)
     Phi = sampled.lifted.Phi
-    P = solve_discrete_lyapunov(Phi.T, np.eye(len(Phi)))
     handle, context = s.at_equilibrium("multirate")
+    if not sampled.spectral_radius < 1:   # no Lyapunov function: an empty estimate
+        return SampledEstimate(P=np.zeros_like(Phi), labels=sampled.lifted.labels,
+                               x_star=get_state(context), level=0.0, largest_sampled=0.0,
+                               samples=0, inside=0, spectral_radius=sampled.spectral_radius,
+                               handle=handle)
+    P = solve_discrete_lyapunov(Phi.T, np.eye(len(Phi)))
     estimate = SampledEstimate(P=0.5 * (P + P.T), labels=sampled.lifted.labels,
                                x_star=get_state(context), level=np.inf, largest_sampled=0.0,
                                samples=samples, inside=0,
