@@ -146,6 +146,11 @@ def _check(scenario, spec: BasinSpec, duration: float | None) -> None:
     if scenario.kind != KINDS[spec.over]:
         raise BasinError(f"--over {spec.over} is for a {KINDS[spec.over]} scenario; "
                          f"'{scenario.name}' is {scenario.kind}")
+    joints = scenario.robot.description().num_joints
+    if spec.over != "offset" and joints != 2:
+        raise BasinError(f"--over {spec.over}: the starts are those of a two-joint arm (the "
+                         f"image placed by its inverse kinematics, or q1, q2); "
+                         f"robot.model has {joints} joints")
     for (lo, hi), n in zip(spec.ranges, spec.n, strict=True):
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and n >= 2):
             raise BasinError(f"--over {spec.over}: each range needs finite low < high and "
