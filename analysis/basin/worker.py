@@ -82,6 +82,6 @@ def run_start(scenario_data: dict, sample: dict, options: dict) -> dict:
             return hybrid_start(scenario, sample["values"], options["basin"]["direction_deg"])
         return kelly_start(scenario, sample["values"])
 
-    row = sample_row(scenario_data, sample, run_overrides(options), measure,
+    row = sample_row(scenario_data, sample, options, run_overrides(options), measure,
                      failed=lambda message: {"outcome": "error", "cause": CAUSES["error"]})
     return {**dict.fromkeys(COLUMNS), **row}

@@ -71,17 +71,19 @@ def load_plugins(files) -> None:
         spec.loader.exec_module(module)
 
 
-def sample_row(scenario_data: dict, sample: dict, overrides: list[str], measure,
-               failed) -> dict:
+def sample_row(scenario_data: dict, sample: dict, options: dict, overrides: list[str],
+               measure, failed) -> dict:
     """The row of one sample: its values and seed, what it measured, its error and time.
 
-    ``measure(scenario)`` gives the row's figures for the sample's scenario (the data
-    with ``overrides``); a scenario or a run refused with ValueError or RuntimeError
+    The modules of the schemes a user registered (``options["plugins"]``) are imported
+    first. ``measure(scenario)`` gives the row's figures for the sample's scenario (the
+    data with ``overrides``); a scenario or a run refused with ValueError or RuntimeError
     gives ``failed(message)``'s columns instead. ``error`` is the message, or None.
     """
     began = time.perf_counter()
     row = {"sample_id": sample["index"], "seed": sample["seed"], **sample["values"]}
     try:
+        load_plugins(options.get("plugins", ()))
         scenario = scenario_from_data(scenario_data, overrides,
                                       source=f"scenario '{scenario_data.get('name', '')}'")
         row.update(measure(scenario))
@@ -95,7 +97,6 @@ def sample_row(scenario_data: dict, sample: dict, overrides: list[str], measure,
 
 def run_sample(scenario_data: dict, sample: dict, options: dict) -> dict:
     """Run one sample; return its row (the sample's values, seed, metrics, analysis)."""
-    load_plugins(options.get("plugins", ()))
 
     def measure(scenario) -> dict:
         row = _metrics(scenario)
@@ -109,6 +110,6 @@ def run_sample(scenario_data: dict, sample: dict, options: dict) -> dict:
                                     latency=timing.latency_steps))
         return row
 
-    return sample_row(scenario_data, sample,
+    return sample_row(scenario_data, sample, options,
                       overrides_for(scenario_data, sample["values"]) + run_overrides(options),
                       measure, failed=lambda message: {})
