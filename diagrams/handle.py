@@ -267,10 +267,12 @@ class ServoDiagram:
 
     def signals_now(self, context, names) -> dict:
         """The current values of logged signals (name -> value) from the root ``context``."""
-        raw = {name: port.Eval(self.context_of(port.get_system(), context))  # wherever its
-               for name, port in self.exported.items()}                  # diagram is composed
-        if self.derive is None:
-            return {name: raw[name] for name in names}
+        ports = self.exported   # the loop's own ports, wherever its diagram is composed
+        if self.derive is None:   # the reference form: the signals are its ports
+            return {name: ports[name].Eval(self.context_of(ports[name].get_system(), context))
+                    for name in names}
+        raw = {name: port.Eval(self.context_of(port.get_system(), context))
+               for name, port in ports.items()}
         time = self.context_of(self.plant, context).get_time()
         derived = self.derive({"time": np.array([time]),
                                **{name: value[np.newaxis, :] for name, value in raw.items()}},
