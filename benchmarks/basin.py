@@ -7,14 +7,12 @@ tenth of them -- every 10th start that the arm can reach -- and scaled to all 16
 A start out of the arm's reach is classified without a run; the counts are printed.
 """
 
-import math
 import tempfile
 import time
 from pathlib import Path
 
 import vservo
 from vservo.analysis.basin.starts import BasinSpec, default_spec, run_basin, summarise
-from vservo.analysis.basin.worker import image_placement
 from vservo.diagrams.scenario import load_scenario
 
 N = 40
@@ -34,24 +32,23 @@ def main() -> None:
         wall = time.perf_counter() - start
     rows = result.rows
     summary = summarise(rows, scenario, spec)
-    ran = [r for r in rows if r["outcome"] != "unreachable"]
+    ran = [r for r in rows if r["status"] is not None]   # simulated (not out of reach/view)
     print(f"{N} x {N} image-plane basin of kelly-static, {DURATION:g} s per start, "
           f"{WORKERS} workers: {wall:.1f} s wall; {len(rows) / wall / WORKERS:.2f} starts/s "
-          f"per worker ({len(ran)} simulated, {len(rows) - len(ran)} out of reach)")
+          f"per worker ({len(ran)} simulated, {len(rows) - len(ran)} out of reach or view)")
     print(f"outcomes: {summary['outcomes']}; area {summary['area']:.0f} px^2, largest disc "
           f"{summary['largest_disc']['radius']} px")
     chosen = ran[::10]
     single = 0.0
-    for row in chosen:
-        q = image_placement(scenario, row["u_px"], row["v_px"])
-        one = vservo.replace(scenario, {"robot.q0_deg": [math.degrees(x) for x in q]})
+    for row in chosen:   # placed where the basin placed it
+        one = vservo.replace(scenario, {"robot.q0_deg": [row["q1_deg"], row["q2_deg"]]})
         began = time.perf_counter()
         vservo.simulate(vservo.MakeKellyDiagram(one, form="fast"), DURATION)
         single += time.perf_counter() - began
     per_run = single / len(chosen)
     serial = per_run * len(ran)
     print(f"single fast-form runs here: {per_run:.3f} s each (build + 5 s simulated), "
-          f"{serial:.0f} s for the {len(ran)} reachable starts one after the other; the "
+          f"{serial:.0f} s for the {len(ran)} simulated starts one after the other; the "
           f"basin's worker time ({wall * WORKERS:.0f} s on {WORKERS} workers) is "
           f"{wall * WORKERS / serial:.2f}x that")
 
