@@ -67,19 +67,24 @@ def test_an_interrupted_basin_resumed_loses_and_repeats_no_row(tmp_path):
     spec = BasinSpec(over="image", ranges=((150.0, 300.0), (150.0, 280.0)), n=(4, 3))
     out = tmp_path / "basin.parquet"
 
+    done = threading.Event()   # set when run_basin returns: no SIGINT after that
+
     def interrupt_after_a_row():
         deadline = time.monotonic() + 300
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not done.is_set():
             if out.exists() and read_rows(out)[0]:
                 os.kill(os.getpid(), signal.SIGINT)
                 return
-            time.sleep(0.05)
+            done.wait(0.05)
 
-    watcher = threading.Thread(target=interrupt_after_a_row)
+    watcher = threading.Thread(target=interrupt_after_a_row, daemon=True)
     watcher.start()
-    first = run_basin(scenario, spec, out, scenario_ref="kelly-static", workers=2,
-                      progress=False, write_every_s=0.0)
-    watcher.join()
+    try:
+        first = run_basin(scenario, spec, out, scenario_ref="kelly-static", workers=2,
+                          progress=False, write_every_s=0.0)
+    finally:
+        done.set()
+        watcher.join()
     assert first.interrupted and 1 <= len(first.rows) < 12
     kept = {r["sample_id"]: r for r in read_rows(out)[0]}
     second = run_basin(scenario, spec, out, scenario_ref="kelly-static", workers=2,
@@ -121,11 +126,13 @@ def test_the_command_writes_rows_picture_and_summary(vservo, tmp_path):
     (["--over", "offset"], "--over offset is for a puma-hybrid scenario"),
     (["--over", "image", "--set", "simulation.basin.settle_s=9"], "simulation.basin.settle_s"),
 ])
-def test_bad_basin_input_is_one_line(vservo, tmp_path, args, message):
-    result = vservo("basin", "kelly-static", *args, "--out", tmp_path / "b")
-    assert result.returncode == 1, result.stderr
-    assert result.stderr.startswith("vservo: error:") and message in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1
+def test_bad_basin_input_is_one_line(capsys, tmp_path, args, message):
+    from vservo.cli.main import main
+
+    code = main(["basin", "kelly-static", *args, "--out", str(tmp_path / "b")])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(lines) == 1, lines
+    assert lines[0].startswith("vservo: error:") and message in lines[0]
 
 
 @pytest.mark.slow
@@ -182,11 +189,12 @@ def test_an_interrupted_case_stops_the_law_comparison(tmp_path, monkeypatch):
     assert ran == [compare.case_file("tanh", scenario.timing.T_v)]
 
 
-def test_a_basin_in_the_report_of_another_scheme_is_refused_before_the_work(vservo, tmp_path):
+def test_a_basin_in_the_report_of_another_scheme_is_refused_before_the_work(capsys, tmp_path):
+    from vservo.cli.main import main
+
     out = tmp_path / "report"
-    result = vservo("analyze", "puma-hybrid", "--report", out, "--basin", "3")
-    assert result.returncode == 1, result.stderr
-    assert "--basin is of Kelly's loop" in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1
+    code = main(["analyze", "puma-hybrid", "--report", str(out), "--basin", "3"])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(lines) == 1 and "--basin is of Kelly's loop" in lines[0], lines
     assert not out.exists() or not any(p.name != ".vservo-manifest.json" for p in
                                        out.iterdir())

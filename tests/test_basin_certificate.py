@@ -18,16 +18,15 @@ def certificate():
 
 
 def test_the_certificate_is_not_empty_and_holds_what_it_says(certificate):
+    """A set of its own size, whose image-error bound bounds the states drawn in it, and
+    which holds a start 1 px from the target but not one 200 px away."""
     assert certificate.proved and certificate.level > 0
-    bounds = certificate.bounds
-    limits = certificate.loop.params.torque_limits
-    for torque, limit in zip(bounds["torque_Nm"], limits, strict=True):
-        assert torque.magnitude < limit
-    # The target itself, at rest, is inside; a start 200 px away is not.
-    assert certificate.at_rest(certificate.loop.q_star) < 1e-12
+    e_max = np.asarray(certificate.bounds["e_max_px"])
+    drawn = certificate.draw(2000, np.random.default_rng(4))
+    assert np.all(np.abs(drawn[:, 4:]) <= e_max), (np.abs(drawn[:, 4:]).max(axis=0), e_max)
     loop = certificate.loop
-    state = loop.state(np.array([0, 0, 0, 0, 200.0, 0]))
-    assert not certificate.contains(*state)
+    assert certificate.contains(*loop.state(np.array([0, 0, 0, 0, 1.0, 0])))
+    assert not certificate.contains(*loop.state(np.array([0, 0, 0, 0, 200.0, 0])))
 
 
 def test_the_reduction_maps_a_state_to_itself(certificate):

@@ -46,6 +46,11 @@ def test_a_constant_disturbance_is_rejected_by_the_integral(form):
     own = log.result    # the test's own logger, in the same simulation
     assert own.shape[0] == round(scenario.simulation.duration / 0.01) + 1
     np.testing.assert_allclose(own[-1], log.control["plant_state"][-1], rtol=0, atol=1e-12)
+    # The disturbance reached the arm: at rest the loop's torque cancels it, against the
+    # torque of the same loop undisturbed (the same rest point, the same image).
+    quiet = vservo.simulate(vservo.MakeKellyDiagram(scenario, form=form))
+    np.testing.assert_allclose(log.control["torque"][-1] - quiet.control["torque"][-1],
+                               -np.asarray(DISTURBANCE), atol=1e-3)
 
 
 def test_without_a_source_the_disturbance_is_none():
@@ -124,5 +129,5 @@ def test_the_composed_diagram_is_analysed_whole():
     # A constant torque moves the rest point's integral z*, which enters the linearised
     # loop only through dM/dq Kp z* (Kelly eq. 8): the spectrum moves, a little.
     shift = abs(result.sampled.spectral_radius / alone.sampled.spectral_radius - 1)
-    assert 0 < shift < 1e-3
+    assert 1e-6 < shift < 1e-3   # measured 1.25e-5
     assert result.setup.factory is factory and not result.setup.closed_form_known

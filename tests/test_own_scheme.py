@@ -200,11 +200,11 @@ def test_a_scheme_of_ones_own_runs(pendulum):
         assert run.status == "ok" and run.form == form
         error = np.linalg.norm(run.log.control["target"][:, :2]
                                - run.log.control["feature_true"], axis=1)
-        # du/dt = gain (u* - u): the error decays like exp(-gain t), the integral and the
-        # sampling slowing it at first.
+        # du/dt = gain (u* - u): the error decays like exp(-gain t) (measured 2.2 1/s for a
+        # gain of 2), the integral and the sampling slowing it in its first 0.5 s.
         duration = scenario.simulation.duration
         assert summary["final_feature_error_px"] < error[0] * np.exp(-scenario.gain *
-                                                                     duration / 2)
+                                                                     (duration - 0.5))
 
 
 @pytest.mark.slow
