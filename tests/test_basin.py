@@ -198,3 +198,23 @@ def test_a_basin_in_the_report_of_another_scheme_is_refused_before_the_work(caps
     assert code == 1 and len(lines) == 1 and "--basin is of Kelly's loop" in lines[0], lines
     assert not out.exists() or not any(p.name != ".vservo-manifest.json" for p in
                                        out.iterdir())
+
+
+def test_a_basin_does_not_replace_a_users_sweep_of_the_same_name(tmp_path):
+    """A basin replaces an earlier basin in its file, never another sweep's rows."""
+    from vservo.analysis.batch.spec import SweepSpec, parse_param
+    from vservo.analysis.batch.sweep import run_sweep
+
+    scenario = load_scenario("kelly-static", SHORT)
+    out = tmp_path / "tanh-Tv50ms.parquet"
+    mine = SweepSpec(grid=[parse_param("timing.T_v=0.05:0.1:2")], randoms=[], samples=1,
+                     seed=0)
+    run_sweep(scenario, mine, out, options={"camera": "analytic", "sampling": None,
+                                            "duration": 0.1, "analysis": False},
+              scenario_ref="kelly-static", workers=1, progress=False)
+    before = read_rows(out)[0]
+    spec = BasinSpec(over="image", ranges=((150.0, 300.0), (150.0, 280.0)), n=(2, 2))
+    with pytest.raises(ValueError, match="holds the rows of a different sweep"):
+        run_basin(scenario, spec, out, scenario_ref="kelly-static", workers=1,
+                  progress=False)
+    assert read_rows(out)[0] == before

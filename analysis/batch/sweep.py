@@ -266,9 +266,10 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
         sample values are scenario keys, checked here first (another worker reads its
         values its own way and checks them itself).
     replace_other : bool
-        Rows of a different sweep in ``out`` (a vservo sweep file) are replaced rather
-        than refused: a result that lives in its own folder (a basin) replaces its earlier
-        one there, as the folder's other files are.
+        Rows of a different sweep of the same kind in ``out`` (a basin's, when this is a
+        basin: ``options["basin"]``) are replaced rather than refused: a result that
+        lives in its own folder (a basin) replaces its earlier one there, as the folder's
+        other files are. Another kind's rows (a user's sweep) are always refused.
 
     Returns
     -------
@@ -285,11 +286,13 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
     info = {"fingerprint": fingerprint, "scenario": scenario_ref, "kind": scenario.kind,
             "options": options, "grid": [p.key for p in spec.grid],
             "random": [r.key for r in spec.randoms]}
-    if rows and old.get("fingerprint") != fingerprint and replace_other:
+    if rows and old.get("fingerprint") != fingerprint:
+        same_kind = ("basin" in old.get("options", {})) == ("basin" in options)
+        if not (replace_other and same_kind):
+            raise ValueError(f"{out} holds the rows of a different "
+                             f"{'basin' if 'basin' in old.get('options', {}) else 'sweep'}; "
+                             "give another --out or remove it")
         rows = []
-    elif rows and old.get("fingerprint") != fingerprint:
-        raise ValueError(f"{out} holds the rows of a different sweep; give another --out "
-                         "or remove it")
     claim_file(out, "sweep")
     done = {row["sample_id"] for row in rows}
     samples = [s for s in spec.samples_list() if s.index not in done]
