@@ -108,8 +108,9 @@ def _basin(args) -> int:
                                       and not result.interrupted),
                            solver=args.solver, budget=budget)
         written.complete = not result.interrupted
+        names = [n for n in ("basin.png", "basin.json") if (written.folder / n).exists()]
     summary["outputs"] = [str(result.path),   # the rows stay where they are resumed
-                          *(str(written.final / n) for n in ("basin.png", "basin.json"))]
+                          *(str(written.final / n) for n in names)]
     if args.json:
         print_json(summary)
     else:

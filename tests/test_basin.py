@@ -218,3 +218,13 @@ def test_a_basin_does_not_replace_a_users_sweep_of_the_same_name(tmp_path):
         run_basin(scenario, spec, out, scenario_ref="kelly-static", workers=1,
                   progress=False)
     assert read_rows(out)[0] == before
+
+
+def test_a_basin_without_rows_is_described_without_a_picture(tmp_path):
+    """Ctrl-C before the first start ended: the summary, no picture (it crashed)."""
+    from vservo.analysis.basin.report import describe
+
+    spec = BasinSpec(over="image", ranges=((150.0, 300.0), (150.0, 280.0)), n=(2, 2))
+    summary = describe([], load_scenario("kelly-static"), spec, tmp_path, estimates=False)
+    assert summary["starts"] == 0 and summary["area"] == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["basin.json"]

@@ -80,7 +80,7 @@ def estimates_of(rows, scenario, spec, *, solver: str = "clarabel"):
 
 def describe(rows, scenario, spec, folder, *, estimates: bool, solver: str = "clarabel",
              budget: dict | None = None) -> dict:
-    """Write ``basin.png`` and ``basin.json`` into ``folder``; return the summary."""
+    """Write ``basin.png`` (when there are rows) and ``basin.json``; return the summary."""
     from vservo.analysis.basin.hybrid import budget_margin
 
     summary = summarise(rows, scenario, spec)
@@ -91,7 +91,9 @@ def describe(rows, scenario, spec, folder, *, estimates: bool, solver: str = "cl
     if budget is not None and spec.over == "offset":
         summary["budget"] = budget_margin(rows, budget)
         miss = summary["budget"]["largest_open_loop_miss_px"]
-    plot_basin(rows, scenario, spec, folder / "basin.png", estimates=pictures, budget=miss)
+    if rows:   # none when Ctrl-C came before the first start ended: no picture
+        plot_basin(rows, scenario, spec, folder / "basin.png", estimates=pictures,
+                   budget=miss)
     with open(folder / "basin.json", "w") as handle:
         json.dump(summary, handle, indent=2, default=_plain)
     return summary
