@@ -32,6 +32,7 @@ import numpy as np
 
 from vservo.systems.ch_projection import CHParameters, ch_image_jacobian, ch_project
 from vservo.systems.element import Element, Kernel, Port, scalar_math
+from vservo.systems.kelly_outer_loop import kelly_task
 from vservo.systems.robot_model import RobotModel
 
 __all__ = ["image_jacobian", "image_jacobian_rate", "general_kelly_command",
@@ -67,16 +68,8 @@ def general_kelly_command(J, J_dot, target, feature, q, qdot, K, Gamma, law: str
     """[qdot_d, qddot_d] and whether the command was limited (see the module docstring)."""
     J, J_dot = np.asarray(J), np.asarray(J_dot)
     n = J.shape[1]
-    e = np.array([target[0] - feature[0], target[1] - feature[1]])        # Kelly eq. 7
-    e_dot = np.array([target[2], target[3]]) - J @ qdot                   # Kelly eq. 10
-    K, Gamma = np.asarray(K), np.asarray(Gamma)
-    if law == "tanh":
-        th = np.array([m.tanh(Gamma[0] * e[0]), m.tanh(Gamma[1] * e[1])])
-        w = np.array([target[2], target[3]]) + K * th                      # Kelly eq. 14
-        w_dot = np.array([target[4], target[5]]) + K * Gamma * (1 - th * th) * e_dot  # 15
-    else:
-        w = np.array([target[2], target[3]]) + K * e                       # Kelly eq. 11
-        w_dot = np.array([target[4], target[5]]) + K * e_dot               # Kelly eq. 12
+    w0, w1, wd0, wd1 = kelly_task(target, feature, J @ qdot, K, Gamma, law, m)  # eq. 11-15
+    w, w_dot = np.array([w0, w1]), np.array([wd0, wd1])
     A = J @ J.T
     trace, det = A[0, 0] + A[1, 1], A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
     spread = trace * trace - 4 * det

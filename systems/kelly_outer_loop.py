@@ -19,9 +19,30 @@ from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
 from vservo.systems.planar_kinematics import jacobian_dot_terms, jacobian_terms
 
 __all__ = [
+    "kelly_task",
     "kelly_outer_law",
     "kelly_law_element",
 ]
+
+
+def kelly_task(target, feature, image_rate, K, Gamma, law: str, m=drake_math):
+    """The image-space command w and its rate dw/dt of Kelly eq. 11-12 or 14-15.
+
+    ``image_rate`` is the feature's rate estimated through the Jacobian, J(q) qdot
+    (Kelly eq. 10); the other arguments are :func:`kelly_outer_law`'s. Returns
+    (w0, w1, dw0/dt, dw1/dt) in scalars: the brackets that J(q)^-1 (or J+) multiplies.
+    """
+    e0, e1 = target[0] - feature[0], target[1] - feature[1]              # Kelly eq. 7
+    ed0, ed1 = target[2] - image_rate[0], target[3] - image_rate[1]      # de/dt
+    if law == "tanh":
+        th0, th1 = m.tanh(Gamma[0] * e0), m.tanh(Gamma[1] * e1)
+        w0, w1 = target[2] + K[0] * th0, target[3] + K[1] * th1          # Kelly eq. 14
+        wd0 = target[4] + K[0] * Gamma[0] * (1 - th0 * th0) * ed0        # Kelly eq. 15
+        wd1 = target[5] + K[1] * Gamma[1] * (1 - th1 * th1) * ed1
+    else:
+        w0, w1 = target[2] + K[0] * e0, target[3] + K[1] * e1            # Kelly eq. 11
+        wd0, wd1 = target[4] + K[0] * ed0, target[5] + K[1] * ed1        # Kelly eq. 12
+    return w0, w1, wd0, wd1
 
 
 def kelly_outer_law(J, Jdot, target, feature, qdot, K, Gamma, law: str, m=drake_math):
@@ -58,17 +79,9 @@ def kelly_outer_law(J, Jdot, target, feature, qdot, K, Gamma, law: str, m=drake_
         Where J(q) is singular.
 
     """
-    e0, e1 = target[0] - feature[0], target[1] - feature[1]              # Kelly eq. 7
-    ed0 = target[2] - (J[0][0] * qdot[0] + J[0][1] * qdot[1])            # Kelly eq. 10
-    ed1 = target[3] - (J[1][0] * qdot[0] + J[1][1] * qdot[1])
-    if law == "tanh":
-        th0, th1 = m.tanh(Gamma[0] * e0), m.tanh(Gamma[1] * e1)
-        w0, w1 = target[2] + K[0] * th0, target[3] + K[1] * th1          # Kelly eq. 14
-        wd0 = target[4] + K[0] * Gamma[0] * (1 - th0 * th0) * ed0        # Kelly eq. 15
-        wd1 = target[5] + K[1] * Gamma[1] * (1 - th1 * th1) * ed1
-    else:
-        w0, w1 = target[2] + K[0] * e0, target[3] + K[1] * e1            # Kelly eq. 11
-        wd0, wd1 = target[4] + K[0] * ed0, target[5] + K[1] * ed1        # Kelly eq. 12
+    image_rate = (J[0][0] * qdot[0] + J[0][1] * qdot[1],                # Kelly eq. 10
+                  J[1][0] * qdot[0] + J[1][1] * qdot[1])
+    w0, w1, wd0, wd1 = kelly_task(target, feature, image_rate, K, Gamma, law, m)
     det = J[0][0] * J[1][1] - J[0][1] * J[1][0]
     if det == 0:
         raise ZeroDivisionError("the image Jacobian J(q) is singular: Kelly eq. 11 has no "
