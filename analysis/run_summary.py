@@ -22,6 +22,12 @@ def feature_error(signals: dict) -> np.ndarray:
     return signals["target"][:, :2] - signals["feature_true"]
 
 
+def tail_rms(error, time, tail_s: float = TAIL_S) -> float:
+    """RMS of ``error`` (per sample) over the last ``tail_s`` seconds of ``time``."""
+    tail = time >= time[-1] - tail_s
+    return float(np.sqrt(np.mean(np.asarray(error)[tail] ** 2)))
+
+
 def image_summary(log: RunLog, torque_limits) -> dict:
     """Return the run's figures of merit (the numbers of ``vservo run --json``).
 
@@ -43,14 +49,13 @@ def image_summary(log: RunLog, torque_limits) -> dict:
                 "max_abs_torque_Nm": None, "torque_saturated_fraction": None,
                 "wall_time_s": log.wall_time_s, "realtime_factor": None}
     e = np.linalg.norm(feature_error(s), axis=1)
-    tail = s["time"] >= s["time"][-1] - TAIL_S
     commanded = np.abs(s["torque_commanded"])
     saturated = np.any(commanded > np.asarray(torque_limits) * (1 - 1e-9), axis=1)
     return {
         "duration_s": log.duration_s,
         "initial_feature_px": s["feature"][0],
         "final_feature_error_px": float(e[-1]),
-        "rms_feature_error_px": float(np.sqrt(np.mean(e[tail] ** 2))),
+        "rms_feature_error_px": tail_rms(e, s["time"]),
         "max_abs_torque_Nm": np.max(np.abs(s["torque"]), axis=0),
         "torque_saturated_fraction": float(np.mean(saturated)),
         "wall_time_s": log.wall_time_s,

@@ -30,7 +30,7 @@ import pytest
 
 from vservo.analysis.analyze import analysis_json, analyze
 from vservo.analysis.lifted import spectral_radius
-from vservo.analysis.run_summary import TAIL_S, feature_error
+from vservo.analysis.run_summary import TAIL_S, feature_error, tail_rms
 from vservo.analysis.schemes import scheme_for
 from vservo.analysis.stability import sampled_analysis, setup
 from vservo.diagrams.runner import simulate
@@ -92,23 +92,23 @@ def assert_tracks(scenario, *, bound_px: float, outer_loop=None, tail_s: float =
     The RMS over its last ``tail_s`` seconds must be below ``bound_px``; returns the
     run's log (``duration``: the scenario's by default).
     """
-    from vservo.diagrams.kelly import MakeServoDiagram, kelly_law
-
-    loop = MakeServoDiagram(scenario, outer_loop=outer_loop or kelly_law,
-                            form=scenario.simulation.form)
-    log = simulate(loop, duration)
+    log = simulate(_build(scenario, outer_loop, scenario.simulation.form), duration)
     if log.status != "ok":
         raise AssertionError(f"the run did not end ok: {log.status} ({log.stop_reason or ''}"
                              f"{log.health})")
     error, t = tracking_error(log), log.control["time"]
-    tail = t >= t[-1] - tail_s
-    rms = float(np.sqrt(np.mean(error[tail] ** 2)))
+    rms = tail_rms(error, t, tail_s)
     if not rms < bound_px:
-        worst = int(np.argmax(np.where(tail, error, -1.0)))
+        worst = int(np.argmax(np.where(t >= t[-1] - tail_s, error, -1.0)))
         raise AssertionError(f"RMS image error {rms:.4g} px over the last {tail_s:g} s >= "
                              f"{bound_px:g} px (worst {error[worst]:.4g} px at t = "
                              f"{t[worst]:.3f} s; final {error[-1]:.4g} px)")
     return log
+
+
+def _build(scenario, outer_loop, form: str):
+    """The scenario's diagram as its scheme builds it (its own law by default)."""
+    return scheme_for(scenario).build(scenario, outer_loop=outer_loop, form=form)
 
 
 def _assert_same(a, b, names: str, tolerance: float) -> None:
@@ -136,13 +136,10 @@ def _assert_same(a, b, names: str, tolerance: float) -> None:
 def assert_forms_agree(scenario, *, outer_loop=None, duration: float = 1.0,
                        tolerance: float = 1e-9) -> None:
     """Assert that the fused and the reference form of a loop log the same signals."""
-    from vservo.diagrams.kelly import MakeServoDiagram, kelly_law
-
-    law = outer_loop or kelly_law
-    fast = MakeServoDiagram(scenario, outer_loop=law, form="fast")
+    fast = _build(scenario, outer_loop, "fast")
     if fast.form != "fast":
         raise AssertionError(f"the loop has no fused form: {fast.form_note}")
-    reference = MakeServoDiagram(scenario, outer_loop=law, form="reference")
+    reference = _build(scenario, outer_loop, "reference")
     _assert_same(simulate(reference, duration), simulate(fast, duration),
                  "the fused and the reference form", tolerance)
 
@@ -150,10 +147,7 @@ def assert_forms_agree(scenario, *, outer_loop=None, duration: float = 1.0,
 def assert_laws_agree(scenario, first, second, *, duration: float = 1.0,
                       tolerance: float = 1e-9) -> None:
     """Assert that two outer laws (factories) give the same run."""
-    from vservo.diagrams.kelly import MakeServoDiagram
-
-    runs = [simulate(MakeServoDiagram(scenario, outer_loop=law,
-                                      form=scenario.simulation.form), duration)
+    runs = [simulate(_build(scenario, law, scenario.simulation.form), duration)
             for law in (first, second)]
     _assert_same(*runs, "the two laws' runs", tolerance)
 
