@@ -10,10 +10,22 @@ by central differences of its double evaluation instead, and says so.
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 
-__all__ = ["block_jacobians", "update_jacobians", "DIFFERENCE_STEP"]
+__all__ = ["block_jacobians", "update_jacobians", "central_jacobian", "DIFFERENCE_STEP"]
 
 DIFFERENCE_STEP = 1e-6
 """Relative step of the central differences for a block that does not convert."""
+
+
+def central_jacobian(f, x0, step: float = DIFFERENCE_STEP) -> np.ndarray:
+    """D f / d x at ``x0`` by central differences, each x_i moved by +-step max(1, |x_i|)."""
+    x0 = np.asarray(x0, dtype=float)
+    columns = []
+    for k in range(len(x0)):
+        h = step * max(1.0, abs(x0[k]))
+        e = np.zeros_like(x0)
+        e[k] = h
+        columns.append((np.asarray(f(x0 + e)) - np.asarray(f(x0 - e))) / (2 * h))
+    return np.column_stack(columns)
 
 
 def _seeded_context(system, context, ports, seed_state: bool):
@@ -102,13 +114,7 @@ def _differences(system, context, ports, output_port, state: bool):
             trial.SetDiscreteState(x[-sizes[-1]:])
         return output_port.Eval(trial).copy()
 
-    columns = []
-    for k in range(len(x0)):
-        h = DIFFERENCE_STEP * max(1.0, abs(x0[k]))
-        step = np.zeros_like(x0)
-        step[k] = h
-        columns.append((evaluate(x0 + step) - evaluate(x0 - step)) / (2 * h))
-    return _split(np.column_stack(columns), sizes)
+    return _split(central_jacobian(evaluate, x0), sizes)
 
 
 def update_jacobians(system, context, ports):

@@ -20,6 +20,8 @@ from pydrake.systems.analysis import (
     SimulatorConfig,
 )
 
+from vservo.analysis.blocks import central_jacobian
+
 __all__ = [
     "FROM_THIS_STATE",
     "LiftedMap",
@@ -145,21 +147,14 @@ def lifted_map_differences(diagram, context, period: float, config: SimulatorCon
 
     Each state component is moved by +-step times max(1, |x_i|).
     """
-    x0 = get_state(context)
-    columns = []
-    for i in range(len(x0)):
-        h = step * max(1.0, abs(x0[i]))
-        ends = []
-        for sign in (1.0, -1.0):
-            trial = context.Clone()
-            x = x0.copy()
-            x[i] += sign * h
-            set_state(trial, x)
-            simulator = Simulator(diagram, trial)
-            ApplySimulatorConfig(config, simulator)
-            simulator.Initialize(FROM_THIS_STATE)
-            simulator.AdvanceTo(period)
-            ends.append(get_state(simulator.get_context()))
-        columns.append((ends[0] - ends[1]) / (2 * h))
-    return LiftedMap(Phi=np.column_stack(columns), labels=state_labels(diagram),
-                     period=period)
+    def one_period(x):
+        trial = context.Clone()
+        set_state(trial, x)
+        simulator = Simulator(diagram, trial)
+        ApplySimulatorConfig(config, simulator)
+        simulator.Initialize(FROM_THIS_STATE)
+        simulator.AdvanceTo(period)
+        return get_state(simulator.get_context())
+
+    return LiftedMap(Phi=central_jacobian(one_period, get_state(context), step),
+                     labels=state_labels(diagram), period=period)

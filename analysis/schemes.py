@@ -14,6 +14,7 @@ import sys
 
 import numpy as np
 
+from vservo.analysis.blocks import central_jacobian
 from vservo.analysis.equilibrium import hybrid_equilibrium, kelly_equilibrium
 from vservo.analysis.reporting.hybrid_figures import save_hybrid_figures
 from vservo.analysis.reporting.run_figures import save_kelly_figures
@@ -54,7 +55,12 @@ from vservo.diagrams.scenario_types import (
     PumaHybridScenario,
     register_scenario_kind,
 )
-from vservo.diagrams.scene import kelly_camera_parameters, robot_parameters, true_robot_model
+from vservo.diagrams.scene import (
+    kelly_camera_parameters,
+    marker_image,
+    robot_parameters,
+    true_robot_model,
+)
 from vservo.diagrams.servo_loop import LoopSetting
 from vservo.systems.ch_projection import (
     ch_hybrid_jacobian,
@@ -646,25 +652,22 @@ class HybridScheme(Scheme):
 def _kinematic_loop(scenario, q) -> np.ndarray:
     """D qdot_d / dq at q of Kelly's law under ideal velocity tracking (central differences).
 
-    The law sees the true image of q, the static target, and the arm at rest.
+    The law sees the true camera's image of q (lens and centroid bias included, as the
+    diagram's), the static target, and the arm at rest.
     """
     setting = LoopSetting(scenario=scenario, discretisation="continuous",
                           model=kelly_controller_model(scenario))
-    law, robot = kelly_law(setting).kernel(float), true_robot_model(scenario)
-    truth = ch_parameters_from_camera(scenario.camera)
+    law, image = kelly_law(setting).kernel(float), marker_image(scenario)
     target = [*scenario.target.center_px, 0.0, 0.0, 0.0, 0.0]
     scratch = [m.context.Clone() for m in law.models]
     n = len(q)
 
     def velocity(q):
-        feature = image_jacobian(robot, robot.context, robot.params.tool_frame, truth, q)[0]
-        desired = law.output(Instant(0.0, 0), [], [list(feature), [*q, *np.zeros(n)], target],
+        desired = law.output(Instant(0.0, 0), [], [list(image(q)), [*q, *np.zeros(n)], target],
                              scratch)[0]
         return np.array(desired[:n])
 
-    steps = [1e-6 * max(1.0, abs(x)) for x in q]
-    return np.column_stack([(velocity(q + h * e) - velocity(q - h * e)) / (2 * h)
-                            for h, e in zip(steps, np.eye(n), strict=True)])
+    return central_jacobian(velocity, q)
 
 
 def _hybrid_jacobians(scenario, truth, estimate):

@@ -21,6 +21,7 @@ from pydrake.systems.framework import InputPortSelection, OutputPortSelection
 from pydrake.systems.primitives import Linearize
 from scipy.optimize import linear_sum_assignment
 
+from vservo.analysis.blocks import central_jacobian
 from vservo.analysis.composed import ComposedLoop, loop_blocks
 from vservo.analysis.lifted import (
     FROM_THIS_STATE,
@@ -187,14 +188,7 @@ def _holding_integral(handle: ServoDiagram, equilibrium: Equilibrium) -> Equilib
                                                                                 v_dot)
 
     z0 = np.asarray(equilibrium.z, dtype=float)
-    a0 = acceleration(z0)
-    columns = []
-    for j in range(len(z0)):
-        h = 1e-6 * max(1.0, abs(z0[j]))
-        step = np.zeros_like(z0)
-        step[j] = h
-        columns.append((acceleration(z0 + step) - acceleration(z0 - step)) / (2 * h))
-    z = z0 - np.linalg.solve(np.column_stack(columns), a0)
+    z = z0 - np.linalg.solve(central_jacobian(acceleration, z0), acceleration(z0))
     return Equilibrium(q=equilibrium.q, z=z)
 
 
@@ -279,17 +273,12 @@ def _linearise(diagram, context, step: float = 1e-6):
             raise
     x0 = context.get_continuous_state_vector().CopyToVector()
     trial = context.Clone()
-    columns = []
-    for i in range(len(x0)):
-        h = step * max(1.0, abs(x0[i]))
-        ends = []
-        for sign in (1.0, -1.0):
-            x = x0.copy()
-            x[i] += sign * h
-            trial.SetContinuousState(x)
-            ends.append(diagram.EvalTimeDerivatives(trial).CopyToVector())
-        columns.append((ends[0] - ends[1]) / (2 * h))
-    return np.column_stack(columns), "central differences"
+
+    def derivatives(x):
+        trial.SetContinuousState(x)
+        return diagram.EvalTimeDerivatives(trial).CopyToVector()
+
+    return central_jacobian(derivatives, x0, step), "central differences"
 
 
 @dc.dataclass
