@@ -1,12 +1,14 @@
-"""A scheme of the user's own, defined here and registered from outside vservo.
+"""A scheme of the user's own, defined in the tests and registered from outside vservo.
 
-A proportional image law on a one-joint arm: the pendulum's marker is driven to a column
-u* of the image. Nothing in vservo names it; once registered it loads from a YAML file,
-runs, is analysed, swept and reported like the papers' schemes.
+A proportional image law on a one-joint arm (``tests/pendulum_scheme.py``): the
+pendulum's marker is driven to a column u* of the image. Nothing in vservo names it;
+registered for this file's tests only, it loads from a YAML file, runs, is analysed,
+swept and reported like the papers' schemes.
 """
 
-import dataclasses as dc
 import html
+import importlib
+import sys
 
 import numpy as np
 import pytest
@@ -15,159 +17,18 @@ import vservo
 from vservo.analysis.batch.spec import SweepSpec, parse_param
 from vservo.analysis.batch.sweep import run_sweep
 from vservo.analysis.reporting.report import write_report
-from vservo.analysis.schemes import Scheme, register_scheme
-from vservo.diagrams.handle import Equilibrium
-from vservo.diagrams.outer_loop import add_outer_law
+from vservo.analysis.schemes import SCHEMES
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scenario_types import (
-    FaultConfig,
-    InnerLoopGains,
-    RobotConfig,
-    SimulationConfig,
-    TimingConfig,
-)
-from vservo.diagrams.scene import true_robot_model
-from vservo.diagrams.servo_diagram import MakeLoopDiagram
-from vservo.diagrams.servo_loop import LoopSetting, add_inner_loop, sensing
-from vservo.systems.camera import CameraConfig
-from vservo.systems.ch_projection import ch_parameters_from_camera, ch_project
-from vservo.systems.element import Element, Kernel, Port
-from vservo.systems.fields import ANY, POSITIVE, check_fields, within
-from vservo.systems.loop import Loop
-from vservo.systems.robot_model import RobotModel
-from vservo.systems.target import StaticTarget, target_element
-
-PENDULUM = """<?xml version="1.0"?>
-<robot name="pendulum"><link name="base"/>
-<link name="arm"><inertial><origin xyz="0 -0.2 0"/><mass value="1.5"/>
-<inertia ixx="0.02" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>
-<joint name="hinge" type="revolute"><parent link="base"/><child link="arm"/>
-<axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="30"/>
-<dynamics damping="0.2"/></joint>
-<frame name="tip" link="arm" xyz="0 -0.4 0"/></robot>
-"""
-
-
-@dc.dataclass
-class PendulumScenario:
-    """A one-joint arm whose marker a proportional image law drives to a column u*."""
-
-    kind: str = "pendulum-column"
-    name: str = ""
-    description: str = ""
-    robot: RobotConfig = dc.field(default_factory=RobotConfig)
-    camera: CameraConfig = dc.field(default_factory=CameraConfig)
-    inner_loop: InnerLoopGains = dc.field(default_factory=InnerLoopGains)
-    timing: TimingConfig = dc.field(default_factory=TimingConfig)
-    simulation: SimulationConfig = dc.field(default_factory=SimulationConfig)
-    faults: FaultConfig = dc.field(default_factory=FaultConfig)
-    gain: float = within(POSITIVE, 2.0)
-    """The law's gain (1/s): du/dt = gain (u* - u)."""
-    column_px: float = within(ANY, 300.0)
-    """The target column u* (px)."""
-
-    def marker_depth_range(self):
-        """The marker's distance along the optical axis (m)."""
-        return 0.6, 0.6
-
-    def validate(self) -> None:
-        """Check the sections."""
-        check_fields(self)
-        self.robot.validate()
-        self.camera.validate()
-        self.inner_loop.validate(1)
-        self.timing.validate()
-        self.simulation.validate()
-
-
-class _ColumnLaw(Kernel):
-    """qdot_d = gain (u* - u) / (du/dq at q(0)): a proportional law on one image row."""
-
-    def __init__(self, gain, slope):
-        self.gain, self.slope = gain, slope
-
-    def output(self, instant, x, u, scratch):
-        feature, _, target = u
-        return [[self.gain * (target[0] - feature[0]) / self.slope, 0.0 * feature[0]]]
-
-
-class PendulumScheme(Scheme):
-    """The scheme: its schema, its loop's elements, its rest point."""
-
-    kind = "pendulum-column"
-    schema = PendulumScenario
-    analysable = True
-    metrics = {"final_feature_error_px": "image error at the end (px)"}
-
-    def _slope(self, scenario) -> float:
-        model, camera = true_robot_model(scenario), ch_parameters_from_camera(scenario.camera)
-        q0 = np.radians(scenario.robot.q0_deg)
-
-        def u(q):
-            P = model.position(q, model.params.tool_frame)
-            return (P @ camera.H - camera.C_H) / (P @ camera.a - camera.C_a)
-
-        return float((u(q0 + 1e-6) - u(q0 - 1e-6)) / 2e-6)
-
-    def loop(self, scenario, sampling) -> Loop:
-        """The loop from vservo's shared parts and the column law."""
-        discretisation = "held-feature" if sampling == "multirate" else "continuous"
-        setting = LoopSetting(scenario=scenario, discretisation=discretisation,
-                              model=RobotModel.build(scenario.robot.description()))
-        parts = sensing(setting, sampling=sampling)
-        slope = self._slope(scenario)
-        law = Element("outer_loop", inputs=(Port("feature", 2), Port("state", 2),
-                                            Port("target", 6)),
-                      outputs=(Port("desired", 2),), direct=frozenset({"feature", "target"}),
-                      kernel=lambda T: _ColumnLaw(scenario.gain, slope))
-        desired = add_outer_law(parts, law, target_element(StaticTarget(self.goal(scenario))))
-        add_inner_loop(parts, desired)
-        return parts.loop({**parts.exports(), "target": parts.goal, "desired": desired})
-
-    def build(self, scenario, *, outer_loop=None, camera=None, sampling=None, form=None,
-              **media):
-        sampling = sampling or scenario.simulation.sampling
-        return MakeLoopDiagram(
-            scenario, self.loop(scenario, sampling), name="pendulum",
-            form=form or scenario.simulation.form, camera="analytic", sampling=sampling,
-            discretisation="held-feature" if sampling == "multirate" else "continuous")
-
-    def _rest(self, scenario):
-        """q* with u(q*) = u*, and the image (u*, v*) there."""
-        model, camera = true_robot_model(scenario), ch_parameters_from_camera(scenario.camera)
-        q = np.radians(scenario.robot.q0_deg)
-        slope = self._slope(scenario)
-        for _ in range(50):   # Newton on u(q) = u* (the slope of q(0): linear convergence)
-            image = ch_project(model.position(q, model.params.tool_frame), camera)
-            if abs(scenario.column_px - image[0]) < 1e-10:
-                return model, q, [float(x) for x in image]
-            q = q + (scenario.column_px - image[0]) / slope
-        raise ValueError(f"no rest point near q(0) images the column {scenario.column_px} px")
-
-    def goal(self, scenario):
-        """The target: the column u*, at the row v* the marker has there."""
-        return self._rest(scenario)[2]
-
-    def equilibrium(self, scenario, task) -> Equilibrium:
-        truth, q, _ = self._rest(scenario)   # at rest Kelly eq. 8 gives M_c Kp z + g_c = g
-        controller = RobotModel.build(scenario.robot.description())
-        z = np.linalg.solve(controller.mass_matrix(q) * np.asarray(scenario.inner_loop.Kp),
-                            truth.gravity(q) - controller.gravity(q))
-        return Equilibrium(q=q, z=z)
-
-    def nominal_gain(self, scenario):
-        return np.array([scenario.gain])
-
-
-SCHEME = register_scheme(PendulumScheme(), replace=True)
-"""Registered when the module is imported: in a sweep's workers too, which import it."""
+from vservo.diagrams.scenario_types import SCENARIO_KINDS
 
 
 @pytest.fixture(scope="module")
 def pendulum(tmp_path_factory):
-    """The registered scheme and a scenario file of its kind."""
+    """The scheme, registered for this module's tests (then forgotten, so that other
+    tests' sweeps do not ship it to their workers), and a scenario file of its kind."""
+    module = importlib.import_module("pendulum_scheme")
     folder = tmp_path_factory.mktemp("pendulum")
-    (folder / "pendulum.urdf").write_text(PENDULUM)
+    (folder / "pendulum.urdf").write_text(module.PENDULUM)
     path = folder / "pendulum.yaml"
     path.write_text(f"""kind: pendulum-column
 name: pendulum
@@ -187,7 +48,10 @@ simulation: {{camera: analytic, duration: 3.0}}
 gain: 2.0
 column_px: 260.0
 """)
-    yield SCHEME, path
+    yield module.SCHEME, path
+    SCHEMES.pop(module.SCHEME.kind)
+    SCENARIO_KINDS.pop(module.SCHEME.kind)
+    sys.modules.pop("pendulum_scheme")
 
 
 def test_a_scheme_of_ones_own_runs(pendulum):
@@ -221,7 +85,7 @@ def test_a_scheme_of_ones_own_is_analysed_swept_and_reported(pendulum, tmp_path)
                       scenario_ref=str(path), workers=1, progress=False)
     rows = sweep.rows
     assert len(rows) == 2 and all(r["error"] is None for r in rows), rows
-    goal = np.array(SCHEME.goal(scenario))
+    goal = np.array(scheme.goal(scenario))
     for row in rows:   # after 1 s of du/dt = gain (u* - u): well below where it started
         start = np.linalg.norm(goal - [row["initial_feature_px_0"], row["initial_feature_px_1"]])
         assert row["final_feature_error_px"] < start * np.exp(-row["gain"] * 0.5)
