@@ -178,12 +178,10 @@ class RobotConfig:
     def validate(self, key: str = "robot") -> None:
         """Check the values against the robot model they name."""
         if not self.from_file:
-            for name in ("marker_frame", "base_frame", "controller_model"):
+            for name in ("marker_frame", "base_frame", "controller_model", "package_paths",
+                         "marker_offset_m", "gravity"):
                 _require(not getattr(self, name), f"{key}.{name}",
                          f"is for a robot from a file; '{self.model}' has its own")
-            _require(not self.package_paths and not self.marker_offset_m and not self.gravity,
-                     f"{key}.model", f"'{self.model}' is a named model: package_paths, "
-                     "marker_offset_m and gravity are for a robot from a file")
         params = self.description(key)
         n = params.num_joints
         _require_length(self.q0_deg, n, f"{key}.q0_deg")

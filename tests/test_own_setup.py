@@ -248,3 +248,12 @@ def test_a_basin_over_the_image_of_a_three_joint_arm_is_refused_before_any_run(t
         run_basin(scenario, spec, tmp_path / "basin.parquet", scenario_ref="arm3",
                   workers=1, progress=False)
     assert not (tmp_path / "basin.parquet").exists()
+
+
+@pytest.mark.parametrize("override, key", [
+    ("robot.marker_frame=tip", "robot.marker_frame"),
+    ("robot.gravity=[0, 0, -9.81]", "robot.gravity"),
+    ("robot.marker_offset_m=[0, 0, 0.01]", "robot.marker_offset_m")])
+def test_a_file_robots_key_on_a_named_model_is_refused_by_its_name(override, key):
+    with pytest.raises(ScenarioError, match=rf": {key}: is for a robot from a file"):
+        load_scenario("kelly-static", [override])
