@@ -178,15 +178,17 @@ def arm_from_file(model: str, *, package_paths=(), marker_frame: str = "",
         floating base, no joint at all.
 
     """
-    return _read(model, tuple(str(p) for p in package_paths), marker_frame,
+    package_paths = tuple(str(p) for p in package_paths)
+    path = _resolve(model, package_paths)
+    return _read(model, path, Path(path).stat().st_mtime_ns, package_paths, marker_frame,
                  tuple(float(x) for x in marker_offset), base_frame,
                  tuple(float(x) for x in gravity), float(marker_diameter))
 
 
 @functools.lru_cache(maxsize=64)
-def _read(model, package_paths, marker_frame, marker_offset, base_frame, gravity,
-          marker_diameter) -> ArmFromFile:
-    path = _resolve(model, package_paths)
+def _read(model, path, modified, package_paths, marker_frame, marker_offset, base_frame,
+          gravity, marker_diameter) -> ArmFromFile:
+    """The arm of the file at ``path`` as it was at ``modified`` (read once per version)."""
     arm = ArmFromFile(model=model, path=path, package_paths=package_paths,
                       marker_frame=marker_frame, marker_offset_xyz=marker_offset,
                       base_frame=base_frame, gravity_xyz=gravity,

@@ -257,3 +257,19 @@ def test_a_basin_over_the_image_of_a_three_joint_arm_is_refused_before_any_run(t
 def test_a_file_robots_key_on_a_named_model_is_refused_by_its_name(override, key):
     with pytest.raises(ScenarioError, match=rf": {key}: is for a robot from a file"):
         load_scenario("kelly-static", [override])
+
+
+def test_an_edited_robot_file_is_read_again(tmp_path):
+    """The arm is read once per version of its file, not once per path (an edited file
+    kept the numbers of its first reading)."""
+    import os
+
+    first = own_arm(tmp_path, "kelly-static").robot.description().torque_limits
+    urdf = tmp_path / "arm3.urdf"
+    effort = ElementTree.fromstring(THREE_JOINTS).find("joint/limit").get("effort")
+    urdf.write_text(THREE_JOINTS.replace(f'effort="{effort}"', 'effort="7.5"', 1))
+    later = urdf.stat().st_mtime_ns + 10**9   # a later version, on any file system
+    os.utime(urdf, ns=(later, later))
+    again = ARM3.scenario_of(urdf, "kelly-static").robot.description().torque_limits
+    assert first[0] == float(effort) and again[0] == 7.5
+    np.testing.assert_array_equal(again[1:], first[1:])
