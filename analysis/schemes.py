@@ -5,8 +5,8 @@ how to build a scenario's diagrams, run it, summarise and draw a run, and -- for
 closed loops -- find the equilibrium the analysis linearises at, predict its eigenvalues
 in closed form, and name the papers' claims. Everything else (the runner, the analysis,
 sweeps, reports, the command line) asks :func:`scheme_for` and never branches on the
-scenario's type; a new scheme is one more class here and one more entry in
-:data:`SCHEMES`.
+scenario's type; a new scheme is a subclass of :class:`Scheme`, anywhere, made known
+with :func:`register_scheme`.
 """
 
 import dataclasses as dc

@@ -345,7 +345,7 @@ def check_against_description(params: RobotParameters, source: str) -> None:
     Geometry and dynamics live in the description; the published set states the same
     numbers with their source. Compared: the link lengths, centres of mass, masses,
     inertias, damping, torque limits and joint limits of the planar arm; the joint
-    origins (DH table), masses and joint limits of the PUMA.
+    origins (DH table) and joint limits of the PUMA.
     """
     plant = make_robot_plant(params)
     checks = []
