@@ -81,6 +81,9 @@ def _basin(args) -> int:
     if args.draws < 0:
         raise ValueError("--draws must be at least 0")
     check_workers(args)
+    if args.over != "offset" and (args.budget or args.direction_deg):
+        raise ValueError(f"--{'budget' if args.budget else 'direction-deg'} is for --over "
+                         f"offset (CH's open-loop miss), not --over {args.over}")
     if args.duration is not None and not args.duration > 0:
         raise ValueError("--duration must be positive")
     scenario = load_scenario(args.scenario, args.overrides)

@@ -125,6 +125,8 @@ def test_the_command_writes_rows_picture_and_summary(vservo, tmp_path):
     (["--over", "image", "--x", "a:b"], "--x 'a:b': expected LO:HI"),
     (["--over", "offset"], "--over offset is for a puma-hybrid scenario"),
     (["--over", "image", "--set", "simulation.basin.settle_s=9"], "simulation.basin.settle_s"),
+    (["--over", "image", "--direction-deg", "30"], "--direction-deg is for --over offset"),
+    (["--over", "joints", "--budget", "b.json"], "--budget is for --over offset"),
 ])
 def test_bad_basin_input_is_one_line(capsys, tmp_path, args, message):
     from vservo.cli.main import main
