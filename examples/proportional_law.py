@@ -28,7 +28,6 @@ from pydrake.systems.scalar_conversion import TemplateSystem  # noqa: E402
 import vservo  # noqa: E402
 from vservo.analysis.lifted import spectral_radius  # noqa: E402
 from vservo.diagrams.kelly import controller_camera  # noqa: E402
-from vservo.systems.element import Kernel, scalar_math  # noqa: E402
 from vservo.systems.kelly_camera import kelly_scale_matrix  # noqa: E402
 from vservo.systems.planar_kinematics import jacobian_terms  # noqa: E402
 
@@ -76,16 +75,13 @@ def ProportionalImageLaw_(T):
     return Impl
 
 
-class _ProportionalKernel(Kernel):
-    """The law's output in one scalar type (an element's kernel)."""
+def _desired(t, step, x, feature, state, target, p, m):
+    """The element's output, the law's command; p = (S, lengths, gain).
 
-    def __init__(self, T, S, lengths, gain):
-        self.m, self.S, self.lengths, self.gain = scalar_math(T), S, lengths, gain
-
-    def output(self, instant, x, u, scratch):
-        feature, state, target = u
-        return [proportional_command(self.S, self.lengths, self.gain, feature, state, target,
-                                     self.m)]
+    A function of scalars (vservo's ``FunctionKernel``): it runs in Python for every
+    scalar type, and compiled in the fused form with ``simulation.compiled``.
+    """
+    return (proportional_command(*p, feature, state, target, m),)
 
 
 def _camera_and_lengths(setting):
@@ -114,7 +110,8 @@ def proportional_element(gain: float):
                                   vservo.Port("target", 6)),
             outputs=(vservo.Port("desired", 4),),
             direct=frozenset({"feature", "state", "target"}),
-            kernel=lambda T: _ProportionalKernel(T, S, lengths, gain),
+            kernel=lambda T: vservo.FunctionKernel(T, (S, lengths, float(gain)),
+                                                   output=_desired),
             doc=f"a proportional image law, k = {gain:g} 1/s")
 
     make.__name__ = f"proportional element (k = {gain:g} 1/s)"

@@ -10,11 +10,10 @@ the centroid of the marker's silhouette, through the lens.
 import numpy as np
 
 from vservo.systems.ch_projection import CHParameters, ch_depth, ch_project
-from vservo.systems.element import Element, Kernel, Port, scalar_math
+from vservo.systems.element import Element, FunctionKernel, Kernel, Port, scalar_math
 from vservo.systems.imaging import Imaging, imaged_feature
 from vservo.systems.planar_kinematics import tip_terms
 from vservo.systems.robot_model import RobotModel
-from vservo.systems.scalars import to_float
 
 __all__ = ["in_view", "marker_pose", "marker_feature", "camera_element"]
 
@@ -25,9 +24,9 @@ def in_view(point, feature, camera: CHParameters, image_size) -> bool:
     In front of the camera, and its pixel centre inside the image of ``image_size`` =
     (width, height) px.
     """
-    u, v = (to_float(x) for x in feature)
+    u, v = feature[0], feature[1]
     width, height = image_size
-    return (to_float(ch_depth(point, camera)) - camera.C_a > 0
+    return (ch_depth(point, camera) - camera.C_a > 0
             and -0.5 <= u <= width - 0.5 and -0.5 <= v <= height - 0.5)
 
 
@@ -47,6 +46,51 @@ def marker_feature(marker, camera: CHParameters, imaging: Imaging | None):
     if imaging is None:
         return ch_project(marker[:3], camera)                                # CH eq. 8
     return imaged_feature(marker[:3], imaging, marker[3:])
+
+
+def _planar_image(t, step, x, state, p, m):
+    """The planar arm's marker imaged by CH eq. 8: feature, visible, depth, position.
+
+    p = (l1, l2, the marker's offset, the camera's CHTerms, the image's size).
+    """
+    l1, l2, offset, camera, image_size = p
+    px, py = tip_terms(state[0], state[1], l1, l2, m)                      # Kelly eq. 2
+    point = np.array([px, py, offset + 0.0 * px])
+    feature = ch_project(point, camera)                                    # CH eq. 8
+    seen = in_view(point, feature, camera, image_size)
+    return ([feature[0], feature[1]], [1.0 if seen else 0.0],
+            [ch_depth(point, camera)], [point[0], point[1], point[2]])
+
+
+def _planar_markers(q, l1: float, l2: float, offset: float) -> np.ndarray:
+    """The planar arm's markers (:func:`marker_pose`, facing the camera) at rows of q."""
+    x, y = tip_terms(q[:, 0], q[:, 1], l1, l2, np)                         # Kelly eq. 2
+    markers = np.zeros((len(q), 6))
+    markers[:, 0], markers[:, 1], markers[:, 2], markers[:, 5] = x, y, offset, 1.0
+    return markers
+
+
+def _image_rows(markers, camera, imaging: Imaging | None, image_size) -> list:
+    """The camera's outputs at many markers at once (rows of :func:`marker_pose`)."""
+    point = markers[:, :3]
+    if imaging is None:
+        feature = ch_project(point, camera).T.reshape(-1, 2)
+    else:
+        feature = np.asarray(imaged_feature(point, imaging, markers[:, 3:]),
+                             dtype=float).reshape(-1, 2)
+    depth = point @ np.asarray(camera.a, dtype=float)
+    width, height = image_size
+    seen = ((depth - camera.C_a > 0) & (feature[:, 0] >= -0.5)
+            & (feature[:, 0] <= width - 0.5) & (feature[:, 1] >= -0.5)
+            & (feature[:, 1] <= height - 0.5))
+    return [feature, seen[:, np.newaxis].astype(float), depth[:, np.newaxis], point]
+
+
+def _planar_image_rows(times, u_rows, p) -> list:
+    """:func:`_planar_image` at many samples at once (rows of [q, qdot])."""
+    l1, l2, offset, camera, image_size = p
+    q = np.asarray(u_rows[0], dtype=float)
+    return _image_rows(_planar_markers(q, l1, l2, offset), camera, None, image_size)
 
 
 class _CameraKernel(Kernel):
@@ -74,22 +118,9 @@ class _CameraKernel(Kernel):
                                             self.imaging, row) for row in q]).reshape(-1, 6)
         else:
             p = self.planar
-            x, y = tip_terms(q[:, 0], q[:, 1], p.links[0].length, p.links[1].length, np)
-            markers = np.zeros((len(q), 6))
-            markers[:, 0], markers[:, 1], markers[:, 2], markers[:, 5] = \
-                x, y, p.marker_offset, 1.0
-        point = markers[:, :3]
-        if self.imaging is None:
-            feature = ch_project(point, self.camera).T.reshape(-1, 2)
-        else:
-            feature = np.asarray(imaged_feature(point, self.imaging, markers[:, 3:]),
-                                 dtype=float).reshape(-1, 2)
-        depth = point @ np.asarray(self.camera.a, dtype=float)
-        width, height = self.image_size
-        seen = ((depth - self.camera.C_a > 0) & (feature[:, 0] >= -0.5)
-                & (feature[:, 0] <= width - 0.5) & (feature[:, 1] >= -0.5)
-                & (feature[:, 1] <= height - 0.5))
-        return [feature, seen[:, np.newaxis].astype(float), depth[:, np.newaxis], point]
+            markers = _planar_markers(q, p.links[0].length, p.links[1].length,
+                                      p.marker_offset)
+        return _image_rows(markers, self.camera, self.imaging, self.image_size)
 
     def output(self, instant, x, u, scratch):
         marker = self._marker(u[0][: self.n], scratch)
@@ -98,6 +129,21 @@ class _CameraKernel(Kernel):
         seen = in_view(point, feature, self.camera, self.image_size)
         return [list(feature), [1.0 if seen else 0.0], [ch_depth(point, self.camera)],
                 list(point)]
+
+
+def _camera_kernel(T, model: RobotModel, frame: str, camera: CHParameters, image_size,
+                   imaging: Imaging | None) -> Kernel:
+    """The camera's kernel in T.
+
+    Functions for the planar arm's tool seen by CH eq. 8, else the robot model's
+    kinematics (and the real camera's silhouette).
+    """
+    planar = model.planar
+    if planar is None or frame != planar.tool_frame or imaging is not None:
+        return _CameraKernel(T, model.ToScalarType(T), frame, camera, image_size, imaging)
+    lengths = (float(planar.links[0].length), float(planar.links[1].length))
+    return FunctionKernel(T, (*lengths, float(planar.marker_offset), camera.terms(),
+                              image_size), output=_planar_image, rows=_planar_image_rows)
 
 
 def camera_element(model: RobotModel, frame: str, camera: CHParameters,
@@ -132,7 +178,7 @@ def camera_element(model: RobotModel, frame: str, camera: CHParameters,
                    outputs=(Port("feature", 2), Port("visible", 1), Port("depth", 1),
                             Port("position", 3)),
                    direct=frozenset({"state"}),
-                   kernel=lambda T: _CameraKernel(T, model.ToScalarType(T), frame, camera,
-                                                  tuple(float(s) for s in image_size),
-                                                  imaging),
+                   kernel=lambda T: _camera_kernel(T, model, frame, camera,
+                                                   tuple(float(s) for s in image_size),
+                                                   imaging),
                    doc="the marker's image by projection (CH eq. 8, Kelly eq. 5)")

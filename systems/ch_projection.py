@@ -12,6 +12,7 @@ generic in the scalar type of the point (float, AutoDiffXd, symbolic Expression)
 """
 
 import dataclasses as dc
+import typing
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
@@ -21,6 +22,7 @@ from vservo.systems.camera import CameraConfig
 
 __all__ = [
     "CHParameters",
+    "CHTerms",
     "ch_parameters_from_camera",
     "ch_project",
     "ch_depth",
@@ -29,6 +31,17 @@ __all__ = [
     "camera_axes",
     "perturb_ch_parameters",
 ]
+
+
+class CHTerms(typing.NamedTuple):
+    """The six parameters as a named tuple of float arrays and floats (for compiled code)."""
+
+    H: np.ndarray
+    V: np.ndarray
+    a: np.ndarray
+    C_H: float
+    C_V: float
+    C_a: float
 
 
 @dc.dataclass(frozen=True)
@@ -53,6 +66,11 @@ class CHParameters:
         """Optical centre, the solution of the three equations of CH eq. 6 (m)."""
         return np.linalg.solve(np.vstack([self.H, self.V, self.a]),
                                [self.C_H, self.C_V, self.C_a])
+
+    def terms(self) -> CHTerms:
+        """The parameters as :class:`CHTerms`, which the projection functions take too."""
+        return CHTerms(*(np.ascontiguousarray(v, dtype=float) for v in (self.H, self.V, self.a)),
+                       float(self.C_H), float(self.C_V), float(self.C_a))
 
     def as_dict(self) -> dict:
         """Return the six parameters as plain lists and floats."""

@@ -9,29 +9,21 @@ Two rules, applied to whatever outer law runs the loop:
   stale image, until a feature arrives again.
 """
 
-from vservo.systems.element import Element, Kernel, Port
-from vservo.systems.scalars import to_float
+from vservo.systems.element import Element, FunctionKernel, Port
 
 __all__ = ["guarded_command", "guard_element"]
 
 
-def guarded_command(desired, age: float, timeout: float, held_velocity: bool) -> list:
+def guarded_command(desired, age, timeout: float, held_velocity: bool) -> list:
     """[qdot_d, qddot_d] after the two rules (see the module docstring), a list."""
-    n = len(desired) // 2
-    if age > timeout:
-        return [0.0 * x for x in desired]
-    if held_velocity:
-        return [*desired[:n], *(0.0 * x for x in desired[n:])]
-    return list(desired)
+    n, blind = len(desired) // 2, age > timeout
+    return [0.0 * desired[j] if blind or (held_velocity and j >= n) else desired[j]
+            for j in range(2 * n)]
 
 
-class _GuardKernel(Kernel):
-    def __init__(self, timeout: float, held_velocity: bool):
-        self.timeout, self.held_velocity = timeout, held_velocity
-
-    def output(self, instant, x, u, scratch):
-        desired, age = u
-        return [guarded_command(desired, to_float(age[0]), self.timeout, self.held_velocity)]
+def _guarded(t, step, x, desired, age, p, m):
+    """The guard's output; p = (timeout, held_velocity)."""
+    return (guarded_command(desired, age[0], p[0], p[1]),)
 
 
 def guard_element(size: int, timeout: float, held_velocity: bool,
@@ -46,5 +38,6 @@ def guard_element(size: int, timeout: float, held_velocity: bool,
     return Element(name, inputs=(Port("desired", size), Port("feature_age", 1)),
                    outputs=(Port("desired", size),),
                    direct=frozenset({"desired", "feature_age"}),
-                   kernel=lambda T: _GuardKernel(timeout, held_velocity),
+                   kernel=lambda T: FunctionKernel(T, (float(timeout), bool(held_velocity)),
+                                                   output=_guarded),
                    doc="qddot_d zeroed in held-velocity; the arm stopped when blind")

@@ -31,7 +31,7 @@ import typing
 
 import pydrake.math as drake_math
 
-__all__ = ["Port", "Instant", "Kernel", "Element", "scalar_math"]
+__all__ = ["Port", "Instant", "Kernel", "FunctionKernel", "Element", "scalar_math"]
 
 
 @dc.dataclass(frozen=True)
@@ -115,6 +115,103 @@ class Kernel:
         run (the true image, the target) may vectorise them; None: evaluate row by row.
         """
         return None
+
+    @property
+    def compile_refusal(self) -> str | None:
+        """Why the fused form's compiled step cannot run this kernel (None: it can).
+
+        Only a :class:`FunctionKernel` in float can be compiled
+        (:mod:`vservo.systems.compiled_step`).
+        """
+        return "its kernel is Python code, not functions a compiler can take"
+
+
+class FunctionKernel(Kernel):
+    """A kernel given as module-level functions of scalars: run in Python, or compiled.
+
+    Each function is plain Python in the subset numba compiles (scalars, tuples, lists,
+    indexing, loops, ``m.sin``...; no objects), generic in the scalar type:
+
+    * ``output(t, step, x, *inputs, p, m)``: a tuple of the outputs, one sequence per
+      port (a non-direct input is None);
+    * ``update(t, step, x, *inputs, p, m)`` and ``start(...)``: the next state, a
+      sequence; ``derivatives(...)``: a continuous state's rate (``step`` None);
+    * ``rows(times, u_rows, p)``: a static element's outputs at many samples at once
+      (numpy; :meth:`Kernel.output_rows`), for the log's columns;
+    * ``samples(step, p)``: whether the update at ``step`` may change the state (as
+      :meth:`Kernel.samples`).
+
+    ``t`` is the time, ``step`` the control instant's index, ``x`` the state (for a
+    static element, an empty list in Python and None compiled), ``p`` the element's
+    constants (a tuple, :attr:`params`) and ``m`` the math module of the scalar type
+    (:func:`scalar_math`). The same functions run as the kernel's methods for every
+    scalar type, and compiled in the fused form for float, with ``p`` given at run time
+    (one compilation for every value of it).
+    """
+
+    def __init__(self, T: type, params: tuple = (), *, output=None, update=None, start=None,
+                 samples=None, derivatives=None, rows=None, uncompiled: str | None = None):
+        """The functions (see the class docstring) and the constants ``params``.
+
+        ``uncompiled`` says why these constants cannot be compiled (a Python object among
+        them), if they cannot.
+        """
+        self.T, self.params, self.m = T, tuple(params), scalar_math(T)
+        self._uncompiled, self._derivatives, self._rows = uncompiled, derivatives, rows
+        self._output, self._update, self._start, self._samples = output, update, start, \
+            samples
+
+    def update(self, instant, x, u, scratch):
+        """The update function at ``instant`` (the state itself where it does not sample)."""
+        if self._samples is not None and not self._samples(instant.step, self.params):
+            return x
+        return self._update(instant.t, instant.step, x, *u, self.params, self.m)
+
+    def start(self, instant, x, u, scratch):
+        """The start function at ``instant``."""
+        return self._start(instant.t, instant.step, x, *u, self.params, self.m)
+
+    def output(self, instant, x, u, scratch):
+        """The output function at ``instant``."""
+        return self._output(instant.t, instant.step, x, *u, self.params, self.m)
+
+    def derivatives(self, t, x, u, scratch):
+        """The derivatives function (``step`` None)."""
+        return self._derivatives(t, None, x, *u, self.params, self.m)
+
+    def output_rows(self, times, u_rows, scratch):
+        """The rows function ``rows(times, u_rows, p)``, or None (see :class:`Kernel`)."""
+        return None if self._rows is None else self._rows(times, u_rows, self.params)
+
+    def samples(self, step):
+        """The samples function (every instant without one)."""
+        return self._samples is None or self._samples(step, self.params)
+
+    @property
+    def functions(self) -> dict:
+        """Its functions by name (None where it has none).
+
+        ``output``, ``update``, ``start``, ``samples``, ``derivatives``.
+        """
+        return {"output": self._output, "update": self._update, "start": self._start,
+                "samples": self._samples, "derivatives": self._derivatives}
+
+    @property
+    def primes(self) -> bool:
+        """Whether it has a start function."""
+        return self._start is not None
+
+    @property
+    def sparse(self) -> bool:
+        """Whether it has a samples function."""
+        return self._samples is not None
+
+    @property
+    def compile_refusal(self) -> str | None:
+        """None in float (its functions compile), unless its constants cannot be."""
+        if self.T is not float:
+            return "only float is compiled"
+        return self._uncompiled
 
 
 @dc.dataclass(frozen=True)

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from vservo.systems.element import Element, Kernel, Port
+from vservo.systems.element import Element, FunctionKernel, Kernel, Port
 from vservo.systems.robots import PumaParameters
 
 __all__ = [
@@ -97,21 +97,46 @@ def quantise(q, count):
     return np.array(flat, dtype=object).reshape(q.shape)
 
 
+def _read(t, step, x, state, p, m):
+    """The encoders' reading of [q, qdot], in whole counts if counted; p = (n, counts)."""
+    n, counts = p
+    return _whole([state[j] for j in range(n)], counts) + [state[n + j] for j in range(n)]
+
+
+def _read_noisy(t, step, x, state, draws, p, m):
+    """The reading with Gaussian noise on the positions; p = (n, counts, noise_sd)."""
+    n, counts, noise_sd = p
+    q = [state[j] + noise_sd * draws[j] for j in range(n)]
+    return _whole(q, counts) + [state[n + j] for j in range(n)]
+
+
+def _whole(q, counts):
+    """Floats in whole counts (:func:`quantise`'s rounding, half to even).
+
+    As they are without counts (an empty ``counts``).
+    """
+    if len(counts) == 0:
+        return q
+    return [round(q[j] / counts[j]) * counts[j] for j in range(len(q))]
+
+
+def _held(t, step, x, *inputs):
+    """The encoders' output: the reading held since the instant."""
+    return (x,)
+
+
 class _EncoderKernel(Kernel):
-    def __init__(self, T, n: int, counts, noise_sd: float):
+    """The encoders in AutoDiffXd with counts: :func:`quantise` keeps the derivatives."""
+
+    def __init__(self, n: int, counts, noise_sd: float):
         self.n, self.counts, self.noise_sd = n, counts, noise_sd
-        self.whole = counts is not None and T is float   # counted in Python floats
 
     def _read(self, u) -> list:
         n, x = self.n, u[0]
         q = x[:n]
         if self.noise_sd > 0:
             q = [q[j] + self.noise_sd * u[1][j] for j in range(n)]
-        if self.whole:   # quantise's rounding, half to even, without numpy
-            q = [round(v / c) * c for v, c in zip(q, self.counts, strict=True)]
-        elif self.counts is not None:
-            q = list(quantise(q, self.counts))
-        return [*q, *x[n:]]
+        return [*quantise(q, self.counts), *x[n:]]
 
     def update(self, instant, x, u, scratch):
         return self._read(u)
@@ -121,6 +146,17 @@ class _EncoderKernel(Kernel):
 
     def output(self, instant, x, u, scratch):
         return [x]
+
+
+def _encoder_kernel(T, n: int, counts, noise_sd: float) -> Kernel:
+    """The encoders' kernel in T: functions, or :class:`_EncoderKernel` for AutoDiffXd counts."""
+    if counts is not None and T is not float:
+        return _EncoderKernel(n, counts, noise_sd)
+    whole = np.array(counts if counts is not None else [], dtype=float)
+    if noise_sd > 0:
+        return FunctionKernel(T, (n, whole, noise_sd), output=_held, update=_read_noisy,
+                              start=_read_noisy)
+    return FunctionKernel(T, (n, whole), output=_held, update=_read, start=_read)
 
 
 def encoder_element(n: int, *, counts=None, noise_sd: float = 0.0,
@@ -154,5 +190,5 @@ def encoder_element(n: int, *, counts=None, noise_sd: float = 0.0,
         counts = tuple(values.tolist())
     return Element(name, inputs=inputs, outputs=(Port("state", 2 * n),),
                    state=tuple(f"state[{k}]" for k in range(2 * n)),
-                   kernel=lambda T: _EncoderKernel(T, n, counts, float(noise_sd)),
+                   kernel=lambda T: _encoder_kernel(T, n, counts, float(noise_sd)),
                    doc="the joint encoders, read every T_c")

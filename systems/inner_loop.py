@@ -11,8 +11,8 @@ docs/design.md, errata), whose eigenvalues are those of [[0, I], [-Kp, -Kv]].
 
 import numpy as np
 
-from vservo.systems.element import Element, Kernel, Port, scalar_math
-from vservo.systems.planar_dynamics import dynamics_terms
+from vservo.systems.element import Element, FunctionKernel, Kernel, Port
+from vservo.systems.planar_dynamics import arm_constants, dynamics_terms
 from vservo.systems.robot_model import RobotModel
 
 __all__ = [
@@ -29,7 +29,13 @@ def velocity_loop_torque(M, Cqdot, g, qddot_d, qtilde_dot, z, Kp, Kv):
     """
     n = len(g)
     a = [qddot_d[j] + Kv[j] * qtilde_dot[j] + Kp[j] * z[j] for j in range(n)]
-    return [sum(M[i][j] * a[j] for j in range(n)) + Cqdot[i] + g[i] for i in range(n)]
+    tau = []
+    for i in range(n):
+        row = M[i][0] * a[0]
+        for j in range(1, n):
+            row = row + M[i][j] * a[j]
+        tau.append(row + Cqdot[i] + g[i])
+    return tau
 
 
 def inner_loop_matrix(Kp, Kv) -> np.ndarray:
@@ -38,31 +44,59 @@ def inner_loop_matrix(Kp, Kv) -> np.ndarray:
     return np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(Kp), -np.diag(Kv)]])
 
 
+def _integral(t, step, x, state, desired, p, m):
+    """Z after a control period (Kelly eq. 9, sampled); p = (n, T_c, ...)."""
+    n, T_c = p[0], p[1]
+    return [x[j] + T_c * (desired[j] - state[n + j]) for j in range(n)]
+
+
+def _rate(t, step, x, state, desired, p, m):
+    """dz/dt = qtilde_dot (Kelly eq. 9, continuous); p = (n, ...)."""
+    n = p[0]
+    return [desired[j] - state[n + j] for j in range(n)]
+
+
+def _planar_torque(t, step, x, state, desired, p, m):
+    """The torque of Kelly eq. 8 with the arm's closed-form M, C, g (Kelly eq. 1).
+
+    p = (n, T_c, Kp, Kv, the arm's constants).
+    """
+    n, T_c, Kp, Kv, arm = p
+    qtilde_dot = [desired[j] - state[n + j] for j in range(n)]
+    M, Cqdot, g = dynamics_terms(state[0], state[1], state[2], state[3], arm, m)
+    qddot_d = [desired[n + j] for j in range(n)]
+    return (velocity_loop_torque(M, Cqdot, g, qddot_d, qtilde_dot, x, Kp, Kv),)   # eq. 8
+
+
 class _InnerLoopKernel(Kernel):
-    def __init__(self, T, model: RobotModel, Kp, Kv, T_c: float):
-        self.planar, self.m = model.planar, scalar_math(T)
-        self.models = () if self.planar else (model,)
+    """The inner loop by the controller plant's inverse dynamics (any arm)."""
+
+    def __init__(self, model: RobotModel, Kp, Kv, T_c: float):
+        self.models = (model,)
         self.Kp, self.Kv, self.T_c, self.n = tuple(Kp), tuple(Kv), T_c, model.n
 
     def update(self, instant, x, u, scratch):
-        n, (state, desired) = self.n, u
-        return [x[j] + self.T_c * (desired[j] - state[n + j]) for j in range(n)]  # eq. 9
+        return _integral(instant.t, instant.step, x, *u, (self.n, self.T_c), None)
 
     def derivatives(self, t, x, u, scratch):
-        n, (state, desired) = self.n, u
-        return [desired[j] - state[n + j] for j in range(n)]                 # Kelly eq. 9
+        return _rate(t, None, x, *u, (self.n,), None)
 
     def output(self, instant, x, u, scratch):
         n, (state, desired) = self.n, u
-        qtilde_dot = [desired[j] - state[n + j] for j in range(n)]
-        if self.planar:   # the closed form of the same model (Kelly eq. 1), a fast path
-            M, Cqdot, g = dynamics_terms(*state, self.planar, self.m)
-            return [velocity_loop_torque(M, Cqdot, g, desired[n:], qtilde_dot, x,  # eq. 8
-                                         self.Kp, self.Kv)]
-        a = [desired[n + j] + self.Kv[j] * qtilde_dot[j] + self.Kp[j] * x[j]  # Kelly eq. 8
-             for j in range(n)]                  # by inverse dynamics: M a + C qdot + g
+        a = [desired[n + j] + self.Kv[j] * (desired[j] - state[n + j]) + self.Kp[j] * x[j]
+             for j in range(n)]          # Kelly eq. 8 by inverse dynamics: M a + C qdot + g
         return [self.models[0].inverse_dynamics(state[:n], state[n:], a,
                                                 context=scratch[0]).tolist()]
+
+
+def _inner_kernel(T, model: RobotModel, Kp, Kv, T_c: float) -> Kernel:
+    """The inner loop's kernel in T: functions for the planar arm, else inverse dynamics."""
+    model = model.ToScalarType(T)
+    Kp, Kv = tuple(map(float, Kp)), tuple(map(float, Kv))
+    if model.planar is None:
+        return _InnerLoopKernel(model, Kp, Kv, T_c)
+    return FunctionKernel(T, (model.n, float(T_c), Kp, Kv, arm_constants(model.planar)),
+                          output=_planar_torque, update=_integral, derivatives=_rate)
 
 
 def inner_loop_element(model: RobotModel, Kp, Kv, T_c: float, *, continuous: bool = False,
@@ -77,5 +111,5 @@ def inner_loop_element(model: RobotModel, Kp, Kv, T_c: float, *, continuous: boo
                    outputs=(Port("torque", n),), state=tuple(f"z[{j}]" for j in range(n)),
                    rate="continuous" if continuous else "discrete",
                    direct=frozenset({"state", "desired"}),
-                   kernel=lambda T: _InnerLoopKernel(T, model.ToScalarType(T), Kp, Kv, T_c),
+                   kernel=lambda T: _inner_kernel(T, model, Kp, Kv, T_c),
                    doc="inverse-dynamics joint-velocity loop with integral (Kelly eq. 8-9)")

@@ -14,7 +14,7 @@ so de/dt = du_d/dt - J(q) qdot. J(q) = S J_A(q) is the controller's camera model
 
 import pydrake.math as drake_math
 
-from vservo.systems.element import Element, Kernel, Port, scalar_math
+from vservo.systems.element import Element, FunctionKernel, Port
 from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
 from vservo.systems.planar_kinematics import jacobian_dot_terms, jacobian_terms
 
@@ -99,21 +99,15 @@ def _times(S, A):
             (S[1][0] * A[0][0] + S[1][1] * A[1][0], S[1][0] * A[0][1] + S[1][1] * A[1][1]))
 
 
-class _KellyLawKernel(Kernel):
-    def __init__(self, T, S, link_lengths, K, Gamma, law: str):
-        self.m = scalar_math(T)
-        self.S, (self.l1, self.l2) = S, link_lengths
-        self.K, self.Gamma, self.law = tuple(K), tuple(Gamma), law
-
-    def output(self, instant, x, u, scratch):
-        feature, state, target = u
-        m, l1, l2 = self.m, self.l1, self.l2
-        J = _times(self.S, jacobian_terms(state[0], state[1], l1, l2, m))        # eq. 10
-        Jdot = _times(self.S, jacobian_dot_terms(state[0], state[1], state[2], state[3],
-                                                 l1, l2, m))
-        qdot_d, qddot_d = kelly_outer_law(J, Jdot, target, feature, state[2:4], self.K,
-                                          self.Gamma, self.law, m)
-        return [[*qdot_d, *qddot_d]]
+def _desired(t, step, x, feature, state, target, p, m):
+    """The law's output [qdot_d, qddot_d]; p = (S, l1, l2, K, Gamma, whether tanh)."""
+    S, l1, l2, K, Gamma, tanh = p
+    law = "tanh" if tanh else "linear"
+    J = _times(S, jacobian_terms(state[0], state[1], l1, l2, m))                  # eq. 10
+    Jdot = _times(S, jacobian_dot_terms(state[0], state[1], state[2], state[3], l1, l2, m))
+    qdot_d, qddot_d = kelly_outer_law(J, Jdot, target, feature, (state[2], state[3]), K,
+                                      Gamma, law, m)
+    return ((qdot_d[0], qdot_d[1], qddot_d[0], qddot_d[1]),)
 
 
 def kelly_law_element(camera: KellyParameters, link_lengths, K, Gamma, law: str, *,
@@ -143,9 +137,10 @@ def kelly_law_element(camera: KellyParameters, link_lengths, K, Gamma, law: str,
     """
     S = tuple(map(tuple, kelly_scale_matrix(camera).tolist()))
     lengths = tuple(float(length) for length in link_lengths)
-    Gamma = tuple(Gamma) if len(Gamma) else (0.0, 0.0)
+    Gamma = tuple(map(float, Gamma)) if len(Gamma) else (0.0, 0.0)
+    params = (S, *lengths, tuple(map(float, K)), Gamma, law == "tanh")
     return Element(name, inputs=(Port("feature", 2), Port("state", 4), Port("target", 6)),
                    outputs=(Port("desired", 4),),
                    direct=frozenset({"feature", "state", "target"}),
-                   kernel=lambda T: _KellyLawKernel(T, S, lengths, K, Gamma, law),
+                   kernel=lambda T: FunctionKernel(T, params, output=_desired),
                    doc=f"Kelly's {law} law (eq. {'14-15' if law == 'tanh' else '11-12'})")

@@ -16,18 +16,29 @@ fast form of Kelly's loop uses it because it costs a few microseconds where the 
 import numpy as np
 import pydrake.math as drake_math
 
-__all__ = ["dynamics_terms", "planar_dynamics"]
+__all__ = ["arm_constants", "dynamics_terms", "planar_dynamics"]
 
 
-def dynamics_terms(q1, q2, w1, w2, params, m=drake_math):
+def arm_constants(params) -> tuple:
+    """A PlanarArmParameters' numbers as :func:`dynamics_terms` takes them.
+
+    ((l1, lc1, m1, I1), (l2, lc2, m2, I2), g0).
+    """
+    (a, b) = ((float(k.length), float(k.com), float(k.mass), float(k.inertia))
+              for k in params.links)
+    return a, b, float(params.gravity)
+
+
+def dynamics_terms(q1, q2, w1, w2, constants, m=drake_math):
     """M(q), C(q, qdot) qdot and g(q) of the two-link arm in scalars (Kelly eq. 1).
 
     Parameters
     ----------
     q1, q2, w1, w2 : scalars
         Joint positions (rad) and velocities (rad/s).
-    params : PlanarArmParameters
-        Link lengths, centres of mass, masses, inertias and gravity.
+    constants : tuple
+        Link lengths, centres of mass, masses, inertias and gravity
+        (:func:`arm_constants`).
     m : module
         Of sin and cos: ``pydrake.math`` (floats and AutoDiffXd) or ``math`` (floats).
 
@@ -38,8 +49,7 @@ def dynamics_terms(q1, q2, w1, w2, params, m=drake_math):
     g : (2,) tuple
 
     """
-    (l1, lc1, m1, I1), (l2, lc2, m2, I2) = ((k.length, k.com, k.mass, k.inertia)
-                                            for k in params.links)
+    (l1, lc1, m1, I1), (l2, lc2, m2, I2), g0 = constants
     c2, s2 = m.cos(q2), m.sin(q2)
     a = m2 * l1 * lc2
     M12 = m2 * lc2 * lc2 + a * c2 + I2
@@ -48,7 +58,6 @@ def dynamics_terms(q1, q2, w1, w2, params, m=drake_math):
     h = a * s2
     Cqdot = (-h * w2 * w1 - h * (w1 + w2) * w2, h * w1 * w1)
     s1, s12 = m.sin(q1), m.sin(q1 + q2)
-    g0 = params.gravity
     g = ((m1 * lc1 + m2 * l1) * g0 * s1 + m2 * lc2 * g0 * s12, m2 * lc2 * g0 * s12)
     return M, Cqdot, g
 
@@ -70,4 +79,5 @@ def planar_dynamics(q, qdot, params):
     g : (2,) ndarray
 
     """
-    return tuple(np.array(x) for x in dynamics_terms(q[0], q[1], qdot[0], qdot[1], params))
+    return tuple(np.array(x) for x in dynamics_terms(q[0], q[1], qdot[0], qdot[1],
+                                                           arm_constants(params)))

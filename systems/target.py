@@ -19,7 +19,7 @@ import math
 import numpy as np
 from pydrake import symbolic
 
-from vservo.systems.element import Element, Kernel, Port
+from vservo.systems.element import Element, FunctionKernel, Kernel, Port
 from vservo.systems.fields import excerpt
 
 __all__ = [
@@ -138,6 +138,44 @@ class TargetTrajectory:
         """Return [u_d, v_d, du_d/dt, dv_d/dt, d2u_d/dt2, d2v_d/dt2] at time t (pixels, s)."""
         raise NotImplementedError
 
+    def terms(self) -> tuple | None:
+        """(output, rows, p): the target element's functions and its constants.
+
+        The functions of a :class:`~vservo.systems.element.FunctionKernel` (which the
+        fused form's compiled step can take); None for a trajectory of Python code.
+        """
+        return None
+
+
+def circle_terms(t, p, m):
+    """Kelly §5's circle and its two derivatives at t; p = (cu, cv, r, w).
+
+    u_d = cu + r sin(w t), v_d = cv + r cos(w t).
+    """
+    cu, cv, r, w = p
+    s, c = m.sin(w * t), m.cos(w * t)
+    return (cu + r * s, cv + r * c, r * w * c, -r * w * s, -r * w * w * s, -r * w * w * c)
+
+
+def _circle(t, step, x, p, m):
+    """The target's output on the circle."""
+    return (circle_terms(t, p, m),)
+
+
+def _circle_rows(times, u_rows, p) -> list:
+    """The circle at many times at once."""
+    return [np.column_stack(circle_terms(np.asarray(times, dtype=float), p, np))]
+
+
+def _point(t, step, x, p, m):
+    """The target's output at a point at rest: p, its six values."""
+    return (p,)
+
+
+def _point_rows(times, u_rows, p) -> list:
+    """The point at many times."""
+    return [np.tile(np.asarray(p, dtype=float), (len(times), 1))]
+
 
 class ExpressionTarget(TargetTrajectory):
     """A target given by two symbolic expressions of t, differentiated by Drake."""
@@ -166,9 +204,11 @@ class CircleTarget(TargetTrajectory):
 
     def __call__(self, t: float) -> tuple:
         """The circle and its two derivatives at t, in closed form (a tuple of six)."""
-        (cu, cv), r, w = self._c, self._r, self._w
-        s, c = math.sin(w * t), math.cos(w * t)
-        return (cu + r * s, cv + r * c, r * w * c, -r * w * s, -r * w * w * s, -r * w * w * c)
+        return circle_terms(t, (*self._c, self._r, self._w), math)
+
+    def terms(self) -> tuple:
+        """The circle's output function (:func:`circle_terms`) and its constants."""
+        return _circle, _circle_rows, (*self._c, self._r, self._w)
 
     def __repr__(self) -> str:
         return f"CircleTarget(center={self._c}, radius={self._r}, omega={self._w})"
@@ -184,6 +224,10 @@ class StaticTarget(TargetTrajectory):
     def __call__(self, t: float) -> tuple:
         """The point, at rest (a tuple of six)."""
         return self._value
+
+    def terms(self) -> tuple:
+        """The point's output function and its six values."""
+        return _point, _point_rows, self._value
 
     def __repr__(self) -> str:
         return f"StaticTarget(point={list(self._value[:2])})"
@@ -205,8 +249,17 @@ class _TargetKernel(Kernel):
         return [np.array([self.trajectory(t) for t in times], dtype=float).reshape(-1, 6)]
 
 
+def _target_kernel(T, trajectory: TargetTrajectory) -> Kernel:
+    """The target's kernel: of functions when the trajectory has terms, else Python."""
+    terms = trajectory.terms()
+    if terms is None:
+        return _TargetKernel(trajectory)
+    output, rows, params = terms
+    return FunctionKernel(T, params, output=output, rows=rows)
+
+
 def target_element(trajectory: TargetTrajectory, name: str = "target") -> Element:
     """The target as a loop element: [u_d, v_d] and two derivatives at each instant."""
     return Element(name, outputs=(Port("target", 6),), timed=True,
-                   kernel=lambda T: _TargetKernel(trajectory),
+                   kernel=lambda T: _target_kernel(T, trajectory),
                    doc="the desired feature u_d(t) and its derivatives (Kelly §5)")

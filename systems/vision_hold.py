@@ -10,13 +10,15 @@ runs on the control clock (every T_c, sampling every T_v / T_c-th instant), so t
 instants are exactly the controllers' (see :mod:`vservo.systems.image_arrival`).
 """
 
-import numpy as np
-
-from vservo.systems.element import Element, Kernel, Port
+from vservo.systems.element import Element, FunctionKernel, Port
 from vservo.systems.faults import NO_FAULTS, FaultPlan
-from vservo.systems.scalars import to_float
 
 __all__ = ["hold_update", "image_seen", "first_hold", "vision_hold_element"]
+
+
+def _finite(x) -> bool:
+    """Whether a scalar (float or AutoDiffXd) is finite: NaN and +-inf give x - x = NaN."""
+    return x - x == 0
 
 
 def hold_update(held, feature, seen: bool) -> list:
@@ -26,10 +28,17 @@ def hold_update(held, feature, seen: bool) -> list:
     return [held[0], held[1], 0.0 * held[0], held[3] + 1.0]
 
 
-def image_seen(in_view: bool, feature, faults: FaultPlan, t: float, period: float) -> bool:
-    """Whether the image at t shows the marker: in view, a finite feature, not lost or spoilt."""
-    return (in_view and all(np.isfinite(to_float(x)) for x in feature)
-            and not faults.missing(t, period) and faults.garbage_kind(t, period) is None)
+def image_seen(in_view: bool, feature, faults: FaultPlan | None, t: float,
+               period: float) -> bool:
+    """Whether the image at t shows the marker: in view, a finite feature, not lost or spoilt.
+
+    ``faults`` None: no image is lost or spoilt.
+    """
+    seen = in_view and _finite(feature[0]) and _finite(feature[1])
+    if faults is not None:
+        seen = seen and not faults.missing(t, period) and \
+            faults.garbage_kind(t, period) is None
+    return seen
 
 
 def first_hold(feature, seen: bool) -> list:
@@ -37,33 +46,29 @@ def first_hold(feature, seen: bool) -> list:
 
     The first image is held even when unseen (its finite values), not zeros.
     """
-    start = [x if np.isfinite(to_float(x)) else 0.0 * x for x in feature]
+    start = [feature[k] if _finite(feature[k]) else 0.0 * feature[k] for k in range(2)]
     return hold_update([start[0], start[1], 0.0 * start[0], -1.0 + 0.0 * start[0]], feature,
                        seen)
 
 
-class _VisionHoldKernel(Kernel):
-    def __init__(self, T_c: float, steps: int, faults: FaultPlan):
-        self.steps, self.period, self.faults = steps, T_c * steps, faults
+def _sampled(step, p) -> bool:
+    """Whether an image arrives at control instant ``step``; p = (steps, period, faults)."""
+    return step % p[0] == 0
 
-    def _seen(self, instant, u) -> bool:
-        feature, visible = u
-        return image_seen(to_float(visible[0]) > 0.5, feature, self.faults, instant.t,
-                          self.period)
 
-    def samples(self, step):
-        return step % self.steps == 0
+def _next(t, step, x, feature, visible, p, m):
+    """The hold after an image."""
+    return hold_update(x, feature, image_seen(visible[0] > 0.5, feature, p[2], t, p[1]))
 
-    def update(self, instant, x, u, scratch):
-        if instant.step % self.steps:
-            return x
-        return hold_update(x, u[0], self._seen(instant, u))
 
-    def start(self, instant, x, u, scratch):
-        return first_hold(u[0], self._seen(instant, u))
+def _first(t, step, x, feature, visible, p, m):
+    """The hold after the first image."""
+    return first_hold(feature, image_seen(visible[0] > 0.5, feature, p[2], t, p[1]))
 
-    def output(self, instant, x, u, scratch):
-        return [x[:2], x[2:3], [self.period * x[3]]]
+
+def _held(t, step, x, feature, visible, p, m):
+    """The held feature, whether the last image showed the marker, and its age (s)."""
+    return (x[0:2], x[2:3], [p[1] * x[3]])
 
 
 def vision_hold_element(T_c: float, steps_per_image: int, faults: FaultPlan = NO_FAULTS,
@@ -79,5 +84,10 @@ def vision_hold_element(T_c: float, steps_per_image: int, faults: FaultPlan = NO
     return Element(name, inputs=(Port("feature", 2), Port("visible", 1)),
                    outputs=(Port("feature", 2), Port("visible", 1), Port("feature_age", 1)),
                    state=("u", "v", "visible", "missed"),
-                   kernel=lambda T: _VisionHoldKernel(T_c, steps_per_image, faults),
+                   kernel=lambda T: FunctionKernel(
+                       T, (steps_per_image, T_c * steps_per_image,
+                           faults if faults.active else None),
+                       output=_held, update=_next, start=_first, samples=_sampled,
+                       uncompiled="its image faults are drawn in Python" if faults.active
+                       else None),
                    doc="the image sampled every T_v, the last good feature held")

@@ -6,25 +6,25 @@ held by :func:`~vservo.systems.image_arrival.image_arrival_element`, on the same
 clock.
 """
 
-from vservo.systems.element import Element, Kernel, Port
+from vservo.systems.element import Element, FunctionKernel, Port
 
 __all__ = ["sample_hold_element"]
 
 
-class _SampleHoldKernel(Kernel):
-    def update(self, instant, x, u, scratch):
-        return u[0]
+def _sample(t, step, x, signal, p, m):
+    """The hold's next state: the signal now."""
+    return signal
 
-    def start(self, instant, x, u, scratch):
-        return u[0]
 
-    def output(self, instant, x, u, scratch):
-        return [x]
+def _held(t, step, x, signal, p, m):
+    """The hold's output: its state."""
+    return (x,)
 
 
 def sample_hold_element(signal: str, size: int, *, name: str) -> Element:
     """A zero-order hold at the control period: ``signal`` sampled every T_c."""
     return Element(name, inputs=(Port(signal, size),), outputs=(Port(signal, size),),
                    state=tuple(f"{signal}[{k}]" for k in range(size)),
-                   kernel=lambda T: _SampleHoldKernel(),
+                   kernel=lambda T: FunctionKernel(T, output=_held, update=_sample,
+                                                   start=_sample),
                    doc=f"{signal} sampled and held every T_c")

@@ -45,7 +45,7 @@ from vservo.diagrams.scene import kelly_camera_parameters, robot_parameters
 from vservo.systems.inner_loop import velocity_loop_torque
 from vservo.systems.kelly_camera import kelly_scale_matrix
 from vservo.systems.kelly_outer_loop import kelly_outer_law
-from vservo.systems.planar_dynamics import dynamics_terms
+from vservo.systems.planar_dynamics import arm_constants, dynamics_terms
 from vservo.systems.planar_kinematics import jacobian_dot_terms, jacobian_terms, tip_terms
 
 __all__ = ["SOLVERS", "KellyReduction", "Certificate", "reduction", "certify"]
@@ -388,7 +388,8 @@ def _torque(loop: KellyReduction, bounds: dict) -> list[Interval] | None:
         _, qddot_d = loop.law(q, box, qdot, INTERVAL_MATH)
     except ZeroDivisionError:
         return None
-    M, Cqdot, g = dynamics_terms(q[0], q[1], qdot[0], qdot[1], loop.params, INTERVAL_MATH)
+    M, Cqdot, g = dynamics_terms(q[0], q[1], qdot[0], qdot[1], arm_constants(loop.params),
+                                 INTERVAL_MATH)
     inner = loop.scenario.inner_loop
     return velocity_loop_torque(M, Cqdot, g, qddot_d, w, z, inner.Kp, inner.Kv)
 
