@@ -36,8 +36,8 @@ from vservo.analysis.stability import sampled_analysis, setup
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import apply_overrides, dump_scenario
 
-__all__ = ["assert_stable", "assert_tracks", "assert_forms_agree", "assert_laws_agree",
-           "assert_claim", "tracking_error", "analysed"]
+__all__ = ["assert_stable", "assert_tracks", "assert_forms_agree", "assert_compiled_agrees",
+           "assert_laws_agree", "assert_claim", "tracking_error", "analysed"]
 
 
 def assert_stable(scenario, *, outer_loop=None, gain_scale: float = 1.0,
@@ -142,6 +142,21 @@ def assert_forms_agree(scenario, *, outer_loop=None, duration: float = 1.0,
     reference = _build(scenario, outer_loop, "reference")
     _assert_same(simulate(reference, duration), simulate(fast, duration),
                  "the fused and the reference form", tolerance)
+
+
+def assert_compiled_agrees(scenario, *, outer_loop=None, duration: float = 1.0,
+                           tolerance: float = 1e-9) -> None:
+    """Assert that the fused form's compiled step logs what its Python step does.
+
+    ``simulation.compiled`` on and off; the message says why a loop is not compiled.
+    """
+    on, off = (apply_overrides(scenario, [f"simulation.compiled={value}"])
+               for value in ("true", "false"))
+    compiled = _build(on, outer_loop, "fast")
+    if "compiled" not in compiled.form_note:
+        raise AssertionError(f"the loop's step is not compiled: {compiled.form_note}")
+    _assert_same(simulate(_build(off, outer_loop, "fast"), duration),
+                 simulate(compiled, duration), "the compiled and the Python step", tolerance)
 
 
 def assert_laws_agree(scenario, first, second, *, duration: float = 1.0,

@@ -72,10 +72,12 @@ def reference_port(blocks: dict, source, plant: dict, inputs: dict):
 
 
 def AddFusedLoop(builder, loop: Loop, *, plant: dict, inputs: dict | None = None,
-                 actuation=None, name: str = "loop"):
+                 actuation=None, name: str = "loop", compiled: bool = False):
     """Add the loop as one fused block, wired to the robot; return the block.
 
-    Parameters are those of :func:`AddReferenceLoop`; ``name`` is the block's name.
+    Parameters are those of :func:`AddReferenceLoop`; ``name`` is the block's name;
+    with ``compiled``, its step runs compiled where it can (the block's
+    ``compiled_note`` says whether it does).
 
     Raises
     ------
@@ -86,7 +88,7 @@ def AddFusedLoop(builder, loop: Loop, *, plant: dict, inputs: dict | None = None
     inputs = inputs or {}
     _require(loop.inputs, inputs, "input")
     _require(loop.plant, plant, "robot port")
-    block = builder.AddSystem(FusedLoop(loop))
+    block = builder.AddSystem(FusedLoop(loop, compiled))
     block.set_name(name)
     for port_name, port in plant.items():
         builder.Connect(port, block.plant_input(port_name))

@@ -353,6 +353,12 @@ class SimulationConfig:
     block per element (what ``analyze`` uses, and the one drawn). The fused form runs
     every loop but the continuous idealisation and a user's block with a state of its
     own (``Loop.fused_refusal``); for those a run uses the reference form and says why."""
+    compiled: bool = False
+    """Run the fused form's step compiled by numba (``pip install 'vservo[compiled]'``):
+    faster, after a compilation of a few seconds per loop structure and process. A loop
+    with an element that has no compiled form (the rendered camera, a user's Drake
+    system, the MultibodyPlant's dynamics, faults), or without numba, runs its step in
+    Python, and ``form_note`` says why."""
     health: HealthLimits = dc.field(default_factory=HealthLimits)
     """When the run's status is ``diverged``, ``marker_lost`` or ``saturated``."""
     basin: BasinCriteria = dc.field(default_factory=BasinCriteria)

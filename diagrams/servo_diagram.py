@@ -86,7 +86,9 @@ def AddLoop(builder, scenario, loop: Loop, *, form: str, camera: str, sampling: 
     inputs, target_input = _loop_inputs(builder, loop, scenario, scene)
     actuation = plant.get_actuation_input_port(robot)
     if form == "fast":
-        block = AddFusedLoop(builder, loop, plant=ports, inputs=inputs, actuation=actuation)
+        block = AddFusedLoop(builder, loop, plant=ports, inputs=inputs, actuation=actuation,
+                             compiled=scenario.simulation.compiled)
+        note = f"{note}, {block.compiled_note}"
         logged = fused_raw_ports(loop, block, ports, inputs)
         blocks = {e.name: FusedRole(e, block) for e in loop.elements}
     else:

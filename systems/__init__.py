@@ -11,6 +11,7 @@ __all__ = [
     "centroid_bias",
     "ch_projection",
     "command_guard",
+    "compiled_step",
     "dh_error",
     "element",
     "element_system",

@@ -18,6 +18,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from vservo.systems.compiled_step import compiled_step
 from vservo.systems.element import Instant
 from vservo.systems.image_arrival import control_step
 from vservo.systems.loop import Loop
@@ -47,8 +48,13 @@ def FusedLoop_(T):
         the block's whole state (:meth:`Loop.labels`).
         """
 
-        def _construct(self, loop: Loop, converter=None):
-            """Build the fused block of ``loop`` (a :class:`~vservo.systems.loop.Loop`)."""
+        def _construct(self, loop: Loop, compiled: bool = False, converter=None):
+            """Build the fused block of ``loop`` (a :class:`~vservo.systems.loop.Loop`).
+
+            With ``compiled``, its update at a control instant runs compiled
+            (:mod:`~vservo.systems.compiled_step`) where it can, in float;
+            :attr:`compiled_note` says whether it does, and why not.
+            """
             LeafSystem_[T].__init__(self, converter)
             why = loop.fused_refusal()
             if why is not None:
@@ -57,7 +63,7 @@ def FusedLoop_(T):
             if only and T is not float:
                 raise TypeError(f"the fused loop runs {', '.join(only)}, in double only "
                                 "(an image)")
-            self.loop = loop
+            self.loop, self.compiled = loop, compiled
             self._program = program = loop.program(T)
             self._scratch = self.DeclareCacheEntry(   # the models' contexts, by element
                 "scratch contexts", ValueProducer(
@@ -88,9 +94,14 @@ def FusedLoop_(T):
             self.DeclareInitializationDiscreteUpdateEvent(self._start)
             self.actuation_output = self.DeclareStateOutputPort("actuation", self._u)
             self.state_output = self.DeclareStateOutputPort("controller_state", self._x)
+            self._step, self.compiled_note = None, "its step in Python"
+            if compiled:
+                self._step, why = compiled_step(program, initial, actuation)
+                self.compiled_note = ("its step compiled (numba)" if why is None else
+                                      f"its step in Python: {why}")
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.loop, converter=converter)
+            Impl._construct(self, other.loop, other.compiled, converter=converter)
 
         def plant_input(self, name: str = "state"):
             """The input port of the robot's port ``name`` (``state``: [q, qdot])."""
@@ -149,7 +160,15 @@ def FusedLoop_(T):
             discrete_state.set_value(self._u, actuation)
 
         def _update(self, context, discrete_state):
-            self._run(context, discrete_state, first=False)
+            if self._step is None:
+                self._run(context, discrete_state, first=False)
+                return
+            t = context.get_time()
+            self._step(t, control_step(t, self.loop.T_c),
+                       discrete_state.get_mutable_vector(self._x).get_mutable_value(),
+                       discrete_state.get_mutable_vector(self._u).get_mutable_value(),
+                       [port.Eval(context) for _, port in self._plant_read],
+                       [port.Eval(context) for _, port, _ in self._input_read])
 
         def _start(self, context, discrete_state):
             self._run(context, discrete_state, first=True)

@@ -266,8 +266,8 @@ class LoopProgram:
         self.slices = [layout[e.name] for e in loop.elements]
         self.size = sum(len(e.state) for e in loop.elements)
         self.kept = loop.kept()
-        self._direct = [tuple(p.name in e.direct for p in e.inputs) for e in loop.elements]
-        self._discrete = [i for i in loop.order if loop.elements[i].state
+        self.direct = [tuple(p.name in e.direct for p in e.inputs) for e in loop.elements]
+        self.discrete = [i for i in loop.order if loop.elements[i].state
                           and loop.elements[i].rate == "discrete"]
         self.plant_read = [name for name in loop.plant
                            if any(s.kind == "plant" and s.name == name
@@ -310,7 +310,7 @@ class LoopProgram:
             i = self.loop.index[source.name]
             if i not in cache:
                 u = [value(s) if direct else None
-                     for s, direct in zip(self.loop.sources[i], self._direct[i], strict=True)]
+                     for s, direct in zip(self.loop.sources[i], self.direct[i], strict=True)]
                 cache[i] = self.kernels[i].output(instant, states[i], u, scratch[i])
             e = self.loop.elements[i]
             return cache[i][[p.name for p in e.outputs].index(source.port)]
@@ -370,11 +370,11 @@ class LoopProgram:
             lines.append(f"p_{name} = plant[{name!r}]")
         for name in loop.inputs:
             lines.append(f"i_{name} = inputs[{name!r}]")
-        sparse = {i for i in self._discrete if self.kernels[i].sparse}
+        sparse = {i for i in self.discrete if self.kernels[i].sparse}
         names["S"] = [k.samples for k in self.kernels]
         pre = self._emit(lines, known, "s", "o",
-                         [s for i in self._discrete if i not in sparse for s in loop.sources[i]])
-        for i in self._discrete:
+                         [s for i in self.discrete if i not in sparse for s in loop.sources[i]])
+        for i in self.discrete:
             if i not in sparse:
                 args = ", ".join(pre[s] for s in loop.sources[i])
                 lines.append(f"n{i} = U[{i}](instant, s{i}, [{args}], scratch[{i}])")
@@ -386,7 +386,7 @@ class LoopProgram:
                       f"    n{i} = U[{i}](instant, s{i}, [{args}], scratch[{i}])", "else:",
                       f"    n{i} = s{i}"]
         for i, e in enumerate(loop.elements):
-            if e.state and i not in self._discrete:
+            if e.state and i not in self.discrete:
                 lines.append(f"n{i} = s{i}")
         post = self._emit(lines, {}, "n", "q", [*self.kept, loop.actuation], before=known)
         parts = [f"n{i}" for i, e in enumerate(loop.elements) if e.state]
@@ -419,7 +419,7 @@ class LoopProgram:
             if i in needed:
                 return
             needed.add(i)
-            for s, direct in zip(loop.sources[i], self._direct[i], strict=True):
+            for s, direct in zip(loop.sources[i], self.direct[i], strict=True):
                 if direct:
                     need(s)
 
@@ -441,10 +441,10 @@ class LoopProgram:
             if i not in needed:
                 continue
             args = ", ".join(value(s) if direct else "None" for s, direct in
-                             zip(loop.sources[i], self._direct[i], strict=True))
+                             zip(loop.sources[i], self.direct[i], strict=True))
             x = f"{state}{i}" if loop.elements[i].state else "[]"
             call = f"{prefix}{i} = K[{i}](instant, {x}, [{args}], scratch[{i}])"
-            reads = self._states_read(i)
+            reads = self.states_read(i)
             outputs = [Source("element", loop.elements[i].name, p.name)
                        for p in loop.elements[i].outputs]
             if before and reads and all(o in before for o in outputs):
@@ -456,18 +456,18 @@ class LoopProgram:
                 lines.append(call)
         return {source: value(source) for source in wanted}
 
-    def _states_read(self, i: int) -> set | None:
+    def states_read(self, i: int) -> set | None:
         """The elements whose state element i's outputs read, or None if they read more."""
         loop, e = self.loop, self.loop.elements[i]
         if e.timed:
             return None
         out = {i} if e.state else set()
-        for s, direct in zip(loop.sources[i], self._direct[i], strict=True):
+        for s, direct in zip(loop.sources[i], self.direct[i], strict=True):
             if not direct:
                 continue
             if s.kind != "element":
                 return None
-            upstream = self._states_read(loop.index[s.name])
+            upstream = self.states_read(loop.index[s.name])
             if upstream is None:
                 return None
             out |= upstream

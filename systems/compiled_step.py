@@ -1,0 +1,350 @@
+"""The fused form's control instant compiled: every element's functions in one call.
+
+A loop whose kernels are all :class:`~vservo.systems.element.FunctionKernel` s can have
+its update at a control instant -- what :meth:`LoopProgram.update
+<vservo.systems.loop.LoopProgram>` does in Python -- written out once as a function of
+arrays and compiled by numba (an optional dependency: ``pip install vservo[compiled]``).
+The elements' functions, and the papers' equations they call, are compiled as they are
+written; the constants of each element are given at run time, so that one compilation
+serves every scenario of the same loop structure in a process. The fused block
+(:class:`~vservo.systems.fused_loop.FusedLoop`) calls it on its state's memory in place.
+
+The order of evaluation is the Python step's (the same elements, in the same order, the
+same kept signals); only float runs compiled, and results agree with the Python form to
+rounding (the same operations: bit for bit where numba keeps them).
+"""
+
+import hashlib
+import importlib.util
+import math
+import os
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+
+from vservo.support.files import atomic_output
+from vservo.systems.loop import Source
+
+__all__ = ["compile_refusal", "CompiledStep", "compiled_step"]
+
+_NUMBA = "numba is not installed (pip install 'vservo[compiled]')"
+
+
+def compile_refusal(program) -> str | None:
+    """Why ``program``'s update cannot be compiled (None: it can)."""
+    if importlib.util.find_spec("numba") is None:
+        return _NUMBA
+    if program.T is not float:
+        return "only float is compiled"
+    for e, kernel in zip(program.loop.elements, program.kernels, strict=True):
+        why = kernel.compile_refusal
+        if why is not None:
+            return f"{e.name}: {why}"
+    abstract = [name for name, size in program.loop.inputs.items() if not size]
+    if abstract:
+        return f"the loop reads the image {', '.join(abstract)}"
+    return None
+
+
+_JITTED: dict = {}
+
+
+def _jit(function):
+    """``function`` compiled by numba, and the plain Python functions it calls.
+
+    Its globals are rebound to their compiled forms; each is compiled once per process.
+    """
+    if function in _JITTED:
+        return _JITTED[function]
+    import numba
+
+    namespace = dict(function.__globals__)
+    for callee in _reached([function])[1:]:
+        if callee.__name__ in _names(function.__code__) and \
+                namespace.get(callee.__name__) is callee:
+            namespace[callee.__name__] = _jit(callee)
+    copy = types.FunctionType(function.__code__, namespace, function.__name__,
+                              function.__defaults__, function.__closure__)
+    _JITTED[function] = compiled = numba.njit(copy)
+    return compiled
+
+
+def _runtime(value):
+    """An element's constants as numba takes them: functions compiled, the rest as given."""
+    if isinstance(value, types.FunctionType):
+        return _jit(value)
+    if isinstance(value, tuple):
+        parts = [_runtime(v) for v in value]
+        return type(value)(*parts) if hasattr(value, "_fields") else tuple(parts)
+    return value
+
+
+def _store(X, start, values):
+    """X[start:start + len(values)] = values (any sequence)."""
+    for j in range(len(values)):
+        X[start + j] = values[j]
+
+
+class CompiledStep:
+    """A loop program's update at a control instant, compiled (see the module docstring).
+
+    ``step(t, k, X, A, plant, inputs)``: ``X`` is the fused state (the elements', then
+    the kept signals) before the instant, overwritten with the state after it; ``A`` the
+    actuation, overwritten; ``plant`` and ``inputs`` the arrays of the robot's ports and
+    the loop's inputs the elements read, in the program's order.
+    """
+
+    def __init__(self, program, state, actuation: int):
+        """Write out ``program``'s update and compile it.
+
+        For the fused state ``state``'s size and ``actuation`` torques
+        (:func:`compile_refusal` must be None).
+        """
+        import numba
+
+        why = compile_refusal(program)
+        if why is not None:
+            raise ValueError(f"the fused step cannot be compiled: {why}")
+        self.program = program
+        self.plant = list(program.plant_read)
+        self.inputs = list(program.loop.inputs)
+        self.source, names = _write(program, self.plant, self.inputs)
+        function = _compiled(self.source, names)
+        self._params = tuple(_runtime(k.params) for k in program.kernels)
+        sizes = dict(program.loop.plant, **program.loop.inputs)
+        args = (0.0, 0, np.array(state, dtype=float), np.zeros(actuation),
+                *(np.zeros(sizes[name]) for name in (*self.plant, *self.inputs)),
+                self._params)
+        signature = tuple(numba.typeof(a) for a in args)
+        function.compile(signature)
+        self._entry = function.overloads[signature].entry_point   # called without dispatch
+
+    def __call__(self, t: float, k: int, X: np.ndarray, A: np.ndarray, plant: list,
+                 inputs: list) -> None:
+        """Run the instant ``k`` at time ``t`` (see the class docstring)."""
+        self._entry(t, k, X, A, *plant, *inputs, self._params)
+
+
+def compiled_step(program, state, actuation: int) -> tuple:
+    """(the compiled step of ``program``, None), or (None, why it is not compiled).
+
+    It is compiled here, for the fused state ``state``'s size and ``actuation`` torques;
+    a function numba cannot compile is reported (the fused form then runs in Python).
+    """
+    why = compile_refusal(program)
+    if why is not None:
+        return None, why
+    import numba
+
+    try:
+        step = CompiledStep(program, state, actuation)
+    except numba.core.errors.NumbaError as error:
+        first = str(error).strip().splitlines()[0]
+        return None, f"numba could not compile it ({first})"
+    return step, None
+
+
+_STEPS: dict = {}
+
+
+def _compiled(source: str, names: dict):
+    """The step written in ``source`` over the functions ``names``, compiled once.
+
+    Compiled in a process once per source, and kept on disk (:func:`cache_folder`) under
+    a name that changes with the source, numba's version and every file whose functions
+    it compiles, so that an edited function is never served from an old compilation.
+    """
+    import numba
+
+    key = (source, tuple(sorted((n, id(f)) for n, f in names.items())))
+    if key in _STEPS:
+        return _STEPS[key]
+    reached = _reached(list(names.values()))
+    files = sorted({f.__code__.co_filename for f in reached})
+    digest = hashlib.sha256("\0".join([numba.__version__, source]).encode())
+    for name in files:
+        if Path(name).is_file():
+            digest.update(Path(name).read_bytes())
+    for function in reached:   # a function of no file (exec, a notebook) by its code
+        if not Path(function.__code__.co_filename).is_file():
+            digest.update(function.__code__.co_code + repr(function.__code__.co_consts).encode())
+    path = cache_folder() / f"step_{digest.hexdigest()[:24]}.py"
+    if not path.exists():
+        with atomic_output(path, "w") as handle:
+            handle.write(f"# A fused loop's step, written by vservo.systems.compiled_step\n"
+                         f"# from {', '.join(Path(f).name for f in files)}.\n{source}")
+    spec = importlib.util.spec_from_file_location(f"vservo_step_{path.stem}", path)
+    module = sys.modules[spec.name] = importlib.util.module_from_spec(spec)  # numba finds it
+    module.__dict__.update({n: _jit(f) for n, f in names.items()}, math=math,
+                           _store=_jit(_store))
+    spec.loader.exec_module(module)
+    _STEPS[key] = numba.njit(cache=True)(module.step)
+    return _STEPS[key]
+
+
+def _reached(functions: list) -> list:
+    """The plain functions ``functions`` call, through their globals, and themselves."""
+    out, todo = [], list(functions)
+    while todo:
+        function = todo.pop()
+        if function in out:
+            continue
+        out.append(function)
+        todo += [value for name in _names(function.__code__)
+                 if isinstance(value := function.__globals__.get(name), types.FunctionType)
+                 and not value.__module__.startswith(("numpy", "numba"))]
+    return out
+
+
+def _names(code) -> set:
+    """The global names a code object reads, and those of the code inside it.
+
+    A list comprehension is a code object of its own.
+    """
+    out = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            out |= _names(const)
+    return out
+
+
+def cache_folder() -> Path:
+    """Where compiled steps are kept.
+
+    ``$VSERVO_CACHE``, else vservo's folder in the user's cache (``$XDG_CACHE_HOME`` or
+    ``~/.cache``).
+    """
+    if os.environ.get("VSERVO_CACHE"):
+        return Path(os.environ["VSERVO_CACHE"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "vservo" / \
+        "compiled"
+
+
+def _write(program, plant: list, inputs: list) -> tuple[str, dict]:
+    """The source of the compiled step, and the functions it calls by name."""
+    loop, layout = program.loop, loop_layout(program)
+    names, lines = {}, []
+    for i, kernel in enumerate(program.kernels):
+        for kind, letter in (("output", "O"), ("update", "U"), ("samples", "S")):
+            if kernel.functions[kind] is not None:
+                names[f"{letter}{i}"] = kernel.functions[kind]
+    for i, s in enumerate(program.slices):
+        if loop.elements[i].state:
+            lines.append(f"s{i} = X[{s.start}:{s.stop}].copy()")
+    known = {}
+    for j, source in enumerate(program.kept):
+        where = layout[source]
+        lines.append(f"k{j} = X[{where.start}:{where.stop}].copy()")
+        known[source] = f"k{j}"
+    sparse = {i for i in program.discrete if program.kernels[i].sparse}
+    writer = _Writer(program)
+    pre = writer.emit(lines, known, "s", "o", [s for i in program.discrete if i not in sparse
+                                              for s in loop.sources[i]])
+    for i in program.discrete:
+        s = program.slices[i]
+        if i not in sparse:
+            args = ", ".join(pre[src] for src in loop.sources[i])
+            lines += [f"n{i} = U{i}(t, k, s{i}, {args}, P[{i}], math)",
+                      f"_store(X, {s.start}, n{i})"]
+            continue
+        block = []
+        own = writer.emit(block, {**known, **pre}, "s", f"c{i}_", loop.sources[i])
+        args = ", ".join(own[src] for src in loop.sources[i])
+        lines += [f"c{i} = S{i}(k, P[{i}])", f"if c{i}:", *(f"    {line}" for line in block),
+                  f"    _store(X, {s.start}, U{i}(t, k, s{i}, {args}, P[{i}], math))"]
+    for i, s in enumerate(program.slices):
+        if loop.elements[i].state:
+            lines.append(f"v{i} = X[{s.start}:{s.stop}]")
+    post = writer.emit(lines, {}, "v", "q", [*program.kept, loop.actuation], before=known,
+                       sparse=sparse, layout=layout)
+    for source in program.kept:
+        if source not in writer.stored:
+            lines.append(f"_store(X, {layout[source].start}, {post[source]})")
+    lines.append(f"_store(A, 0, {post[loop.actuation]})")
+    arguments = ", ".join(["t", "k", "X", "A", *(f"p_{n}" for n in plant),
+                           *(f"i_{n}" for n in inputs), "P"])
+    source = f"def step({arguments}):\n" + "".join(f"    {line}\n" for line in lines)
+    return source, names
+
+
+def loop_layout(program) -> dict:
+    """Where each kept signal sits in the fused state (a slice)."""
+    out, start = {}, program.size
+    for source in program.kept:
+        size = program.loop.element(source.name).output(source.port).size
+        out[source] = slice(start, start + size)
+        start += size
+    return out
+
+
+class _Writer:
+    """Lines computing elements' outputs, as :meth:`LoopProgram._emit` does in Python."""
+
+    def __init__(self, program):
+        self.program = program
+        self.stored = set()
+
+    def emit(self, lines: list, known: dict, state: str, prefix: str, wanted, *,
+             before: dict | None = None, sparse=frozenset(), layout=None) -> dict:
+        """Lines for the outputs ``wanted`` needs; source -> expression.
+
+        After the instant (``before``), an element all of whose outputs are kept and
+        whose outputs read only states that an instant may leave as they were (sparse
+        elements') is computed only when one of them sampled, and its outputs are read
+        from the kept part of the state, where it stores them.
+        """
+        program, loop = self.program, self.program.loop
+        expression, needed = dict(known), set()
+
+        def need(source):
+            if source in expression or source.kind != "element":
+                return
+            i = loop.index[source.name]
+            if i in needed:
+                return
+            needed.add(i)
+            for s, direct in zip(loop.sources[i], program.direct[i], strict=True):
+                if direct:
+                    need(s)
+
+        for source in wanted:
+            need(source)
+
+        def value(source) -> str:
+            if source in expression:
+                return expression[source]
+            if source.kind == "plant":
+                return f"p_{source.name}"
+            if source.kind == "input":
+                return f"i_{source.name}"
+            i = loop.index[source.name]
+            k = [p.name for p in loop.elements[i].outputs].index(source.port)
+            return f"{prefix}{i}[{k}]"
+
+        for i in loop.order:
+            if i not in needed:
+                continue
+            e = loop.elements[i]
+            args = ", ".join(value(s) if direct else "None" for s, direct in
+                             zip(loop.sources[i], program.direct[i], strict=True))
+            call = (f"{prefix}{i} = O{i}(t, k, {f'{state}{i}' if e.state else 'None'}, "
+                    f"{args + ', ' if args else ''}P[{i}], math)")
+            reads = program.states_read(i)
+            outputs = [_source(e, p.name) for p in e.outputs]
+            if before and reads and reads <= sparse and all(o in before for o in outputs):
+                lines += [f"if {' or '.join(f'c{j}' for j in sorted(reads))}:",
+                          f"    {call}"]
+                for k, o in enumerate(outputs):
+                    lines.append(f"    _store(X, {layout[o].start}, {prefix}{i}[{k}])")
+                    expression[o] = f"X[{layout[o].start}:{layout[o].stop}]"
+                    self.stored.add(o)
+            else:
+                lines.append(call)
+        return {source: value(source) for source in wanted}
+
+
+def _source(element, port: str) -> Source:
+    """The Source of ``element``'s output ``port``."""
+    return Source("element", element.name, port)

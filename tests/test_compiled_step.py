@@ -1,0 +1,189 @@
+"""The fused form's compiled step (numba): the same loop as its Python step, or why not.
+
+Compiled steps are kept in a folder of this test session (``VSERVO_CACHE``), so that
+the suite neither reads nor writes the user's cache.
+"""
+
+import importlib
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from example_modules import example
+
+import vservo
+from vservo.diagrams.runner import simulate
+from vservo.diagrams.scenario import load_scenario
+from vservo.systems import compiled_step
+from vservo.systems.element import Element, FunctionKernel, Port
+from vservo.systems.loop import Loop
+from vservo.testing import assert_compiled_agrees
+
+pytest.importorskip("numba", reason="the compiled step needs numba (pip install "
+                    "'vservo[compiled]'; `make test` installs it)")
+
+
+@pytest.fixture(autouse=True)
+def session_cache(tmp_path_factory, monkeypatch):
+    """Compiled steps in a folder of the session, shared by its tests."""
+    monkeypatch.setenv("VSERVO_CACHE", str(tmp_path_factory.getbasetemp() / "compiled"))
+
+
+CIRCLE = ["simulation.camera=analytic", "simulation.duration=2"]
+"""Kelly's circle with the analytic camera: every element has a compiled form."""
+
+VARIANT = [*CIRCLE, "controller.law=linear", "controller.K=[3.0, 3.0]", "target.kind=static",
+           "target.center_px=[250.0, 200.0]", "faults.encoder_noise_rad=0.0005",
+           "faults.seed=3", "controller.camera_error.theta_deg=8"]
+"""Another structure: the linear law, a static target, noisy encoders (the noise draws
+an input of the loop), a wrong camera model."""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("overrides", [CIRCLE, VARIANT], ids=["circle", "variant"])
+def test_the_compiled_step_logs_what_the_python_step_does(overrides):
+    """Every logged column within 1e-9 over 2 s (4000 control instants, 40 images)."""
+    scenario = load_scenario("kelly-circle", overrides)
+    assert_compiled_agrees(scenario, duration=scenario.simulation.duration)
+
+
+@pytest.mark.slow
+def test_a_users_law_of_functions_runs_compiled():
+    """The README's proportional law as a FunctionKernel element compiles with the loop."""
+    law = example("proportional_law").proportional_element(4.0)
+    assert_compiled_agrees(load_scenario("kelly-circle", CIRCLE), outer_loop=law,
+                           duration=1.0)
+
+
+def test_the_step_of_a_loop_of_python_kernels_runs_in_python_and_says_which():
+    """A user's Drake system as the law: the note names it; the loop runs."""
+    law = example("proportional_law").proportional_law(4.0)
+    scenario = load_scenario("kelly-circle", [*CIRCLE, "simulation.compiled=true"])
+    handle = vservo.MakeServoDiagram(scenario, outer_loop=law, form="fast")
+    assert handle.form == "fast"
+    assert "its step in Python: outer_loop: its kernel is Python code" in handle.form_note
+    assert simulate(handle, 0.1).completed
+
+
+def test_image_faults_keep_the_step_in_python_and_say_so():
+    scenario = load_scenario("kelly-circle", [*CIRCLE, "simulation.compiled=true",
+                                              "faults.dropped_frame_rate=0.2"])
+    handle = vservo.MakeServoDiagram(scenario, form="fast")
+    assert "vision_hold: its image faults are drawn in Python" in handle.form_note
+
+
+def test_without_numba_the_step_runs_in_python_and_says_so(monkeypatch):
+    """The project runs without numba: the compiled step is refused, naming the package."""
+    real = importlib.util.find_spec
+    monkeypatch.setattr(compiled_step.importlib.util, "find_spec",
+                        lambda name, *a: None if name == "numba" else real(name, *a))
+    scenario = load_scenario("kelly-circle", [*CIRCLE, "simulation.compiled=true"])
+    handle = vservo.MakeServoDiagram(scenario, form="fast")
+    assert "its step in Python: numba is not installed" in handle.form_note
+    assert handle.fast_loop.compiled_note.startswith("its step in Python")
+
+
+def _toy_loop(module) -> Loop:
+    """A one-joint loop of one element whose functions are ``module``'s."""
+    law = Element("law", inputs=(Port("state", 2),), outputs=(Port("torque", 1),),
+                  state=("z",), direct=frozenset({"state"}),
+                  kernel=lambda T: FunctionKernel(T, (2.0,), output=module.torque,
+                                                  update=module.integral))
+    return Loop([law], {"law.state": "plant.state"}, actuation="law.torque",
+                exports={"torque": "law.torque"}, plant={"state": 2}, T_c=0.01)
+
+
+def test_an_edited_function_is_compiled_again_not_served_from_the_cache(tmp_path,
+                                                                       monkeypatch):
+    """The step kept on disk is named after the sources it compiles: editing a function
+    of it gives a new step (and the new result), not the old compilation."""
+    source = textwrap.dedent('''
+        def integral(t, step, x, state, p, m):
+            return [x[0] + {c} * state[0]]
+
+        def torque(t, step, x, state, p, m):
+            return ([-p[0] * x[0] - state[1]],)
+        ''')
+    monkeypatch.syspath_prepend(str(tmp_path))
+    results = []
+    for c in (0.5, 0.25):
+        (tmp_path / "toy_law.py").write_text(source.format(c=c))
+        sys.modules.pop("toy_law", None)
+        module = importlib.import_module("toy_law")
+        loop = _toy_loop(module)
+        assert loop.labels() == ["law.z"]   # the torque reads the robot: it is not kept
+        step = compiled_step.CompiledStep(loop.program(float), [1.0], 1)
+        X, A = np.array([1.0]), np.zeros(1)
+        step(0.01, 1, X, A, [np.array([2.0, 3.0])], [])
+        results.append((X.copy(), A.copy()))
+    steps = sorted(compiled_step.cache_folder().glob("step_*.py"))
+    assert len([s for s in steps if "toy_law.py" in s.read_text()]) == 2
+    for (X, A), c in zip(results, (0.5, 0.25), strict=True):
+        z = 1.0 + c * 2.0                                    # the update, then the output
+        np.testing.assert_allclose(X, [z], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(A, [-2.0 * z - 3.0], rtol=0, atol=1e-15)
+
+
+def _draw(rng, port: Port) -> np.ndarray:
+    """A random value of an element's input: NaN features, unseen images, blind ages."""
+    if port.name == "visible":
+        return rng.integers(0, 2, 1).astype(float)
+    if port.name == "feature_age":
+        return rng.choice([0.0, 0.05, 1.0], 1)
+    if port.name == "feature":
+        return np.where(rng.random(2) < 0.1, np.nan, rng.uniform(0.0, 440.0, 2))
+    return rng.uniform(-1.5, 1.5, port.size)
+
+
+def _with_math(compiled):
+    """A compiled function of an element, called from Python (numba passes ``math``)."""
+    import math
+
+    import numba
+
+    @numba.njit
+    def call(t, step, x, u, p):
+        return compiled(t, step, x, *u, p, math)
+
+    return call
+
+
+def _flat(value) -> np.ndarray:
+    """An update's list or an output's tuple of sequences, as one array."""
+    parts = value if isinstance(value, tuple) else (value,)
+    return np.concatenate([np.ravel(np.asarray(p, dtype=float)) for p in parts])
+
+
+@pytest.mark.parametrize("overrides", [CIRCLE, VARIANT], ids=["circle", "variant"])
+def test_each_elements_compiled_functions_give_its_python_ones(overrides):
+    """Element by element, at 25 random states and inputs (seeded), both branches of the
+    hold (seen, unseen, NaN), the guard (blind) and the encoders: within 1e-12."""
+    import math
+
+    handle = vservo.MakeServoDiagram(load_scenario("kelly-circle", overrides), form="fast")
+    rng, checked = np.random.default_rng(7), []
+    for e, kernel in zip(handle.loop.elements, handle.loop.program(float).kernels,
+                         strict=True):
+        assert kernel.compile_refusal is None, (e.name, kernel.compile_refusal)
+        params = compiled_step._runtime(kernel.params)
+        for kind, function in kernel.functions.items():
+            if function is None or kind == "derivatives":
+                continue
+            compiled = compiled_step._jit(function)
+            call = _with_math(compiled)
+            for _ in range(25):
+                if kind == "samples":
+                    step = int(rng.integers(0, 100))
+                    assert compiled(step, params) == function(step, kernel.params)
+                    continue
+                x = rng.uniform(-1.5, 1.5, len(e.state)) if e.state else None
+                u = [_draw(rng, port) for port in e.inputs]
+                t, step = float(rng.uniform(0.0, 10.0)), int(rng.integers(0, 4000))
+                np.testing.assert_allclose(
+                    _flat(call(t, step, x, tuple(u), params)),
+                    _flat(function(t, step, x, *u, kernel.params, math)),
+                    rtol=1e-12, atol=1e-12, equal_nan=True, err_msg=f"{e.name}.{kind}")
+            checked.append(f"{e.name}.{kind}")
+    assert {"vision_hold.update", "command_guard.output", "encoders.update",
+            "outer_loop.output", "inner_loop.output"} <= set(checked)
