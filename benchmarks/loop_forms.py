@@ -10,7 +10,8 @@ actuation), and each form of the loop through
 ``vservo.simulate`` (its two logs and their conversion included). The machine's speed
 drifts by up to 2x within a minute, so each figure is the median over ROUNDS of its
 ratio to the floors timed in the same round. Three loops: 10 s of analytic
-``kelly-circle`` (Kelly's law and a user's), the same on the three-joint arm of
+``kelly-circle`` (Kelly's law and a user's; each also with its step compiled, which
+needs numba), the same on the three-joint arm of
 ``examples/three_joint_arm.py`` (the general law on the controller's MultibodyPlant),
 and CH's hybrid run of ``puma-hybrid`` (steps 2-4, every cause of error on, analytic
 camera) on the PUMA.
@@ -29,7 +30,7 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from vservo.diagrams.kelly import MakeServoDiagram
 from vservo.diagrams.runner import simulate
-from vservo.diagrams.scenario import load_scenario
+from vservo.diagrams.scenario import apply_overrides, load_scenario
 from vservo.diagrams.scene import AddScene, initial_positions
 from vservo.systems.element import Instant
 
@@ -117,6 +118,8 @@ def floor(scenario, python_block: bool, duration: float = DURATION, *,
 def loop_time(make, duration: float = DURATION) -> float:
     """Wall time of ``simulate`` over ``duration`` s of the handle ``make()`` builds."""
     handle = make()
+    if handle.scenario.simulation.compiled:
+        assert handle.form_note.endswith("its step compiled (numba)"), handle.form_note
     start = time.perf_counter()
     log = simulate(handle, duration)
     wall = time.perf_counter() - start
@@ -124,13 +127,21 @@ def loop_time(make, duration: float = DURATION) -> float:
     return wall
 
 
-def forms(scenario, laws: dict) -> dict:
-    """The loops timed: name -> a function building the handle."""
+def forms(scenario, laws: dict, compiled=()) -> dict:
+    """The loops timed: name -> a function building the handle.
+
+    Each law's fused and reference form, and for the laws named in ``compiled`` the
+    fused form with its step compiled (``simulation.compiled``; numba installed).
+    """
     out = {}
+    on = apply_overrides(scenario, ["simulation.compiled=true"])
     for name, law in laws.items():
         for form in ("fast", "reference"):
             out[f"{name}, {form}"] = (lambda law=law, form=form:
                                       MakeServoDiagram(scenario, outer_loop=law, form=form))
+        if name in compiled:
+            out[f"{name}, fast compiled"] = (lambda law=law:
+                                             MakeServoDiagram(on, outer_loop=law, form="fast"))
     return out
 
 
@@ -241,7 +252,8 @@ if __name__ == "__main__":   # ``loop_forms.py puma``: the PUMA's section only
         print(f"10 s of analytic kelly-circle ({ROUNDS} interleaved rounds)")
         report(measure(kelly, forms(kelly, {"Kelly's law": kelly_law,
                                             "the README's proportional law": users_law(),
-                                            "the same law as an element": users_law(True)}),
+                                            "the same law as an element": users_law(True)},
+                                    compiled=("Kelly's law", "the same law as an element")),
                        ceilings={"ceiling + the user's law": (
                            "the README's proportional law, fast", law_calls)}))
         with tempfile.TemporaryDirectory() as folder:

@@ -146,8 +146,9 @@ def loop_columns(loop: Loop, raw: dict, names=None) -> dict:
     program = loop.program(float) if evaluated else None
     scratch = program.offline_scratch if evaluated else []
     by_rows, at_once = [], {}
-    for name, source in evaluated:
-        rows = _rows_at_once(loop, program, source, raw, scratch, at_once)
+    for name, source in evaluated:   # one row (a check during a run): no arrays to make
+        rows = _rows_at_once(loop, program, source, raw, scratch, at_once) \
+            if len(time) > 1 else None
         if rows is None:
             by_rows.append((name, source))
         else:

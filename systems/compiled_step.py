@@ -90,10 +90,11 @@ def _store(X, start, values):
 class CompiledStep:
     """A loop program's update at a control instant, compiled (see the module docstring).
 
-    ``step(t, k, X, A, plant, inputs)``: ``X`` is the fused state (the elements', then
-    the kept signals) before the instant, overwritten with the state after it; ``A`` the
-    actuation, overwritten; ``plant`` and ``inputs`` the arrays of the robot's ports and
-    the loop's inputs the elements read, in the program's order.
+    ``step(t, X, A, arrays)``: at the control instant t (k = round(t / T_c)), ``X`` is
+    the fused state (the elements', then the kept signals) before the instant,
+    overwritten with the state after it; ``A`` the actuation, overwritten; ``arrays``
+    the robot's ports and then the loop's inputs the elements read, in the order of
+    :attr:`plant` and :attr:`inputs`.
     """
 
     def __init__(self, program, state, actuation: int):
@@ -114,17 +115,17 @@ class CompiledStep:
         function = _compiled(self.source, names)
         self._params = tuple(_runtime(k.params) for k in program.kernels)
         sizes = dict(program.loop.plant, **program.loop.inputs)
-        args = (0.0, 0, np.array(state, dtype=float), np.zeros(actuation),
+        self._T_c = float(program.loop.T_c)
+        args = (0.0, self._T_c, np.array(state, dtype=float), np.zeros(actuation),
                 *(np.zeros(sizes[name]) for name in (*self.plant, *self.inputs)),
                 self._params)
         signature = tuple(numba.typeof(a) for a in args)
         function.compile(signature)
         self._entry = function.overloads[signature].entry_point   # called without dispatch
 
-    def __call__(self, t: float, k: int, X: np.ndarray, A: np.ndarray, plant: list,
-                 inputs: list) -> None:
-        """Run the instant ``k`` at time ``t`` (see the class docstring)."""
-        self._entry(t, k, X, A, *plant, *inputs, self._params)
+    def __call__(self, t: float, X: np.ndarray, A: np.ndarray, arrays: list) -> None:
+        """Run the control instant at time ``t`` (see the class docstring)."""
+        self._entry(t, self._T_c, X, A, *arrays, self._params)
 
 
 def compiled_step(program, state, actuation: int) -> tuple:
@@ -263,7 +264,8 @@ def _write(program, plant: list, inputs: list) -> tuple[str, dict]:
         if source not in writer.stored:
             lines.append(f"_store(X, {layout[source].start}, {post[source]})")
     lines.append(f"_store(A, 0, {post[loop.actuation]})")
-    arguments = ", ".join(["t", "k", "X", "A", *(f"p_{n}" for n in plant),
+    lines.insert(0, "k = round(t / T_c)   # the control instant's index (control_step)")
+    arguments = ", ".join(["t", "T_c", "X", "A", *(f"p_{n}" for n in plant),
                            *(f"i_{n}" for n in inputs), "P"])
     source = f"def step({arguments}):\n" + "".join(f"    {line}\n" for line in lines)
     return source, names

@@ -97,6 +97,8 @@ def FusedLoop_(T):
             self._step, self.compiled_note = None, "its step in Python"
             if compiled:
                 self._step, why = compiled_step(program, initial, actuation)
+                self._step_ports = [port for _, port in self._plant_read] + \
+                    [port for _, port, _ in self._input_read]
                 self.compiled_note = ("its step compiled (numba)" if why is None else
                                       f"its step in Python: {why}")
 
@@ -163,12 +165,9 @@ def FusedLoop_(T):
             if self._step is None:
                 self._run(context, discrete_state, first=False)
                 return
-            t = context.get_time()
-            self._step(t, control_step(t, self.loop.T_c),
-                       discrete_state.get_mutable_vector(self._x).get_mutable_value(),
-                       discrete_state.get_mutable_vector(self._u).get_mutable_value(),
-                       [port.Eval(context) for _, port in self._plant_read],
-                       [port.Eval(context) for _, port, _ in self._input_read])
+            self._step(context.get_time(), discrete_state.get_mutable_value(self._x),
+                       discrete_state.get_mutable_value(self._u),
+                       [port.Eval(context) for port in self._step_ports])
 
         def _start(self, context, discrete_state):
             self._run(context, discrete_state, first=True)

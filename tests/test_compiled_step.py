@@ -115,7 +115,7 @@ def test_an_edited_function_is_compiled_again_not_served_from_the_cache(tmp_path
         assert loop.labels() == ["law.z"]   # the torque reads the robot: it is not kept
         step = compiled_step.CompiledStep(loop.program(float), [1.0], 1)
         X, A = np.array([1.0]), np.zeros(1)
-        step(0.01, 1, X, A, [np.array([2.0, 3.0])], [])
+        step(0.01, X, A, [np.array([2.0, 3.0])])
         results.append((X.copy(), A.copy()))
     steps = sorted(compiled_step.cache_folder().glob("step_*.py"))
     assert len([s for s in steps if "toy_law.py" in s.read_text()]) == 2
