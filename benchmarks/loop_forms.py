@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, InitializeParams, Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
@@ -36,6 +36,8 @@ from vservo.systems.element import Instant
 
 ROUNDS = 7
 DURATION = 10.0
+BARE = " (AdvanceTo alone)"
+"""A row timed without ``simulate``'s checks and log conversion (:func:`advance_time`)."""
 
 
 class DoNothing(LeafSystem):
@@ -127,11 +129,28 @@ def loop_time(make, duration: float = DURATION) -> float:
     return wall
 
 
+def advance_time(make, duration: float = DURATION) -> float:
+    """Wall time of Drake's ``AdvanceTo`` alone over ``duration`` s of ``make()``'s diagram.
+
+    As ``simulate`` starts it, without the runner's checks every 0.1 s and its logs'
+    conversion: what the loop's blocks cost by themselves.
+    """
+    handle = make()
+    simulator = Simulator(handle.diagram)
+    ApplySimulatorConfig(handle.scenario.simulation.simulator, simulator)
+    handle.set_initial_state(simulator.get_mutable_context())
+    simulator.Initialize(InitializeParams(suppress_initialization_events=True))
+    start = time.perf_counter()
+    simulator.AdvanceTo(duration)
+    return time.perf_counter() - start
+
+
 def forms(scenario, laws: dict, compiled=()) -> dict:
     """The loops timed: name -> a function building the handle.
 
     Each law's fused and reference form, and for the laws named in ``compiled`` the
-    fused form with its step compiled (``simulation.compiled``; numba installed).
+    fused form with its step compiled (``simulation.compiled``; numba installed), also
+    timed in Drake's ``AdvanceTo`` alone.
     """
     out = {}
     on = apply_overrides(scenario, ["simulation.compiled=true"])
@@ -142,6 +161,7 @@ def forms(scenario, laws: dict, compiled=()) -> dict:
         if name in compiled:
             out[f"{name}, fast compiled"] = (lambda law=law:
                                              MakeServoDiagram(on, outer_loop=law, form="fast"))
+            out[f"{name}, fast compiled{BARE}"] = out[f"{name}, fast compiled"]
     return out
 
 
@@ -197,7 +217,8 @@ def measure(scenario, loops: dict, duration: float = DURATION, ceilings=None) ->
         block_rate.append(duration / block)
         walls = {name: floor(scenario, True, duration, ceiling_size=size, work=work)
                  for name, work in works.items()}
-        walls.update({name: loop_time(make, duration) for name, make in loops.items()})
+        walls.update({name: (advance_time if name.endswith(BARE) else loop_time)(make, duration)
+                      for name, make in loops.items()})
         for name, wall in walls.items():
             ratios[name][0].append(block / wall)
             ratios[name][1].append(alone / wall)
@@ -211,7 +232,7 @@ def measure(scenario, loops: dict, duration: float = DURATION, ceilings=None) ->
 def report(results: dict) -> None:
     """Print each loop's two ratios."""
     for name, (to_block, to_alone) in results.items():
-        print(f"  {name:40s} {to_block:5.2f} of the do-nothing block, {to_alone:5.2f} of "
+        print(f"  {name:60s} {to_block:5.2f} of the do-nothing block, {to_alone:5.2f} of "
               "the plant alone")
 
 

@@ -33,15 +33,19 @@ _NUMBA = "numba is not installed (pip install 'vservo[compiled]')"
 
 
 def compile_refusal(program) -> str | None:
-    """Why ``program``'s update cannot be compiled (None: it can)."""
+    """Why ``program``'s update cannot be compiled (None: it can).
+
+    Every element that keeps it in Python, and why.
+    """
     if importlib.util.find_spec("numba") is None:
         return _NUMBA
     if program.T is not float:
         return "only float is compiled"
-    for e, kernel in zip(program.loop.elements, program.kernels, strict=True):
-        why = kernel.compile_refusal
-        if why is not None:
-            return f"{e.name}: {why}"
+    refusals = [f"{e.name}: {kernel.compile_refusal}" for e, kernel
+                in zip(program.loop.elements, program.kernels, strict=True)
+                if kernel.compile_refusal is not None]
+    if refusals:
+        return "; ".join(refusals)
     abstract = [name for name, size in program.loop.inputs.items() if not size]
     if abstract:
         return f"the loop reads the image {', '.join(abstract)}"

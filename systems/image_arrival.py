@@ -14,7 +14,7 @@ about a third of the images, enough to put the sample before or after the contro
 instant it should share.
 """
 
-from vservo.systems.element import Element, Kernel, Port
+from vservo.systems.element import Element, FunctionKernel, Port
 from vservo.systems.faults import FaultPlan
 
 __all__ = ["arrives_now", "control_step", "image_arrival_element"]
@@ -25,33 +25,68 @@ def control_step(t: float, T_c: float) -> int:
     return int(round(t / T_c))
 
 
-def arrives_now(step: int, steps_per_image: int, latency: int, faults: FaultPlan) -> bool:
-    """Whether control period ``step`` (t = step T_c) is when the current image arrives."""
+def arrives_now(step: int, steps_per_image: int, latency: int, faults) -> bool:
+    """Whether control period ``step`` (t = step T_c) is when the current image arrives.
+
+    ``faults`` (a FaultPlan) jitters the latency; None: it does not.
+    """
     k, offset = divmod(step, steps_per_image)
-    return offset == latency + faults.extra_latency(k)
+    extra = 0 if faults is None else faults.extra_latency(k)
+    return offset == latency + extra
 
 
-class _ArrivalKernel(Kernel):
-    def __init__(self, steps: int, latency: int, faults: FaultPlan, sizes: dict):
-        self.steps, self.latency, self.faults = steps, latency, faults
-        self.slices, start = [], 0
-        for size in sizes.values():
-            self.slices.append(slice(start, start + size))
-            start += size
+def _arrives(step, p) -> bool:
+    """Whether the image arrives at ``step``; p = (steps, latency, faults or None, ...)."""
+    return arrives_now(step, p[0], p[1], p[2])
 
-    def samples(self, step):
-        return arrives_now(step, self.steps, self.latency, self.faults)
 
-    def update(self, instant, x, u, scratch):
-        if arrives_now(instant.step, self.steps, self.latency, self.faults):
-            return [v for values in u for v in values]
-        return x
+def _take_one(t, step, x, a, p, m):
+    """The hold of one signal as its image arrives."""
+    return [a[j] for j in range(len(a))]
 
-    def start(self, instant, x, u, scratch):
-        return [v for values in u for v in values]
 
-    def output(self, instant, x, u, scratch):
-        return [x[s] for s in self.slices]
+def _take_two(t, step, x, a, b, p, m):
+    """The hold of two signals as their image arrives."""
+    return [a[j] for j in range(len(a))] + [b[j] for j in range(len(b))]
+
+
+def _take(t, step, x, *rest):
+    """The hold of any number of signals as their image arrives (in Python only)."""
+    return [v for values in rest[:-2] for v in values]
+
+
+def _held_one(t, step, x, a, p, m):
+    """The held signal."""
+    return (x,)
+
+
+def _held_two(t, step, x, a, b, p, m):
+    """The two held signals; p[3] is the first one's size."""
+    return (x[0:p[3]], x[p[3]:len(x)])
+
+
+def _held(t, step, x, *rest):
+    """The held signals (any number of them; in Python only); p[3:] are their sizes."""
+    sizes, out, start = rest[-2][3:], [], 0
+    for size in sizes:
+        out.append(x[start:start + size])
+        start += size
+    return tuple(out)
+
+
+_FUNCTIONS = {1: (_take_one, _held_one), 2: (_take_two, _held_two)}
+"""The hold's update and output for one or two signals, which numba compiles."""
+
+
+def _arrival_kernel(T, sizes: dict, steps: int, latency: int, faults: FaultPlan):
+    """The hold's kernel: its functions, compiled for one or two signals without jitter."""
+    take, held = _FUNCTIONS.get(len(sizes), (_take, _held))
+    why = ("its latency's jitter is drawn in Python" if faults.jitter_steps else
+           None if len(sizes) in _FUNCTIONS else "it holds more than two signals")
+    return FunctionKernel(T, (steps, latency, faults if faults.jitter_steps else None,
+                              *sizes.values()),
+                          output=held, update=take, start=take, samples=_arrives,
+                          uncompiled=why)
 
 
 def image_arrival_element(sizes: dict, *, steps_per_image: int, latency_steps: int,
@@ -63,6 +98,6 @@ def image_arrival_element(sizes: dict, *, steps_per_image: int, latency_steps: i
     ports = tuple(Port(signal, size) for signal, size in sizes.items())
     labels = tuple(f"{signal}[{k}]" for signal, size in sizes.items() for k in range(size))
     return Element(name, inputs=ports, outputs=ports, state=labels,
-                   kernel=lambda T: _ArrivalKernel(steps_per_image, latency_steps, faults,
-                                                   sizes),
+                   kernel=lambda T: _arrival_kernel(T, sizes, steps_per_image,
+                                                    latency_steps, faults),
                    doc="what is sampled when an image reaches the controller, held")

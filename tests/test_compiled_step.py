@@ -39,9 +39,13 @@ VARIANT = [*CIRCLE, "controller.law=linear", "controller.K=[3.0, 3.0]", "target.
 """Another structure: the linear law, a static target, noisy encoders (the noise draws
 an input of the loop), a wrong camera model."""
 
+HELD = [*CIRCLE, "controller.outer_loop=held-velocity", "timing.latency_steps=3"]
+"""The held-velocity discretisation with a latency: two holds of an image's arrival (of
+the feature; of the state and the target)."""
+
 
 @pytest.mark.slow
-@pytest.mark.parametrize("overrides", [CIRCLE, VARIANT], ids=["circle", "variant"])
+@pytest.mark.parametrize("overrides", [CIRCLE, VARIANT, HELD], ids=["circle", "variant", "held"])
 def test_the_compiled_step_logs_what_the_python_step_does(overrides):
     """Every logged column within 1e-9 over 2 s (4000 control instants, 40 images)."""
     scenario = load_scenario("kelly-circle", overrides)
@@ -66,11 +70,14 @@ def test_the_step_of_a_loop_of_python_kernels_runs_in_python_and_says_which():
     assert simulate(handle, 0.1).completed
 
 
-def test_image_faults_keep_the_step_in_python_and_say_so():
-    scenario = load_scenario("kelly-circle", [*CIRCLE, "simulation.compiled=true",
-                                              "faults.dropped_frame_rate=0.2"])
+@pytest.mark.parametrize("faults, why", [
+    (["faults.dropped_frame_rate=0.2"], "vision_hold: its image faults are drawn in Python"),
+    (["timing.latency_steps=2", "faults.latency_jitter_steps=1"],
+     "vision_latency: its latency's jitter is drawn in Python")])
+def test_image_faults_keep_the_step_in_python_and_say_so(faults, why):
+    scenario = load_scenario("kelly-circle", [*CIRCLE, "simulation.compiled=true", *faults])
     handle = vservo.MakeServoDiagram(scenario, form="fast")
-    assert "vision_hold: its image faults are drawn in Python" in handle.form_note
+    assert why in handle.form_note
 
 
 def test_without_numba_the_step_runs_in_python_and_says_so(monkeypatch):
@@ -155,7 +162,7 @@ def _flat(value) -> np.ndarray:
     return np.concatenate([np.ravel(np.asarray(p, dtype=float)) for p in parts])
 
 
-@pytest.mark.parametrize("overrides", [CIRCLE, VARIANT], ids=["circle", "variant"])
+@pytest.mark.parametrize("overrides", [CIRCLE, VARIANT, HELD], ids=["circle", "variant", "held"])
 def test_each_elements_compiled_functions_give_its_python_ones(overrides):
     """Element by element, at 25 random states and inputs (seeded), both branches of the
     hold (seen, unseen, NaN), the guard (blind) and the encoders: within 1e-12."""
@@ -187,3 +194,6 @@ def test_each_elements_compiled_functions_give_its_python_ones(overrides):
             checked.append(f"{e.name}.{kind}")
     assert {"vision_hold.update", "command_guard.output", "encoders.update",
             "outer_loop.output", "inner_loop.output"} <= set(checked)
+    if overrides is HELD:
+        assert {"vision_latency.update", "image_time.output", "image_time.samples"} <= \
+            set(checked)
