@@ -11,8 +11,8 @@ I is the column index and J the row index, growing downwards. Every function her
 generic in the scalar type of the point (float, AutoDiffXd, symbolic Expression).
 """
 
+import collections
 import dataclasses as dc
-import typing
 
 import numpy as np
 from pydrake.common.eigen_geometry import AngleAxis
@@ -31,17 +31,6 @@ __all__ = [
     "camera_axes",
     "perturb_ch_parameters",
 ]
-
-
-class CHTerms(typing.NamedTuple):
-    """The six parameters as a named tuple of float arrays and floats (for compiled code)."""
-
-    H: np.ndarray
-    V: np.ndarray
-    a: np.ndarray
-    C_H: float
-    C_V: float
-    C_a: float
 
 
 @dc.dataclass(frozen=True)
@@ -67,7 +56,7 @@ class CHParameters:
         return np.linalg.solve(np.vstack([self.H, self.V, self.a]),
                                [self.C_H, self.C_V, self.C_a])
 
-    def terms(self) -> CHTerms:
+    def terms(self) -> "CHTerms":
         """The parameters as :class:`CHTerms`, which the projection functions take too."""
         return CHTerms(*(np.ascontiguousarray(v, dtype=float) for v in (self.H, self.V, self.a)),
                        float(self.C_H), float(self.C_V), float(self.C_a))
@@ -77,6 +66,11 @@ class CHParameters:
         return {"H": list(map(float, self.H)), "V": list(map(float, self.V)),
                 "a": list(map(float, self.a)), "C_H": float(self.C_H),
                 "C_V": float(self.C_V), "C_a": float(self.C_a)}
+
+
+CHTerms = collections.namedtuple("CHTerms", [f.name for f in dc.fields(CHParameters)])
+CHTerms.__doc__ = """The six parameters as a named tuple of float arrays and floats (for
+compiled code, which takes no dataclass); :meth:`CHParameters.terms` makes one."""
 
 
 def ch_parameters_from_camera(camera: CameraConfig) -> CHParameters:

@@ -302,39 +302,11 @@ class _Writer:
         from the kept part of the state, where it stores them.
         """
         program, loop = self.program, self.program.loop
-        expression, needed = dict(known), set()
-
-        def need(source):
-            if source in expression or source.kind != "element":
-                return
-            i = loop.index[source.name]
-            if i in needed:
-                return
-            needed.add(i)
-            for s, direct in zip(loop.sources[i], program.direct[i], strict=True):
-                if direct:
-                    need(s)
-
-        for source in wanted:
-            need(source)
-
-        def value(source) -> str:
-            if source in expression:
-                return expression[source]
-            if source.kind == "plant":
-                return f"p_{source.name}"
-            if source.kind == "input":
-                return f"i_{source.name}"
-            i = loop.index[source.name]
-            k = [p.name for p in loop.elements[i].outputs].index(source.port)
-            return f"{prefix}{i}[{k}]"
-
-        for i in loop.order:
-            if i not in needed:
-                continue
+        expression = dict(known)
+        needed = program.needed(wanted, expression)
+        for i in (i for i in loop.order if i in needed):
             e = loop.elements[i]
-            args = ", ".join(value(s) if direct else "None" for s, direct in
-                             zip(loop.sources[i], program.direct[i], strict=True))
+            args = ", ".join(program.arguments(i, expression, prefix))
             call = (f"{prefix}{i} = O{i}(t, k, {f'{state}{i}' if e.state else 'None'}, "
                     f"{args + ', ' if args else ''}P[{i}], math)")
             reads = program.states_read(i)
@@ -348,7 +320,7 @@ class _Writer:
                     self.stored.add(o)
             else:
                 lines.append(call)
-        return {source: value(source) for source in wanted}
+        return {source: program.named(source, expression, prefix) for source in wanted}
 
 
 def _source(element, port: str) -> Source:

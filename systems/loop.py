@@ -408,40 +408,10 @@ class LoopProgram:
         (a hold between two samples returns its state itself), is not computed again:
         its outputs are the kept ones (CH's law runs once per image this way).
         """
-        loop = self.loop
-        expression = dict(known)
-        needed = set()
-
-        def need(source):
-            if source in expression or source.kind != "element":
-                return
-            i = loop.index[source.name]
-            if i in needed:
-                return
-            needed.add(i)
-            for s, direct in zip(loop.sources[i], self.direct[i], strict=True):
-                if direct:
-                    need(s)
-
-        for source in wanted:
-            need(source)
-
-        def value(source) -> str:
-            if source in expression:
-                return expression[source]
-            if source.kind == "plant":
-                return f"p_{source.name}"
-            if source.kind == "input":
-                return f"i_{source.name}"
-            i = loop.index[source.name]
-            k = [p.name for p in loop.elements[i].outputs].index(source.port)
-            return f"{prefix}{i}[{k}]"
-
-        for i in loop.order:
-            if i not in needed:
-                continue
-            args = ", ".join(value(s) if direct else "None" for s, direct in
-                             zip(loop.sources[i], self.direct[i], strict=True))
+        loop, expression = self.loop, dict(known)
+        needed = self.needed(wanted, expression)
+        for i in (i for i in loop.order if i in needed):
+            args = ", ".join(self.arguments(i, expression, prefix))
             x = f"{state}{i}" if loop.elements[i].state else "[]"
             call = f"{prefix}{i} = K[{i}](instant, {x}, [{args}], scratch[{i}])"
             reads = self.states_read(i)
@@ -454,7 +424,50 @@ class LoopProgram:
                           f"    {call}"]
             else:
                 lines.append(call)
-        return {source: value(source) for source in wanted}
+        return {source: self.named(source, expression, prefix) for source in wanted}
+
+    def arguments(self, i: int, known: dict, prefix: str) -> list[str]:
+        """The names of element i's inputs in a written-out output call (None: not direct)."""
+        return [self.named(s, known, prefix) if direct else "None"
+                for s, direct in zip(self.loop.sources[i], self.direct[i], strict=True)]
+
+    def needed(self, wanted, known: dict) -> set:
+        """The elements (indices) whose outputs the ``wanted`` signals need.
+
+        Directly or through direct inputs; the ``known`` signals are not computed.
+        """
+        loop, needed = self.loop, set()
+
+        def need(source):
+            if source in known or source.kind != "element":
+                return
+            i = loop.index[source.name]
+            if i in needed:
+                return
+            needed.add(i)
+            for s, direct in zip(loop.sources[i], self.direct[i], strict=True):
+                if direct:
+                    need(s)
+
+        for source in wanted:
+            need(source)
+        return needed
+
+    def named(self, source, known: dict, prefix: str) -> str:
+        """The name of ``source`` in a written-out step.
+
+        A ``known`` expression, the robot's port ``p_NAME``, the loop input ``i_NAME``, or
+        output k of element i, ``PREFIXi[k]``.
+        """
+        if source in known:
+            return known[source]
+        if source.kind == "plant":
+            return f"p_{source.name}"
+        if source.kind == "input":
+            return f"i_{source.name}"
+        i = self.loop.index[source.name]
+        k = [p.name for p in self.loop.elements[i].outputs].index(source.port)
+        return f"{prefix}{i}[{k}]"
 
     def states_read(self, i: int) -> set | None:
         """The elements whose state element i's outputs read, or None if they read more."""
