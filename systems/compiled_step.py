@@ -136,7 +136,8 @@ def compiled_step(program, state, actuation: int) -> tuple:
     """(the compiled step of ``program``, None), or (None, why it is not compiled).
 
     It is compiled here, for the fused state ``state``'s size and ``actuation`` torques;
-    a function numba cannot compile is reported (the fused form then runs in Python).
+    a function numba cannot compile, or a cache folder that cannot be written, is
+    reported (the fused form then runs in Python).
     """
     why = compile_refusal(program)
     if why is not None:
@@ -148,6 +149,9 @@ def compiled_step(program, state, actuation: int) -> tuple:
     except numba.core.errors.NumbaError as error:
         first = str(error).strip().splitlines()[0]
         return None, f"numba could not compile it ({first})"
+    except OSError as error:   # the cache folder: not a folder, not writable
+        return None, (f"its cache folder {cache_folder()} cannot be written "
+                      f"({error.strerror or error}; set VSERVO_CACHE)")
     return step, None
 
 

@@ -91,6 +91,19 @@ def test_without_numba_the_step_runs_in_python_and_says_so(monkeypatch):
     assert handle.fast_loop.compiled_note.startswith("its step in Python")
 
 
+def test_a_cache_folder_that_cannot_be_written_keeps_the_step_in_python(tmp_path,
+                                                                       monkeypatch):
+    """VSERVO_CACHE naming a file: the note names the folder; the loop still runs."""
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("VSERVO_CACHE", str(blocker / "compiled"))
+    monkeypatch.setattr(compiled_step, "_STEPS", {})   # not compiled yet in this process
+    scenario = load_scenario("kelly-circle", [*CIRCLE, "simulation.compiled=true"])
+    handle = vservo.MakeServoDiagram(scenario, form="fast")
+    assert f"its cache folder {blocker / 'compiled'} cannot be written" in handle.form_note
+    assert simulate(handle, 0.1).completed
+
+
 def _toy_loop(module) -> Loop:
     """A one-joint loop of one element whose functions are ``module``'s."""
     law = Element("law", inputs=(Port("state", 2),), outputs=(Port("torque", 1),),
