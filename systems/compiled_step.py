@@ -60,8 +60,9 @@ def _jit(function):
 
     Its globals are rebound to their compiled forms; each is compiled once per process.
     """
-    if function in _JITTED:
-        return _JITTED[function]
+    key = (function, _digest(_reached([function])))   # its code and its callees' as now
+    if key in _JITTED:
+        return _JITTED[key]
     import numba
 
     namespace = dict(function.__globals__)
@@ -71,7 +72,7 @@ def _jit(function):
             namespace[callee.__name__] = _jit(callee)
     copy = types.FunctionType(function.__code__, namespace, function.__name__,
                               function.__defaults__, function.__closure__)
-    _JITTED[function] = compiled = numba.njit(copy)
+    _JITTED[key] = compiled = numba.njit(copy)
     return compiled
 
 
@@ -123,7 +124,10 @@ class CompiledStep:
         args = (0.0, self._T_c, np.array(state, dtype=float), np.zeros(actuation),
                 *(np.zeros(sizes[name]) for name in (*self.plant, *self.inputs)),
                 self._params)
-        signature = tuple(numba.typeof(a) for a in args)
+        try:
+            signature = tuple(numba.typeof(a) for a in args)
+        except ValueError as error:   # a constant of a type numba has not (an object)
+            raise numba.core.errors.TypingError(f"its constants: {error}") from None
         function.compile(signature)
         self._entry = function.overloads[signature].entry_point   # called without dispatch
 
@@ -161,29 +165,27 @@ _STEPS: dict = {}
 def _compiled(source: str, names: dict):
     """The step written in ``source`` over the functions ``names``, compiled once.
 
-    Compiled in a process once per source, and kept on disk (:func:`cache_folder`) under
-    a name that changes with the source, numba's version and every file whose functions
-    it compiles, so that an edited function is never served from an old compilation.
+    Compiled once per process and kept on disk (:func:`cache_folder`), both under a
+    digest of the source, numba's version, which function each name is, and the code of
+    every function it compiles (as it is in memory): an edited or another function is
+    never served from an old compilation.
     """
     import numba
 
-    key = (source, tuple(sorted((n, id(f)) for n, f in names.items())))
+    reached = _reached([*names.values(), _store])
+    digest = hashlib.sha256("\0".join([numba.__version__, source]).encode())
+    for name in sorted(names):
+        digest.update(f"{name}={_qualified(names[name])}\0".encode())
+    digest.update(_digest(reached).encode())
+    key = digest.hexdigest()[:24]
     if key in _STEPS:
         return _STEPS[key]
-    reached = _reached(list(names.values()))
-    files = sorted({f.__code__.co_filename for f in reached})
-    digest = hashlib.sha256("\0".join([numba.__version__, source]).encode())
-    for name in files:
-        if Path(name).is_file():
-            digest.update(Path(name).read_bytes())
-    for function in reached:   # a function of no file (exec, a notebook) by its code
-        if not Path(function.__code__.co_filename).is_file():
-            digest.update(function.__code__.co_code + repr(function.__code__.co_consts).encode())
-    path = cache_folder() / f"step_{digest.hexdigest()[:24]}.py"
+    path = cache_folder() / f"step_{key}.py"
     if not path.exists():
+        files = sorted({Path(f.__code__.co_filename).name for f in reached})
         with atomic_output(path, "w") as handle:
             handle.write(f"# A fused loop's step, written by vservo.systems.compiled_step\n"
-                         f"# from {', '.join(Path(f).name for f in files)}.\n{source}")
+                         f"# over functions of {', '.join(files)}.\n{source}")
     spec = importlib.util.spec_from_file_location(f"vservo_step_{path.stem}", path)
     module = sys.modules[spec.name] = importlib.util.module_from_spec(spec)  # numba finds it
     module.__dict__.update({n: _jit(f) for n, f in names.items()}, math=math,
@@ -191,6 +193,28 @@ def _compiled(source: str, names: dict):
     spec.loader.exec_module(module)
     _STEPS[key] = numba.njit(cache=True)(module.step)
     return _STEPS[key]
+
+
+def _qualified(function) -> str:
+    """``module.qualname`` of a function."""
+    return f"{function.__module__}.{function.__qualname__}"
+
+
+def _digest(functions: list) -> str:
+    """A digest of what these functions compile to: their names, code and defaults."""
+    digest = hashlib.sha256()
+    for function in sorted(functions, key=_qualified):
+        digest.update(f"{_qualified(function)}\0{function.__defaults__!r}\0".encode())
+        digest.update(_code_bytes(function.__code__))
+    return digest.hexdigest()
+
+
+def _code_bytes(code) -> bytes:
+    """A code object's bytecode, names and constants, with the code inside it."""
+    parts = [code.co_code, repr((code.co_names, code.co_varnames)).encode()]
+    parts += [_code_bytes(c) if isinstance(c, types.CodeType) else repr(c).encode()
+              for c in code.co_consts]
+    return b"\1".join(parts)
 
 
 def _reached(functions: list) -> list:

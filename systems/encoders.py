@@ -113,11 +113,13 @@ def _read_noisy(t, step, x, state, draws, p, m):
 def _whole(q, counts):
     """Floats in whole counts (:func:`quantise`'s rounding, half to even).
 
-    As they are without counts (an empty ``counts``).
+    As they are without counts (an empty ``counts``); a non-finite angle is read as it
+    is, for the run's divergence check to see.
     """
     if len(counts) == 0:
         return q
-    return [round(q[j] / counts[j]) * counts[j] for j in range(len(q))]
+    return [round(q[j] / counts[j]) * counts[j] if math.isfinite(q[j]) else q[j]
+            for j in range(len(q))]
 
 
 def _held(t, step, x, *inputs):

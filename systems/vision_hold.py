@@ -10,6 +10,8 @@ runs on the control clock (every T_c, sampling every T_v / T_c-th instant), so t
 instants are exactly the controllers' (see :mod:`vservo.systems.image_arrival`).
 """
 
+import math
+
 from vservo.systems.element import Element, FunctionKernel, Port
 from vservo.systems.faults import NO_FAULTS, FaultPlan
 
@@ -17,8 +19,8 @@ __all__ = ["hold_update", "image_seen", "first_hold", "vision_hold_element"]
 
 
 def _finite(x) -> bool:
-    """Whether a scalar (float or AutoDiffXd) is finite: NaN and +-inf give x - x = NaN."""
-    return x - x == 0
+    """Whether a scalar (float or AutoDiffXd) is finite (NaN compares false)."""
+    return abs(x) < math.inf
 
 
 def hold_update(held, feature, seen: bool) -> list:

@@ -104,11 +104,11 @@ def test_a_cache_folder_that_cannot_be_written_keeps_the_step_in_python(tmp_path
     assert simulate(handle, 0.1).completed
 
 
-def _toy_loop(module) -> Loop:
+def _toy_loop(module, torque=None, params=(2.0,)) -> Loop:
     """A one-joint loop of one element whose functions are ``module``'s."""
     law = Element("law", inputs=(Port("state", 2),), outputs=(Port("torque", 1),),
                   state=("z",), direct=frozenset({"state"}),
-                  kernel=lambda T: FunctionKernel(T, (2.0,), output=module.torque,
+                  kernel=lambda T: FunctionKernel(T, params, output=torque or module.torque,
                                                   update=module.integral))
     return Loop([law], {"law.state": "plant.state"}, actuation="law.torque",
                 exports={"torque": "law.torque"}, plant={"state": 2}, T_c=0.01)
@@ -210,3 +210,74 @@ def test_each_elements_compiled_functions_give_its_python_ones(overrides):
     if overrides is HELD:
         assert {"vision_latency.update", "image_time.output", "image_time.samples"} <= \
             set(checked)
+
+
+TWO_LAWS = textwrap.dedent('''
+    def integral(t, step, x, state, p, m):
+        return [x[0] + 0.5 * state[0]]
+
+    def torque(t, step, x, state, p, m):
+        return ([-p[0] * x[0] - state[1]],)
+
+    def other_torque(t, step, x, state, p, m):
+        return ([100.0 * x[0] + state[1]],)
+    ''')
+"""A module of a toy law with two torque functions of the same arguments and types."""
+
+
+def _module(tmp_path, monkeypatch, name: str, source: str):
+    """Import ``source`` as the module ``name`` from a file of tmp_path."""
+    (tmp_path / f"{name}.py").write_text(source)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop(name, None)
+    return importlib.import_module(name)
+
+
+def _step_result(loop) -> float:
+    """The torque after one compiled instant from z = 1 at the state [2, 3]."""
+    step = compiled_step.CompiledStep(loop.program(float), [1.0], 1)
+    X, A = np.array([1.0]), np.zeros(1)
+    step(0.01, X, A, [np.array([2.0, 3.0])])
+    return float(A[0])
+
+
+def test_two_functions_of_one_file_are_two_compiled_steps(tmp_path, monkeypatch):
+    """Two laws of the same file, arguments and types: each runs its own code compiled
+    (the name each generated call is bound to is part of the step's cache key)."""
+    module = _module(tmp_path, monkeypatch, "two_laws", TWO_LAWS)
+    z = 1.0 + 0.5 * 2.0
+    assert _step_result(_toy_loop(module)) == -2.0 * z - 3.0
+    assert _step_result(_toy_loop(module, torque=module.other_torque)) == 100.0 * z + 3.0
+
+
+def test_a_function_whose_code_is_replaced_is_compiled_again(tmp_path, monkeypatch):
+    """The code in memory is what is compiled and keyed (a reload in place, as IPython's
+    autoreload does, is not served the old compilation)."""
+    module = _module(tmp_path, monkeypatch, "replaced_law", TWO_LAWS)
+    z = 1.0 + 0.5 * 2.0
+    assert _step_result(_toy_loop(module)) == -2.0 * z - 3.0
+    module.torque.__code__ = module.other_torque.__code__
+    assert _step_result(_toy_loop(module)) == 100.0 * z + 3.0
+
+
+def test_constants_numba_cannot_type_keep_the_step_in_python(tmp_path, monkeypatch):
+    """A FunctionKernel with a dict among its constants: refused with a note, not a crash."""
+    module = _module(tmp_path, monkeypatch, "dict_law", TWO_LAWS)
+    program = _toy_loop(module, params=(2.0, {"gain": 2.0})).program(float)
+    step, why = compiled_step.compiled_step(program, [1.0], 1)
+    assert step is None and why.startswith("numba could not compile it (its constants:")
+
+
+def test_encoders_read_a_non_finite_angle_as_it_is_compiled_and_in_python():
+    """A NaN or infinite angle in whole counts stays non-finite (Python's round raised;
+    compiled, it became the lowest int64): the divergence check then sees it."""
+    import math
+
+    from vservo.systems.encoders import encoder_element
+
+    kernel = encoder_element(2, counts=[1e-3, 1e-3]).kernel(float)
+    update = _with_math(compiled_step._jit(kernel.functions["update"]))
+    state = np.array([np.nan, np.inf, 0.5, 0.25])
+    for reading in (kernel.functions["update"](0.0, 0, None, state, kernel.params, math),
+                    update(0.0, 0, None, (state,), compiled_step._runtime(kernel.params))):
+        assert np.isnan(reading[0]) and reading[1] == np.inf and list(reading[2:]) == [0.5, 0.25]
