@@ -35,6 +35,7 @@ from vservo.analysis.schemes import scheme_for
 from vservo.analysis.stability import sampled_analysis, setup
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import apply_overrides, dump_scenario
+from vservo.systems.fused_loop import COMPILED
 
 __all__ = ["assert_stable", "assert_tracks", "assert_forms_agree", "assert_compiled_agrees",
            "assert_laws_agree", "assert_claim", "tracking_error", "analysed"]
@@ -153,7 +154,7 @@ def assert_compiled_agrees(scenario, *, outer_loop=None, duration: float = 1.0,
     on, off = (apply_overrides(scenario, [f"simulation.compiled={value}"])
                for value in ("true", "false"))
     compiled = _build(on, outer_loop, "fast")
-    if "compiled" not in compiled.form_note:
+    if compiled.fast_loop is None or compiled.fast_loop.compiled_note != COMPILED:
         raise AssertionError(f"the loop's step is not compiled: {compiled.form_note}")
     _assert_same(simulate(_build(off, outer_loop, "fast"), duration),
                  simulate(compiled, duration), "the compiled and the Python step", tolerance)

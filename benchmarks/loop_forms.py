@@ -33,6 +33,7 @@ from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import apply_overrides, load_scenario
 from vservo.diagrams.scene import AddScene, initial_positions
 from vservo.systems.element import Instant
+from vservo.systems.fused_loop import COMPILED
 
 ROUNDS = 7
 DURATION = 10.0
@@ -121,7 +122,7 @@ def loop_time(make, duration: float = DURATION) -> float:
     """Wall time of ``simulate`` over ``duration`` s of the handle ``make()`` builds."""
     handle = make()
     if handle.scenario.simulation.compiled:
-        assert handle.form_note.endswith("its step compiled (numba)"), handle.form_note
+        assert handle.fast_loop.compiled_note == COMPILED, handle.form_note
     start = time.perf_counter()
     log = simulate(handle, duration)
     wall = time.perf_counter() - start

@@ -27,7 +27,7 @@ import numpy as np
 from vservo.support.files import atomic_output
 from vservo.systems.loop import Source
 
-__all__ = ["compile_refusal", "CompiledStep", "compiled_step"]
+__all__ = ["compile_refusal", "CompileRefusedError", "CompiledStep", "compiled_step"]
 
 _NUMBA = "numba is not installed (pip install 'vservo[compiled]')"
 
@@ -52,6 +52,14 @@ def compile_refusal(program) -> str | None:
     return None
 
 
+class CompileRefusedError(ValueError):
+    """A program whose step cannot be compiled (:func:`compile_refusal` says why)."""
+
+    def __init__(self, why: str):
+        super().__init__(f"the fused step cannot be compiled: {why}")
+        self.why = why
+
+
 _JITTED: dict = {}
 
 
@@ -60,13 +68,14 @@ def _jit(function):
 
     Its globals are rebound to their compiled forms; each is compiled once per process.
     """
-    key = (function, _digest(_reached([function])))   # its code and its callees' as now
+    reached = _reached([function])
+    key = (function, _digest(reached))   # its code and its callees' as they are now
     if key in _JITTED:
         return _JITTED[key]
     import numba
 
     namespace = dict(function.__globals__)
-    for callee in _reached([function])[1:]:
+    for callee in reached[1:]:
         if callee.__name__ in _names(function.__code__) and \
                 namespace.get(callee.__name__) is callee:
             namespace[callee.__name__] = _jit(callee)
@@ -74,16 +83,6 @@ def _jit(function):
                               function.__defaults__, function.__closure__)
     _JITTED[key] = compiled = numba.njit(copy)
     return compiled
-
-
-def _runtime(value):
-    """An element's constants as numba takes them: functions compiled, the rest as given."""
-    if isinstance(value, types.FunctionType):
-        return _jit(value)
-    if isinstance(value, tuple):
-        parts = [_runtime(v) for v in value]
-        return type(value)(*parts) if hasattr(value, "_fields") else tuple(parts)
-    return value
 
 
 def _store(X, start, values):
@@ -112,13 +111,13 @@ class CompiledStep:
 
         why = compile_refusal(program)
         if why is not None:
-            raise ValueError(f"the fused step cannot be compiled: {why}")
+            raise CompileRefusedError(why)
         self.program = program
         self.plant = list(program.plant_read)
         self.inputs = list(program.loop.inputs)
         self.source, names = _write(program, self.plant, self.inputs)
         function = _compiled(self.source, names)
-        self._params = tuple(_runtime(k.params) for k in program.kernels)
+        self._params = tuple(k.params for k in program.kernels)
         sizes = dict(program.loop.plant, **program.loop.inputs)
         self._T_c = float(program.loop.T_c)
         args = (0.0, self._T_c, np.array(state, dtype=float), np.zeros(actuation),
@@ -143,13 +142,14 @@ def compiled_step(program, state, actuation: int) -> tuple:
     a function numba cannot compile, or a cache folder that cannot be written, is
     reported (the fused form then runs in Python).
     """
-    why = compile_refusal(program)
-    if why is not None:
-        return None, why
-    import numba
-
+    try:
+        import numba
+    except ImportError:
+        return None, _NUMBA
     try:
         step = CompiledStep(program, state, actuation)
+    except CompileRefusedError as refused:
+        return None, refused.why
     except numba.core.errors.NumbaError as error:
         first = str(error).strip().splitlines()[0]
         return None, f"numba could not compile it ({first})"
@@ -257,7 +257,8 @@ def cache_folder() -> Path:
 
 def _write(program, plant: list, inputs: list) -> tuple[str, dict]:
     """The source of the compiled step, and the functions it calls by name."""
-    loop, layout = program.loop, loop_layout(program)
+    loop = program.loop
+    layout = {source: loop.layout()[f"kept.{source}"] for source in program.kept}
     names, lines = {}, []
     for i, kernel in enumerate(program.kernels):
         for kind, letter in (("output", "O"), ("update", "U"), ("samples", "S")):
@@ -303,16 +304,6 @@ def _write(program, plant: list, inputs: list) -> tuple[str, dict]:
     return source, names
 
 
-def loop_layout(program) -> dict:
-    """Where each kept signal sits in the fused state (a slice)."""
-    out, start = {}, program.size
-    for source in program.kept:
-        size = program.loop.element(source.name).output(source.port).size
-        out[source] = slice(start, start + size)
-        start += size
-    return out
-
-
 class _Writer:
     """Lines computing elements' outputs, as :meth:`LoopProgram._emit` does in Python."""
 
@@ -338,7 +329,7 @@ class _Writer:
             call = (f"{prefix}{i} = O{i}(t, k, {f'{state}{i}' if e.state else 'None'}, "
                     f"{args + ', ' if args else ''}P[{i}], math)")
             reads = program.states_read(i)
-            outputs = [_source(e, p.name) for p in e.outputs]
+            outputs = [Source("element", e.name, p.name) for p in e.outputs]
             if before and reads and reads <= sparse and all(o in before for o in outputs):
                 lines += [f"if {' or '.join(f'c{j}' for j in sorted(reads))}:",
                           f"    {call}"]
@@ -349,8 +340,3 @@ class _Writer:
             else:
                 lines.append(call)
         return {source: program.named(source, expression, prefix) for source in wanted}
-
-
-def _source(element, port: str) -> Source:
-    """The Source of ``element``'s output ``port``."""
-    return Source("element", element.name, port)

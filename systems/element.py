@@ -31,7 +31,8 @@ import typing
 
 import pydrake.math as drake_math
 
-__all__ = ["Port", "Instant", "Kernel", "FunctionKernel", "Element", "scalar_math"]
+__all__ = ["Port", "Instant", "Kernel", "FunctionKernel", "state_output", "Element",
+           "scalar_math"]
 
 
 @dc.dataclass(frozen=True)
@@ -212,6 +213,11 @@ class FunctionKernel(Kernel):
         if self.T is not float:
             return "only float is compiled"
         return self._uncompiled
+
+
+def state_output(t, step, x, *rest):
+    """A FunctionKernel's output that is its state: a hold's (one port)."""
+    return (x,)
 
 
 @dc.dataclass(frozen=True)

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from vservo.systems.element import Element, FunctionKernel, Kernel, Port
+from vservo.systems.element import Element, FunctionKernel, Kernel, Port, state_output
 from vservo.systems.robots import PumaParameters
 
 __all__ = [
@@ -122,11 +122,6 @@ def _whole(q, counts):
             for j in range(len(q))]
 
 
-def _held(t, step, x, *inputs):
-    """The encoders' output: the reading held since the instant."""
-    return (x,)
-
-
 class _EncoderKernel(Kernel):
     """The encoders in AutoDiffXd with counts: :func:`quantise` keeps the derivatives."""
 
@@ -156,9 +151,9 @@ def _encoder_kernel(T, n: int, counts, noise_sd: float) -> Kernel:
         return _EncoderKernel(n, counts, noise_sd)
     whole = np.array(counts if counts is not None else [], dtype=float)
     if noise_sd > 0:
-        return FunctionKernel(T, (n, whole, noise_sd), output=_held, update=_read_noisy,
+        return FunctionKernel(T, (n, whole, noise_sd), output=state_output, update=_read_noisy,
                               start=_read_noisy)
-    return FunctionKernel(T, (n, whole), output=_held, update=_read, start=_read)
+    return FunctionKernel(T, (n, whole), output=state_output, update=_read, start=_read)
 
 
 def encoder_element(n: int, *, counts=None, noise_sd: float = 0.0,

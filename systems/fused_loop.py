@@ -24,7 +24,10 @@ from vservo.systems.image_arrival import control_step
 from vservo.systems.loop import Loop
 from vservo.systems.scalars import documented_template, to_float
 
-__all__ = ["FusedLoop", "FusedLoop_"]
+__all__ = ["FusedLoop", "FusedLoop_", "COMPILED"]
+
+COMPILED = "its step compiled (numba)"
+"""A fused block's ``compiled_note`` when its step runs compiled."""
 
 
 @TemplateSystem.define("FusedLoop_")
@@ -99,7 +102,7 @@ def FusedLoop_(T):
                 self._step, why = compiled_step(program, initial, actuation)
                 self._step_ports = [port for _, port in self._plant_read] + \
                     [port for _, port, _ in self._input_read]
-                self.compiled_note = ("its step compiled (numba)" if why is None else
+                self.compiled_note = (COMPILED if why is None else
                                       f"its step in Python: {why}")
 
         def _construct_copy(self, other, converter=None):

@@ -14,8 +14,9 @@ about a third of the images, enough to put the sample before or after the contro
 instant it should share.
 """
 
-from vservo.systems.element import Element, FunctionKernel, Port
+from vservo.systems.element import Element, FunctionKernel, Port, state_output
 from vservo.systems.faults import FaultPlan
+from vservo.systems.vision_sampling import take_signal
 
 __all__ = ["arrives_now", "control_step", "image_arrival_element"]
 
@@ -40,11 +41,6 @@ def _arrives(step, p) -> bool:
     return arrives_now(step, p[0], p[1], p[2])
 
 
-def _take_one(t, step, x, a, p, m):
-    """The hold of one signal as its image arrives."""
-    return [a[j] for j in range(len(a))]
-
-
 def _take_two(t, step, x, a, b, p, m):
     """The hold of two signals as their image arrives."""
     return [a[j] for j in range(len(a))] + [b[j] for j in range(len(b))]
@@ -53,11 +49,6 @@ def _take_two(t, step, x, a, b, p, m):
 def _take(t, step, x, *rest):
     """The hold of any number of signals as their image arrives (in Python only)."""
     return [v for values in rest[:-2] for v in values]
-
-
-def _held_one(t, step, x, a, p, m):
-    """The held signal."""
-    return (x,)
 
 
 def _held_two(t, step, x, a, b, p, m):
@@ -74,7 +65,7 @@ def _held(t, step, x, *rest):
     return tuple(out)
 
 
-_FUNCTIONS = {1: (_take_one, _held_one), 2: (_take_two, _held_two)}
+_FUNCTIONS = {1: (take_signal, state_output), 2: (_take_two, _held_two)}
 """The hold's update and output for one or two signals, which numba compiles."""
 
 

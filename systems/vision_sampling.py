@@ -6,25 +6,20 @@ held by :func:`~vservo.systems.image_arrival.image_arrival_element`, on the same
 clock.
 """
 
-from vservo.systems.element import Element, FunctionKernel, Port
+from vservo.systems.element import Element, FunctionKernel, Port, state_output
 
-__all__ = ["sample_hold_element"]
+__all__ = ["take_signal", "sample_hold_element"]
 
 
-def _sample(t, step, x, signal, p, m):
-    """The hold's next state: the signal now."""
+def take_signal(t, step, x, signal, p, m):
+    """A hold's next state when it samples: the signal now."""
     return signal
-
-
-def _held(t, step, x, signal, p, m):
-    """The hold's output: its state."""
-    return (x,)
 
 
 def sample_hold_element(signal: str, size: int, *, name: str) -> Element:
     """A zero-order hold at the control period: ``signal`` sampled every T_c."""
     return Element(name, inputs=(Port(signal, size),), outputs=(Port(signal, size),),
                    state=tuple(f"{signal}[{k}]" for k in range(size)),
-                   kernel=lambda T: FunctionKernel(T, output=_held, update=_sample,
-                                                   start=_sample),
+                   kernel=lambda T: FunctionKernel(T, output=state_output, update=take_signal,
+                                                   start=take_signal),
                    doc=f"{signal} sampled and held every T_c")

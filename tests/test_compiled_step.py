@@ -70,6 +70,13 @@ def test_the_step_of_a_loop_of_python_kernels_runs_in_python_and_says_which():
     assert simulate(handle, 0.1).completed
 
 
+def test_assert_compiled_agrees_fails_for_a_loop_that_is_not_compiled():
+    law = example("proportional_law").proportional_law(4.0)
+    with pytest.raises(AssertionError, match="its kernel is Python code"):
+        assert_compiled_agrees(load_scenario("kelly-circle", CIRCLE), outer_loop=law,
+                               duration=0.1)
+
+
 @pytest.mark.parametrize("faults, why", [
     (["faults.dropped_frame_rate=0.2"], "vision_hold: its image faults are drawn in Python"),
     (["timing.latency_steps=2", "faults.latency_jitter_steps=1"],
@@ -186,7 +193,7 @@ def test_each_elements_compiled_functions_give_its_python_ones(overrides):
     for e, kernel in zip(handle.loop.elements, handle.loop.program(float).kernels,
                          strict=True):
         assert kernel.compile_refusal is None, (e.name, kernel.compile_refusal)
-        params = compiled_step._runtime(kernel.params)
+        params = kernel.params
         for kind, function in kernel.functions.items():
             if function is None or kind == "derivatives":
                 continue
@@ -279,5 +286,5 @@ def test_encoders_read_a_non_finite_angle_as_it_is_compiled_and_in_python():
     update = _with_math(compiled_step._jit(kernel.functions["update"]))
     state = np.array([np.nan, np.inf, 0.5, 0.25])
     for reading in (kernel.functions["update"](0.0, 0, None, state, kernel.params, math),
-                    update(0.0, 0, None, (state,), compiled_step._runtime(kernel.params))):
+                    update(0.0, 0, None, (state,), kernel.params)):
         assert np.isnan(reading[0]) and reading[1] == np.inf and list(reading[2:]) == [0.5, 0.25]
