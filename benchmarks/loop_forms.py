@@ -24,12 +24,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, InitializeParams, Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from vservo.diagrams.kelly import MakeServoDiagram
-from vservo.diagrams.runner import simulate
+from vservo.diagrams.runner import prepared_simulator, simulate, start_simulator
 from vservo.diagrams.scenario import apply_overrides, load_scenario
 from vservo.diagrams.scene import AddScene, initial_positions
 from vservo.systems.element import Instant
@@ -137,10 +137,8 @@ def advance_time(make, duration: float = DURATION) -> float:
     conversion: what the loop's blocks cost by themselves.
     """
     handle = make()
-    simulator = Simulator(handle.diagram)
-    ApplySimulatorConfig(handle.scenario.simulation.simulator, simulator)
-    handle.set_initial_state(simulator.get_mutable_context())
-    simulator.Initialize(InitializeParams(suppress_initialization_events=True))
+    simulator = prepared_simulator(handle)
+    start_simulator(handle, simulator)
     start = time.perf_counter()
     simulator.AdvanceTo(duration)
     return time.perf_counter() - start

@@ -29,7 +29,7 @@ from tqdm import tqdm
 from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.health import divergence, judge
 
-__all__ = ["RunLog", "simulate", "AddLoopLoggers"]
+__all__ = ["RunLog", "simulate", "prepared_simulator", "start_simulator", "AddLoopLoggers"]
 
 
 @dc.dataclass
@@ -145,10 +145,8 @@ def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None
     simulation = handle.scenario.simulation
     duration = simulation.duration if duration is None else duration
     _check_options(duration, chunk, realtime_rate)
-    root, loggers = _logged(handle)
-    simulator = Simulator(root)
-    ApplySimulatorConfig(simulation.simulator, simulator)
-    simulator.set_target_realtime_rate(realtime_rate)
+    simulator = prepared_simulator(handle, realtime_rate)
+    loggers = handle.loggers
     if handle.visualizer is not None:
         handle.visualizer.StartRecording(set_transforms_while_recording=realtime_rate > 0)
     context = simulator.get_mutable_context()
@@ -162,8 +160,7 @@ def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None
         raise ValueError("target.kind is external: connect the loop's target input (or fix "
                          "the diagram's input 'target') before simulating")
     try:
-        handle.set_initial_state(context)  # runs the initialization events (not again)
-        simulator.Initialize(InitializeParams(suppress_initialization_events=True))
+        start_simulator(handle, simulator)
         steps = max(1, int(np.ceil(duration / chunk - 1e-9))) if duration > 0 else 0
         for k in range(1, steps + 1):
             t = duration if k == steps else k * chunk
@@ -248,12 +245,29 @@ def AddLoopLoggers(builder, ports: dict, scenario) -> _Loggers:
                     every=every)
 
 
-def _logged(handle: ServoDiagram):
-    """The handle's root diagram and its loggers (a loop is built with its loggers inside)."""
+def prepared_simulator(handle: ServoDiagram, realtime_rate: float = 0.0) -> Simulator:
+    """A Simulator of the handle's diagram with the scenario's integrator settings."""
+    simulator = Simulator(_diagram(handle))
+    ApplySimulatorConfig(handle.scenario.simulation.simulator, simulator)
+    simulator.set_target_realtime_rate(realtime_rate)
+    return simulator
+
+
+def start_simulator(handle: ServoDiagram, simulator: Simulator) -> None:
+    """Set the loop's initial state and initialise ``simulator`` from it.
+
+    The initialization events run once, in :meth:`ServoDiagram.set_initial_state`.
+    """
+    handle.set_initial_state(simulator.get_mutable_context())
+    simulator.Initialize(InitializeParams(suppress_initialization_events=True))
+
+
+def _diagram(handle: ServoDiagram):
+    """The handle's root diagram (a loop is built with its loggers inside)."""
     if handle.diagram is None:
         raise ValueError("the loop is part of a diagram still being built: build it, "
                          "then loop.attach(diagram)")
-    return handle.diagram, handle.loggers
+    return handle.diagram
 
 
 def _every(signals: dict, every: int) -> dict:
