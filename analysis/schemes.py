@@ -331,10 +331,6 @@ class KellyScheme(Scheme):
         animate_point(meshcat, "/replay/desired/point", s["time"], desired)
         return marks.including(desired)
 
-    def scene_depth(self, scenario) -> float:
-        """The distance o_C3 of the arm's plane (the marker's face) from the camera (m)."""
-        return float(kelly_camera_parameters(scenario).o_C[2])
-
     def video_overlay(self, run: SchemeRun, samples) -> dict:
         """The desired feature [u_d, v_d] at each image."""
         return {"desired": run.log.signals["target"][samples, :2]}

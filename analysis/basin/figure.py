@@ -21,9 +21,7 @@ from matplotlib.patches import Patch  # noqa: E402
 
 from vservo.analysis.basin.region import OUTCOMES, outcome_grid  # noqa: E402
 from vservo.analysis.basin.starts import UNITS, centre  # noqa: E402
-from vservo.diagrams.scene import kelly_camera_parameters, robot_parameters  # noqa: E402
-from vservo.systems.kelly_camera import kelly_scale_matrix  # noqa: E402
-from vservo.systems.planar_kinematics import tip_terms  # noqa: E402
+from vservo.diagrams.scene import marker_image  # noqa: E402
 
 __all__ = ["plot_basin", "COLOURS"]
 
@@ -35,15 +33,9 @@ COLOURS = {"converged": "#4daf4a", "not_converged": "#a6d96a", "saturated": "#ff
 
 
 def _image_of(scenario):
-    """The function q -> the marker's pin-hole image (Kelly eq. 5)."""
-    p = kelly_camera_parameters(scenario)
-    S, lengths = kelly_scale_matrix(p), [k.length for k in robot_parameters(scenario).links]
-
-    def image(q1, q2):
-        x = np.array(tip_terms(q1, q2, *lengths, math)) - np.array(p.o_C[:2])
-        return S @ x + [p.u0, p.v0]
-
-    return image
+    """The function (q1, q2) -> the marker's image (px) by the true camera, any arm."""
+    image = marker_image(scenario)
+    return lambda q1, q2: image([q1, q2])
 
 
 def _field(rows, axes, values, key):
