@@ -25,9 +25,10 @@ The discretisations (:data:`vservo.diagrams.handle.DISCRETISATIONS`):
     the law runs every T_c: ``state`` from the encoders' hold, ``target`` from a hold at
     T_c, ``feature`` the held image.
 ``held-velocity``
-    the law runs on each image as it arrives: ``state`` and ``target`` are sampled at
-    the image's arrival (k T_v + L T_c, on the control clock) and held with it, and the
-    law's qddot_d is zeroed after it, so the inner loop tracks a held velocity.
+    the law runs on each image as it arrives: ``state`` (the encoders' reading then) and
+    ``target`` are sampled at the image's arrival (k T_v + L T_c, on the control clock)
+    and held with it, and the law's qddot_d is zeroed after it, so the inner loop tracks a
+    held velocity.
 
 Between the law and the inner loop sits the command guard
 (:func:`~vservo.systems.command_guard.guard_element`): it zeroes qddot_d in held-velocity,
@@ -87,7 +88,7 @@ def add_outer_law(parts: LoopParts, law: Element, target: Element | None) -> str
         parts.add(image_arrival_element(
             {"state": 2 * n, "target": size}, steps_per_image=timing.steps_per_image,
             latency_steps=timing.latency_steps, faults=fault_plan(scenario), name="image_time"),
-            {"state": "plant.state", "target": law_target})
+            {"state": parts.reading(), "target": law_target})
         law_state, law_target = "image_time.state", "image_time.target"
     elif discretisation == "held-feature":
         parts.add(sample_hold_element("target", size, name="target_hold"),

@@ -41,7 +41,11 @@ from vservo.diagrams.scene import (
     true_camera_element,
 )
 from vservo.systems.element import Element
-from vservo.systems.encoders import encoder_element, puma560_count_sizes
+from vservo.systems.encoders import (
+    encoder_element,
+    encoder_reading_element,
+    puma560_count_sizes,
+)
 from vservo.systems.feature_extractor import extractor_element
 from vservo.systems.image_arrival import image_arrival_element
 from vservo.systems.inner_loop import inner_loop_element
@@ -102,6 +106,9 @@ class LoopParts:
     """Time since the last image that showed the marker (s)."""
     state: str = ""
     """The measured [q, qdot]: the encoders (the plant's state, continuous)."""
+    unheld: tuple | None = None
+    """The encoders' reading at the instant, not held, and its wires: added to the loop
+    by :meth:`reading` when something samples it (None: continuous, no encoders)."""
     goal: str = ""
     """What the outer law tracks: its target element's output, or the loop's input."""
 
@@ -110,6 +117,20 @@ class LoopParts:
         self.elements.append(element)
         self.wires.update({f"{element.name}.{port}": source
                            for port, source in (wires or {}).items()})
+
+    def reading(self) -> str:
+        """The source of the encoders' reading at the instant, not held.
+
+        What a hold that samples the joints at its own instants (an image's arrival)
+        reads: at a control instant, the reading the encoders take then, not the one
+        they hold from the instant before. Continuous: the plant's state.
+        """
+        if self.unheld is None:
+            return self.state
+        element, wires = self.unheld
+        if element.name not in {e.name for e in self.elements}:
+            self.add(element, wires)
+        return f"{element.name}.state"
 
     def exports(self) -> dict:
         """The log columns every servo loop has: name -> source."""
@@ -181,8 +202,10 @@ def sensing(setting: LoopSetting, *, sampling: str, camera: str = "analytic",
     wires = {"state": "plant.state"}
     if encoder_sd > 0:
         wires["noise"], parts.inputs["encoder_noise"] = "input.encoder_noise", 2 * n
-    parts.add(encoder_element(n, counts=encoder_counts(scenario), noise_sd=encoder_sd), wires)
+    counts = encoder_counts(scenario)
+    parts.add(encoder_element(n, counts=counts, noise_sd=encoder_sd), wires)
     parts.state = "encoders.state"
+    parts.unheld = (encoder_reading_element(n, counts=counts, noise_sd=encoder_sd), wires)
     vision, feature = _vision(parts, camera, extractor, measured, seen)
     parts.visible, parts.age = f"{vision.name}.visible", f"{vision.name}.feature_age"
     if timing.latency_steps:

@@ -6,9 +6,10 @@ resolution of its encoders. An incremental encoder on the motor shaft counts
 
     count = 2 pi / (counts_per_rev |G|)          (G: motor turns per joint turn)
 
-and the reading is q_hat = round(q / count) count, every control period
-(:func:`encoder_element`); the velocity is read as it is (the Unimate boards' velocity
-filter is not modelled: no source for it was found).
+and the reading is q_hat = round(q / count) count: sampled and held every control period
+(:func:`encoder_element`), and read at the instant an image reaches the controller by
+whatever samples the joints then (:func:`encoder_reading_element`); the velocity is read
+as it is (the Unimate boards' velocity filter is not modelled: no source for it was found).
 
 PUMA 560 resolution: the counts per degree of each joint, ``PUMA560_COUNTS_PER_DEGREE``,
 are those of S. Graves (Texas A&M), "Puma 560 encoders->degrees", comp.robotics,
@@ -34,6 +35,7 @@ __all__ = [
     "puma560_count_sizes",
     "quantise",
     "encoder_element",
+    "encoder_reading_element",
 ]
 
 PUMA560_COUNTS_PER_DEGREE = (173.92, 239.59, 149.18, 211.21, 199.79, 106.51)
@@ -122,11 +124,25 @@ def _whole(q, counts):
             for j in range(len(q))]
 
 
-class _EncoderKernel(Kernel):
-    """The encoders in AutoDiffXd with counts: :func:`quantise` keeps the derivatives."""
+def _reading(t, step, x, state, p, m):
+    """The reading as a stateless element's output (:func:`_read`)."""
+    return (_read(t, step, x, state, p, m),)
 
-    def __init__(self, n: int, counts, noise_sd: float):
-        self.n, self.counts, self.noise_sd = n, counts, noise_sd
+
+def _reading_noisy(t, step, x, state, draws, p, m):
+    """The noisy reading as a stateless element's output (:func:`_read_noisy`)."""
+    return (_read_noisy(t, step, x, state, draws, p, m),)
+
+
+class _EncoderKernel(Kernel):
+    """The encoders in AutoDiffXd with counts: :func:`quantise` keeps the derivatives.
+
+    ``held``: the hold's kernel (its state is the reading at the last control instant);
+    otherwise the reading now, with no state.
+    """
+
+    def __init__(self, n: int, counts, noise_sd: float, held: bool):
+        self.n, self.counts, self.noise_sd, self.held = n, counts, noise_sd, held
 
     def _read(self, u) -> list:
         n, x = self.n, u[0]
@@ -142,18 +158,32 @@ class _EncoderKernel(Kernel):
         return self._read(u)
 
     def output(self, instant, x, u, scratch):
-        return [x]
+        return [x] if self.held else [self._read(u)]
 
 
-def _encoder_kernel(T, n: int, counts, noise_sd: float) -> Kernel:
+def _encoder_kernel(T, n: int, counts, noise_sd: float, held: bool) -> Kernel:
     """The encoders' kernel in T: functions, or :class:`_EncoderKernel` for AutoDiffXd counts."""
     if counts is not None and T is not float:
-        return _EncoderKernel(n, counts, noise_sd)
+        return _EncoderKernel(n, counts, noise_sd, held)
     whole = np.array(counts if counts is not None else [], dtype=float)
-    if noise_sd > 0:
-        return FunctionKernel(T, (n, whole, noise_sd), output=state_output, update=_read_noisy,
-                              start=_read_noisy)
-    return FunctionKernel(T, (n, whole), output=state_output, update=_read, start=_read)
+    noisy = noise_sd > 0
+    params = (n, whole, noise_sd) if noisy else (n, whole)
+    if not held:
+        return FunctionKernel(T, params, output=_reading_noisy if noisy else _reading)
+    read = _read_noisy if noisy else _read
+    return FunctionKernel(T, params, output=state_output, update=read, start=read)
+
+
+def _encoder_ports(n: int, counts, noise_sd: float) -> tuple:
+    """The encoders' input ports and their checked count sizes (a tuple, or None)."""
+    inputs = (Port("state", 2 * n),) + ((Port("noise", 2 * n),) if noise_sd > 0 else ())
+    if counts is not None:
+        values = np.asarray(counts, dtype=float)
+        if values.shape != (n,) or not np.all(np.isfinite(values) & (values > 0)):
+            raise ValueError("encoder count sizes must be positive finite numbers, one per "
+                             f"joint; got {values.tolist()}")
+        counts = tuple(values.tolist())
+    return inputs, counts
 
 
 def encoder_element(n: int, *, counts=None, noise_sd: float = 0.0,
@@ -178,14 +208,24 @@ def encoder_element(n: int, *, counts=None, noise_sd: float = 0.0,
         For count sizes that are not one positive finite number per joint.
 
     """
-    inputs = (Port("state", 2 * n),) + ((Port("noise", 2 * n),) if noise_sd > 0 else ())
-    if counts is not None:
-        values = np.asarray(counts, dtype=float)
-        if values.shape != (n,) or not np.all(np.isfinite(values) & (values > 0)):
-            raise ValueError("encoder count sizes must be positive finite numbers, one per "
-                             f"joint; got {values.tolist()}")
-        counts = tuple(values.tolist())
+    inputs, counts = _encoder_ports(n, counts, noise_sd)
     return Element(name, inputs=inputs, outputs=(Port("state", 2 * n),),
                    state=tuple(f"state[{k}]" for k in range(2 * n)),
-                   kernel=lambda T: _encoder_kernel(T, n, counts, float(noise_sd)),
+                   kernel=lambda T: _encoder_kernel(T, n, counts, float(noise_sd), True),
                    doc="the joint encoders, read every T_c")
+
+
+def encoder_reading_element(n: int, *, counts=None, noise_sd: float = 0.0,
+                            name: str = "encoder_reading") -> Element:
+    """The encoders' reading now, not held: what a hold of the joints at an image's arrival reads.
+
+    At a control instant it equals the reading that :func:`encoder_element` takes then
+    (the same inputs, the same noise draw), not the one it holds from the instant before.
+
+    The parameters are :func:`encoder_element`'s.
+    """
+    inputs, counts = _encoder_ports(n, counts, noise_sd)
+    return Element(name, inputs=inputs, outputs=(Port("state", 2 * n),),
+                   direct=frozenset(p.name for p in inputs),
+                   kernel=lambda T: _encoder_kernel(T, n, counts, float(noise_sd), False),
+                   doc="the joint encoders' reading at the instant")
