@@ -12,7 +12,10 @@ holds: vservo never deletes or replaces what it did not write. A command's resul
 moved into place file by file when it is done; it replaces that command's earlier
 result there (files the new result does not have are removed) and leaves the other
 commands' files alone. An incomplete result (a run that diverged or was interrupted)
-never replaces a complete one: it goes to the subfolder ``partial`` instead.
+never replaces a complete one: it goes to the subfolder ``partial`` instead. The
+manifest is read as untrusted input (a results folder may come from elsewhere): it may
+list only plain names of files in its own folder, and one that lists anything else is
+refused, the entry named, before anything is removed or locked.
 
 A named output file (``sweep --out FILE.parquet``, ``diagram --out FILE.svg``, ...) is
 checked for its suffix and its folder before the work (:func:`check_output_file`); the
@@ -27,6 +30,7 @@ import json
 import os
 import shutil
 import socket
+import typing
 from pathlib import Path
 
 __all__ = ["MANIFEST", "PARTIAL", "atomic_output", "atomic_path", "check_output_folder",
@@ -110,6 +114,8 @@ def check_output_folder(path, option: str) -> Path:
         raise OSError(f"{where}: cannot write there (the folder is read-only)")
     try:
         foreign = _foreign(folder)
+    except ValueError as e:   # its manifest is not vservo's
+        raise ValueError(f"{where}: {e}") from None
     except OSError as e:
         raise OSError(f"{where}: cannot read the folder ({e.strerror or e})") from None
     if foreign:
@@ -188,19 +194,62 @@ def _foreign(folder: Path, prefix: str = "") -> list[str]:
 
 
 def _read_manifest(folder: Path) -> dict:
-    """The manifest of ``folder``: ``files`` (name -> command), ``complete`` (command -> bool)."""
+    """The manifest of ``folder``: ``files`` (name -> command), ``complete`` (command -> bool).
+
+    Read as untrusted input (a results folder may be copied from elsewhere or edited):
+    vservo removes a command's earlier files by the names listed, so each must be a
+    plain name of a file in ``folder`` (:func:`_plain_name`), each owner a command's
+    name and each completeness true or false.
+
+    Raises
+    ------
+    ValueError
+        The manifest is not one vservo writes: its wrong entries named.
+    OSError
+        It cannot be read.
+
+    """
+    path = folder / MANIFEST
     try:
-        data = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+        text = path.read_bytes()
     except FileNotFoundError:
         return {"files": {}, "complete": {}}
-    except (OSError, ValueError) as e:
-        raise OSError(f"{folder / MANIFEST}: unreadable ({e}); vservo lists its results "
+    except OSError as e:
+        raise OSError(f"{path}: unreadable ({e.strerror or e}); vservo lists its results "
                       "there") from None
+    try:
+        data = json.loads(text)
+    except ValueError as e:
+        raise ValueError(f"{path}: not JSON ({e}); vservo lists its results there") from None
     manifest = {"files": data.get("files") if isinstance(data, dict) else None,
                 "complete": data.get("complete", {}) if isinstance(data, dict) else None}
     if not all(isinstance(v, dict) for v in manifest.values()):
-        raise OSError(f"{folder / MANIFEST}: not the list of vservo's results it should be")
+        raise ValueError(f"{path}: not the list of vservo's results it should be")
+    wrong = [repr(name) for name in manifest["files"] if not _plain_name(name)]
+    if wrong:
+        raise ValueError(f"{path}: lists what is not the name of a file in this folder "
+                         f"({', '.join(wrong)}); vservo lists there only the names of the "
+                         "files it wrote, and uses no manifest it did not write: remove the "
+                         "entries named (or the manifest)")
+    for name, owner in manifest["files"].items():
+        if not (isinstance(owner, str) and owner):
+            raise ValueError(f"{path}: gives {owner!r} as the owner of {name!r}, not a "
+                             "command's name; remove that entry")
+    for command, whole in manifest["complete"].items():
+        if not isinstance(whole, bool):
+            raise ValueError(f"{path}: says {whole!r} for whether {command!r}'s result is "
+                             "complete, not true or false; remove that entry")
     return manifest
+
+
+def _plain_name(name: str) -> bool:
+    """Whether ``name`` can be a file vservo wrote in a folder: a name in it, no path.
+
+    Not empty, ``.`` or ``..``, without a ``/`` (so not absolute) or a NUL, neither the
+    manifest nor one of vservo's temporary names.
+    """
+    return (name not in ("", ".", "..", MANIFEST) and "/" not in name and "\0" not in name
+            and not name.startswith(_TEMPORARY))
 
 
 def _write_manifest(folder: Path, manifest: dict) -> None:
@@ -295,13 +344,17 @@ def output_folder(out, command: str):
 
     Raises
     ------
+    ValueError
+        At once, before anything is written or locked: ``out``'s manifest is not one
+        vservo writes (:func:`_read_manifest`).
     OSError
         If a file that is not vservo's took one of the result's names while it was
-        written: the file is left alone, and the result is kept in a folder beside it
-        that the message names.
+        written (or ``out/partial`` is a link): the file is left alone, and the result
+        is kept in a folder beside it that the message names.
 
     """
     out = Path(out).expanduser()
+    _read_manifest(out)
     out.mkdir(parents=True, exist_ok=True)
     _remove_leftovers(out)
     work = out / _temporary_name(_TEMPORARY[1])
@@ -327,6 +380,8 @@ def _settle(work: Path, out: Path, command: str, complete: bool) -> Path:
             (out / name).exists() for name, owner in manifest["files"].items()
             if owner == command)
         if not complete and earlier:
+            if (out / PARTIAL).is_symlink():
+                _keep(work, out, f"{out / PARTIAL} is a link, not vservo's folder")
             manifest["files"][PARTIAL] = _PARTIAL_OWNER
             _write_manifest(out, manifest)
             (out / PARTIAL).mkdir(exist_ok=True)
@@ -349,10 +404,8 @@ def _place(work: Path, folder: Path, command: str, complete: bool) -> None:
     names = sorted(p.name for p in work.iterdir())
     taken = [n for n in names if n not in manifest["files"] and os.path.lexists(folder / n)]
     if taken:
-        kept = folder / f"vservo-results-{os.getpid()}"
-        os.replace(work, kept)
-        raise OSError(f"{folder / taken[0]} appeared while vservo wrote its results and is "
-                      f"not vservo's: it is left alone, and the results are in {kept}")
+        _keep(work, folder, f"{folder / taken[0]} appeared while vservo wrote its results "
+                            "and is not vservo's")
     earlier = {n for n, owner in manifest["files"].items() if owner == command}
     manifest["files"].update(dict.fromkeys(names, command))
     manifest["complete"][command] = False   # while the files move
@@ -365,6 +418,13 @@ def _place(work: Path, folder: Path, command: str, complete: bool) -> None:
     manifest["complete"][command] = complete
     _write_manifest(folder, manifest)
     work.rmdir()
+
+
+def _keep(work: Path, folder: Path, why: str) -> typing.NoReturn:
+    """Keep the written files ``work`` in a folder of ``folder``; raise OSError saying ``why``."""
+    kept = folder / f"vservo-results-{os.getpid()}"
+    os.replace(work, kept)
+    raise OSError(f"{why}: it is left alone, and the results are in {kept}")
 
 
 def _drop(folder: Path, command: str) -> None:
