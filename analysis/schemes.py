@@ -385,13 +385,11 @@ class KellyScheme(Scheme):
 
     def exact_models(self, scenario):
         """No camera error, a pin-hole lens, the robot's own model, no friction."""
-        own_model = (["robot.controller_model="] if scenario.robot.from_file else
-                     [f"controller.model_preset={scenario.robot.preset}"])
+        own_model = [] if scenario.robot.from_file else \
+            [f"controller.model_preset={scenario.robot.preset}"]
         return apply_overrides(scenario, [
-            "camera.distortion=[]", "camera.centroid_bias=false",
             "controller.camera_error.theta_deg=0", "controller.camera_error.alpha_scale=1",
-            "controller.camera_error.depth_scale=1", *own_model,
-            "robot.viscous_friction=false", "robot.coulomb_friction=false"])
+            "controller.camera_error.depth_scale=1", *own_model, *_exact_robot(scenario)])
 
     def nominal_gain(self, scenario) -> np.ndarray:
         """K Gamma (tanh law) or K (linear law), 1/s."""
@@ -615,10 +613,8 @@ class HybridScheme(Scheme):
         return apply_overrides(scenario, [
             "kinematic_error.joint_offsets_deg=[]", "kinematic_error.joint_origin_offsets_m=[]",
             "kinematic_error.dh_length_sd_m=0", "kinematic_error.dh_angle_sd_deg=0",
-            "camera.distortion=[]", "camera.centroid_bias=false",
             "hybrid.calibration_error.rotation_deg=[0, 0, 0]",
-            "hybrid.calibration_error.translation_m=[0, 0, 0]",
-            "robot.viscous_friction=false", "robot.coulomb_friction=false"])
+            "hybrid.calibration_error.translation_m=[0, 0, 0]", *_exact_robot(scenario)])
 
     def nominal_gain(self, scenario) -> np.ndarray:
         """The resolved-rate gain on [I, J, d_I] (1/s)."""
@@ -643,6 +639,17 @@ class HybridScheme(Scheme):
     def json_camera_error(self, scenario) -> dict:
         """``hybrid.calibration_error``."""
         return scenario_to_data(scenario)["hybrid"]["calibration_error"]
+
+
+def _exact_robot(scenario) -> list[str]:
+    """The exact-model overrides every scheme shares (lens, centroid, robot file, friction).
+
+    A pin-hole lens, a point's own centroid, no friction, and an arm from a file modelled
+    by its own file (no second file for the controller).
+    """
+    own_file = ["robot.controller_model="] if scenario.robot.from_file else []
+    return ["camera.distortion=[]", "camera.centroid_bias=false", *own_file,
+            "robot.viscous_friction=false", "robot.coulomb_friction=false"]
 
 
 def _kinematic_loop(scenario, q) -> np.ndarray:

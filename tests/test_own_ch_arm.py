@@ -142,3 +142,20 @@ def test_the_camera_is_aimed_at_the_tool_and_the_model_takes_origin_errors(tmp_p
     moved = built.position(q0, params.tool_frame) - tool
     assert 0.009 < np.linalg.norm(moved) < 0.011, moved   # the elbow moved 1 cm
     puma_controller_model(scenario)                        # builds, with that error
+
+
+def test_exact_models_hold_on_a_six_joint_arm_with_a_controller_file(tmp_path):
+    # The controller's file has a forearm 1 cm too long: the scenario's own linearisation
+    # differs from CH's closed form, the exact-model one (its controller is the robot's
+    # own file) equals it.
+    from vservo.analysis.analyze import AGREEMENT_TOLERANCE
+    from vservo.analysis.stability import continuous_analysis, setup
+
+    wrong = tmp_path / "arm6-model.urdf"
+    wrong.write_text(SIX_JOINTS.replace('origin xyz="0.5 0 0"', 'origin xyz="0.51 0 0"'))
+    scenario = six_joint(tmp_path, [f"robot.controller_model={wrong}"])
+    own = setup(scenario)
+    exact = own.scheme.exact_models(scenario)
+    assert not exact.robot.controller_model
+    assert continuous_analysis(setup(exact)).max_rel_error < AGREEMENT_TOLERANCE
+    assert continuous_analysis(own).max_rel_error > 100 * AGREEMENT_TOLERANCE
