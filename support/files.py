@@ -19,9 +19,10 @@ refused, the entry named, before anything is removed or locked.
 
 A named output file (``sweep --out FILE.parquet``, ``diagram --out FILE.svg``, ...) is
 checked for its suffix and its folder before the work (:func:`check_output_file`); the
-file the user named is replaced, nothing beside it is touched, and it is listed in its
-folder's manifest (:func:`output_file`, :func:`claim_file`) so that the folder can later
-take a vservo result.
+file the user named is replaced and nothing beside it is touched (:func:`output_file`):
+it is listed in its folder's manifest only when the folder is already one of vservo's
+output folders. A sweep's rows, rewritten as they grow and resumed by a re-run, are
+listed in their folder's manifest wherever they are (:func:`claim_file`).
 """
 
 import contextlib
@@ -277,17 +278,21 @@ def _locked(folder: Path):
         os.close(fd)
 
 
-def claim_file(path, command: str) -> None:
+def claim_file(path, command: str, *, only_in_results: bool = False) -> None:
     """List ``path`` in its folder's manifest as written by ``command``.
 
     For a file written in place and rewritten as it grows (a sweep's rows): listed
-    before it is first written, it is known as vservo's even if the process is killed.
-    A folder whose manifest cannot be written (another user's shared folder) is left
-    without it.
+    before it is first written, it is known as vservo's even if the process is killed
+    (a re-run resumes it, and its folder takes vservo's next result). With
+    ``only_in_results``, only a folder that already has a manifest (one of vservo's
+    output folders) lists it: nothing else is written beside it. A folder whose
+    manifest cannot be written (another user's shared folder) is left without it.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with contextlib.suppress(PermissionError), _locked(path.parent):
+        if only_in_results and not (path.parent / MANIFEST).exists():
+            return
         manifest = _read_manifest(path.parent)
         if manifest["files"].get(path.name) != command:
             manifest["files"][path.name] = command
@@ -298,15 +303,17 @@ def claim_file(path, command: str) -> None:
 def output_file(path, command: str, option: str, suffixes: tuple[str, ...], kind: str):
     """Check the output file ``path``; yield a temporary path to write; put it in place.
 
-    The file is listed in its folder's manifest as written by ``command``. Folders
-    created for it are removed again if the block raises.
+    Nothing else is written beside it, unless its folder is one of vservo's output
+    folders: the file is then listed in its manifest as written by ``command``, so that
+    the folder still takes vservo's results. Folders created for it are removed again
+    if the block raises.
     """
     file = check_output_file(path, option, suffixes, kind)
     created = [p for p in (file.parent, *file.parent.parents) if not p.exists()]
     try:
         with atomic_path(file) as partial:
             yield partial
-            claim_file(file, command)
+            claim_file(file, command, only_in_results=True)
     except BaseException:
         for folder in created:
             with contextlib.suppress(OSError):

@@ -26,7 +26,7 @@ from vservo.analysis.budget import CAUSES
 from vservo.analysis.schemes import SCHEMES
 from vservo.cli import snapshot_cmd
 from vservo.cli.main import build_parser, main
-from vservo.support.files import MANIFEST, PARTIAL, output_folder
+from vservo.support.files import MANIFEST, PARTIAL, output_file, output_folder
 
 RUN = ["run", "kelly-circle", "--duration", "0.3", "--camera", "analytic", "--quiet"]
 
@@ -295,8 +295,32 @@ def test_a_diagram_replaces_only_its_own_file(tmp_path, capsys):
     (folder / "loop.svg").write_text("an old picture")
     assert main(["diagram", "kelly-circle", "--out", str(folder / "loop.svg")]) == 0
     assert (folder / "loop.svg").read_text().lstrip().startswith("<?xml")
-    assert {k: v for k, v in tree(folder).items() if k not in ("loop.svg", MANIFEST)} == before
+    assert {k: v for k, v in tree(folder).items() if k != "loop.svg"} == before
+    assert not (folder / MANIFEST).exists(), "a file the user named leaves nothing beside it"
     assert main([*RUN, "--out", str(folder)]) == 1, "the folder still holds the user's files"
+
+
+@pytest.mark.parametrize("where", ["the user's folder", "a new folder"])
+def test_a_named_output_file_leaves_no_manifest_beside_it(tmp_path, where):
+    folder = tmp_path / "d"
+    if where == "the user's folder":
+        users_folder(folder)
+    with output_file(folder / "view.png", "snapshot", "--out", (".png",), "a PNG") as partial:
+        partial.write_bytes(b"png")
+    assert (folder / "view.png").read_bytes() == b"png"
+    assert not (folder / MANIFEST).exists()
+
+
+def test_a_named_output_file_in_a_results_folder_is_listed_there(tmp_path, capsys):
+    """Written into one of vservo's output folders, the file is listed, so that the folder
+    still takes the next result (and a run replaces its own result, not the picture)."""
+    out = tmp_path / "d"
+    write_result(out, "run", {"log.npz": "1"})
+    with output_file(out / "loop.svg", "diagram", "--out", (".svg",), "an SVG") as partial:
+        partial.write_text("<svg/>")
+    assert json.loads((out / MANIFEST).read_text())["files"]["loop.svg"] == "diagram"
+    write_result(out, "run", {"log.npz": "2"})
+    assert (out / "loop.svg").read_text() == "<svg/>" and (out / "log.npz").read_text() == "2"
 
 
 @pytest.mark.slow
