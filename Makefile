@@ -61,12 +61,18 @@ $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
+# The editable install maps the top-level folders onto the package vservo (pyproject.toml's
+# package-dir), which setuptools serves with a meta path finder and announces with a
+# warning about working-directory folders named like the package; there is no folder
+# named vservo, so the warning (and only it) is filtered out.
+QUIET_SETUPTOOLS := PYTHONWARNINGS="ignore:Editable installation."
+
 $(VENV)/.installed: pyproject.toml $(VENV)/bin/python | syslibs
-	$(BIN)/python -m pip install --quiet -e .
+	$(QUIET_SETUPTOOLS) $(BIN)/python -m pip install --quiet -e .
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml $(VENV)/bin/python | syslibs
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(QUIET_SETUPTOOLS) $(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $@ $(VENV)/.installed
 
 clean:

@@ -1,6 +1,7 @@
 """``vservo run SCENARIO``: simulate a scenario, write its log and figures, summarise it."""
 
 import json
+import logging
 import sys
 from pathlib import Path
 
@@ -102,12 +103,22 @@ def _run(args) -> int:
 
 
 def _meshcat(args):
-    """A Meshcat server on localhost when a replay or a live view is asked for."""
+    """A Meshcat server on localhost when a replay or a live view is asked for.
+
+    Drake's own line that it listens is held back (the replay page opens offline); the
+    live view prints its URL.
+    """
     if not (args.html or args.meshcat):
         return None
     from pydrake.geometry import Meshcat
 
-    meshcat = Meshcat()
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)
+    try:
+        meshcat = Meshcat()
+    finally:
+        drake_log.setLevel(level)
     if args.meshcat:
         print(f"vservo: Meshcat at {meshcat.web_url()}", file=sys.stderr)
     return meshcat
