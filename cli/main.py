@@ -1,15 +1,17 @@
 """Entry point of the ``vservo`` command: parses arguments and dispatches to a command.
 
 Bad input ends with one line on stderr, ``vservo: error: ...``, and a non-zero exit;
-an interrupted command says so and exits with 130. A command's module (and Drake,
-OpenCV, Dask ...) is imported only when that command runs, so ``vservo --help`` and
-``vservo scenarios`` start at once; Ctrl-C during those imports is handled too.
+a warning is one line, ``vservo: warning: ...``; an interrupted command says so and
+exits with 130. A command's module (and Drake, OpenCV, Dask ...) is imported only when
+that command runs, so ``vservo --help`` and ``vservo scenarios`` start at once; Ctrl-C
+during those imports is handled too.
 """
 
 import argparse
 import os
 import signal
 import sys
+import warnings
 
 __all__ = ["main", "entry", "build_parser", "error_line", "COMMANDS", "MAX_ERROR_LENGTH"]
 
@@ -109,8 +111,10 @@ def _run(argv) -> tuple[int, bool]:
         signal.signal(signal.SIGINT, ctrl_c)
     interrupted = False
     try:
-        args = build_parser(_command(argv), lazy=True).parse_args(argv)
-        code = args.func(args) or 0
+        with warnings.catch_warnings():
+            warnings.showwarning = _warning_line
+            args = build_parser(_command(argv), lazy=True).parse_args(argv)
+            code = args.func(args) or 0
     except KeyboardInterrupt:
         interrupted = True
     except Exception as e:
@@ -126,6 +130,11 @@ def _run(argv) -> tuple[int, bool]:
         print("vservo: interrupted", file=sys.stderr)
         return 130, True
     return code, False
+
+
+def _warning_line(message, category, filename, lineno, file=None, line=None) -> None:
+    """Show a warning as one line, ``vservo: warning: ...`` (warnings.showwarning)."""
+    print(f"vservo: warning: {error_line(message)}", file=file or sys.stderr)
 
 
 MAX_ERROR_LENGTH = 500

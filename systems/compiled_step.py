@@ -18,8 +18,10 @@ import hashlib
 import importlib.util
 import math
 import os
+import stat
 import sys
 import types
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -168,7 +170,9 @@ def _compiled(source: str, names: dict):
     Compiled once per process and kept on disk (:func:`cache_folder`), both under a
     digest of the source, numba's version, which function each name is, and the code of
     every function it compiles (as it is in memory): an edited or another function is
-    never served from an old compilation.
+    never served from an old compilation. What runs is always the text written here for
+    that key, never the file as it is: the file (numba keeps its compilation beside it,
+    by the file's content) is rewritten when it is not that text (:func:`_kept_entry`).
     """
     import numba
 
@@ -181,18 +185,58 @@ def _compiled(source: str, names: dict):
     if key in _STEPS:
         return _STEPS[key]
     path = cache_folder() / f"step_{key}.py"
-    if not path.exists():
-        files = sorted({Path(f.__code__.co_filename).name for f in reached})
-        with atomic_output(path, "w") as handle:
-            handle.write(f"# A fused loop's step, written by vservo.systems.compiled_step\n"
-                         f"# over functions of {', '.join(files)}.\n{source}")
-    spec = importlib.util.spec_from_file_location(f"vservo_step_{path.stem}", path)
-    module = sys.modules[spec.name] = importlib.util.module_from_spec(spec)  # numba finds it
+    files = sorted({Path(f.__code__.co_filename).name for f in reached})
+    text = (f"# A fused loop's step, written by vservo.systems.compiled_step under the key "
+            f"{key},\n# over functions of {', '.join(files)}.\n{source}")
+    kept = _kept_entry(path, text)
+    module = sys.modules[f"vservo_step_{path.stem}"] = types.ModuleType(  # numba finds it
+        f"vservo_step_{path.stem}")
+    module.__file__ = str(path)
     module.__dict__.update({n: _jit(f) for n, f in names.items()}, math=math,
                            _store=_jit(_store))
-    spec.loader.exec_module(module)
-    _STEPS[key] = numba.njit(cache=True)(module.step)
+    exec(compile(text, str(path), "exec"), module.__dict__)   # this text, not the file
+    _STEPS[key] = numba.njit(cache=kept)(module.step)
     return _STEPS[key]
+
+
+def _kept_entry(path: Path, text: str) -> bool:
+    """Whether the step ``text`` is kept on disk at ``path`` (numba's cache beside it).
+
+    An entry that is not ``text`` (edited, cut short, empty, another key's) is a miss:
+    written again, with a warning naming it. numba loads its cache files (pickles) by
+    the step file's content alone, so they are only as trustworthy as their folder:
+    nothing is kept in a folder that others than the user can write (a warning says
+    so; the step is then compiled for this process only). A new folder is the user's
+    alone.
+    """
+    folder = path.parent
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    shared = [p for p in (folder, folder / "__pycache__") if p.exists() and not _private(p)]
+    if shared:
+        warnings.warn(f"the compiled steps' cache folder {shared[0]} can be written by "
+                      "others than you: nothing of it is used, the step is compiled for "
+                      f"this process only (chmod go-w {shared[0]}, or set VSERVO_CACHE)",
+                      stacklevel=2)
+        return False
+    try:
+        found = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        found = None
+    except ValueError:   # not UTF-8
+        found = ""
+    if found != text:
+        if found is not None:
+            warnings.warn(f"{path}: not the step vservo writes for its key (edited, cut "
+                          "short or empty); written and compiled again", stacklevel=2)
+        with atomic_output(path, "w") as handle:
+            handle.write(text)
+    return True
+
+
+def _private(path: Path) -> bool:
+    """Whether ``path`` is the user's and no one else can write it."""
+    status = path.stat()
+    return status.st_uid == os.geteuid() and not status.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
 
 
 def _qualified(function) -> str:
