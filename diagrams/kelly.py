@@ -168,7 +168,7 @@ def kelly_law(setting: LoopSetting) -> Element:
 def AddServoLoop(builder, scenario: KellyScenario, *, plant=None, scene_graph=None,
                  robot=None, outer_loop=kelly_law, camera: str | None = None,
                  sampling: str | None = None, camera_model=None, extractor=None,
-                 form: str = "reference", meshcat=None,
+                 form: str | None = None, meshcat=None,
                  record_images: bool = False) -> ServoDiagram:
     """Add the whole servo loop of a ``kelly`` scenario to the caller's ``builder``.
 
@@ -204,8 +204,9 @@ def AddServoLoop(builder, scenario: KellyScenario, *, plant=None, scene_graph=No
     camera_model, extractor : callable, optional
         Your own analytic camera or feature extractor
         (:mod:`vservo.diagrams.servo_loop`), made by ``factory(setting)``.
-    form : {"reference", "fast"}
-        One block per element, or the whole loop in one fused block. A loop the fused
+    form : {"reference", "fast"}, optional
+        One block per element, or the whole loop in one fused block (its step compiled
+        with ``simulation.compiled``); ``simulation.form`` by default. A loop the fused
         form cannot run (the continuous loop, a user's block with a state of its own)
         is built as the reference, and ``form_note`` says why.
     meshcat : Meshcat, optional
@@ -230,7 +231,7 @@ def AddServoLoop(builder, scenario: KellyScenario, *, plant=None, scene_graph=No
 
 def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
                      camera: str | None = None, sampling: str | None = None,
-                     camera_model=None, extractor=None, form: str = "reference",
+                     camera_model=None, extractor=None, form: str | None = None,
                      meshcat=None, record_images: bool = False) -> ServoDiagram:
     """Build the servo loop of a ``kelly`` scenario around an outer law, in either form.
 
@@ -274,7 +275,8 @@ def _kelly_loop(scenario, outer_loop, camera, sampling, camera_model, extractor)
     loop = kelly_loop(setting, law=law, target=target, sampling=sampling, camera=camera,
                       camera_model=measuring, extractor=found)
     return loop, {"camera": camera, "sampling": sampling, "discretisation": discretisation,
-                  "random_seed": noise_seed(scenario)}
+                  "random_seed": noise_seed(scenario),
+                  "papers_loop": outer_loop is kelly_law and camera_model is None}
 
 
 def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
@@ -300,6 +302,5 @@ def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
 
     """
     check_scenario(scenario, KellyScenario)
-    return MakeServoDiagram(scenario, camera=camera, sampling=sampling,
-                            form=form or scenario.simulation.form, meshcat=meshcat,
-                            record_images=record_images)
+    return MakeServoDiagram(scenario, camera=camera, sampling=sampling, form=form,
+                            meshcat=meshcat, record_images=record_images)

@@ -137,7 +137,7 @@ def MakePumaCalibrationDiagram(scenario: PumaScenario, *, camera: str | None = N
     measuring, found = users_vision(setting, camera_model, extractor)
     loop = calibration_loop(setting, plan=plan, camera=camera, camera_model=measuring,
                             extractor=found)
-    return MakeLoopDiagram(scenario, loop, form=form or scenario.simulation.form,
+    return MakeLoopDiagram(scenario, loop, form=form,
                            camera=camera, sampling="multirate",
                            discretisation="held-velocity", name="puma-calibration",
                            meshcat=meshcat, record_images=record_images, plan=plan,

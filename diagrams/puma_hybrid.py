@@ -219,11 +219,12 @@ def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
     loop = hybrid_loop(setting, law=law, target=target, sampling=sampling,
                        plan=task.plan if phases else None, switch_time=task.t_close,
                        camera=camera, camera_model=measuring, extractor=found)
-    return MakeLoopDiagram(scenario, loop, form=form or scenario.simulation.form,
+    return MakeLoopDiagram(scenario, loop, form=form,
                            camera=camera, sampling=sampling, discretisation=discretisation,
                            name="puma-hybrid", meshcat=meshcat, record_images=record_images,
                            plan=task.plan if phases else None, task=task,
-                           random_seed=noise_seed(scenario))
+                           random_seed=noise_seed(scenario),
+                           papers_loop=outer_loop is None and camera_model is None)
 
 
 @dc.dataclass

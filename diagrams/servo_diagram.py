@@ -11,6 +11,9 @@ loop the fused form cannot run is built as the reference, and the handle's
 :func:`MakeLoopDiagram` is that loop in a diagram of its own.
 """
 
+import contextlib
+import contextvars
+
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, PassThrough
 
@@ -27,13 +30,33 @@ from vservo.diagrams.scene import AddScene, initial_positions, lens_image, robot
 from vservo.systems.loop import Loop
 from vservo.systems.noise import AddDraws
 
-__all__ = ["AddLoop", "MakeLoopDiagram", "FORMS"]
+__all__ = ["AddLoop", "MakeLoopDiagram", "FORMS", "reference_by_default"]
 
 FORMS = ("reference", "fast")
 """The forms of a loop: one block per element, or the whole loop in one fused block."""
 
+_REFERENCE_DEFAULT = contextvars.ContextVar("vservo_reference_by_default", default=False)
+"""Whether a loop built without a form is the reference (:func:`reference_by_default`)."""
 
-def AddLoop(builder, scenario, loop: Loop, *, form: str, camera: str, sampling: str,
+
+@contextlib.contextmanager
+def reference_by_default():
+    """While it lasts, a loop built without a ``form`` is the reference diagram.
+
+    The analysis builds a user's diagram (``analyze(factory)``) inside it: the factory's
+    ``AddServoLoop(builder, scenario)`` then gives one block per element, which the
+    analysis linearises block by block, whatever ``simulation.form`` says; a form the
+    factory names is kept.
+    """
+    token = _REFERENCE_DEFAULT.set(True)
+    try:
+        yield
+    finally:
+        _REFERENCE_DEFAULT.reset(token)
+
+
+def AddLoop(builder, scenario, loop: Loop, *, form: str | None = None, camera: str,
+            sampling: str,
             discretisation: str, plant=None, scene_graph=None, robot=None, meshcat=None,
             record_images: bool = False, **handle) -> ServoDiagram:
     """Add ``loop`` closed on the scenario's robot to ``builder``; its handle.
@@ -48,9 +71,11 @@ def AddLoop(builder, scenario, loop: Loop, *, form: str, camera: str, sampling: 
         The loop's elements and wiring (its inputs among ``color_image``,
         ``feature_noise``, ``calibration_noise``, ``encoder_noise``, ``no_feature_age``:
         standard normal draws at T_v, T_v and T_c; and ``target``, a caller's source).
-    form : {"reference", "fast"}
+    form : {"reference", "fast"}, optional
         One block per element, or the fused block (the reference stands in, and says
-        why, when the fused form cannot run the loop).
+        why, when the fused form cannot run the loop); ``simulation.form`` by default
+        (the reference inside :func:`reference_by_default`), and the fused block's step
+        compiled as ``simulation.compiled`` says.
     camera, sampling, discretisation : str
         What the handle reports (``rendered`` renders the scene's camera).
     plant, scene_graph, robot : optional
@@ -69,9 +94,15 @@ def AddLoop(builder, scenario, loop: Loop, *, form: str, camera: str, sampling: 
         Without a diagram until the caller builds one and ``attach`` es it.
 
     """
+    if form is not None:
+        asked = "asked for"
+    elif _REFERENCE_DEFAULT.get():
+        form, asked = "reference", "the analysis's, one block per element"
+    else:
+        form, asked = scenario.simulation.form, "simulation.form"
     if form not in FORMS:
         raise ValueError(f"form must be 'reference' or 'fast', got '{form}'")
-    note = "reference form: asked for"
+    note = f"reference form: {asked}"
     if form == "fast":
         why = loop.fused_refusal()
         form, note = ("fast", "fast form: the loop in one fused block") if why is None else \

@@ -43,7 +43,8 @@ def static():
 def test_user_law_simulates_in_every_discretisation(overrides, discretisation):
     start = load_scenario("kelly-static", ["simulation.camera=analytic",
                                            "robot.q0_deg=[12, 68]", *overrides])
-    loop = vservo.MakeServoDiagram(start, outer_loop=proportional_law)
+    # The reference form: its blocks are the law and the guard themselves.
+    loop = vservo.MakeServoDiagram(start, outer_loop=proportional_law, form="reference")
     assert loop.discretisation == discretisation
     assert isinstance(loop.outer_loop, ProportionalLaw_[None])
     log = vservo.simulate(loop, 2.0)

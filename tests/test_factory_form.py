@@ -1,0 +1,64 @@
+"""Every factory builds the form the scenario asks for, and says where the choice came from.
+
+``simulation.form`` (and ``simulation.compiled``) are the scenario's; a factory's
+``form=`` overrides them, and ``form_note`` says which of the two chose.
+"""
+
+import pytest
+from example_modules import example
+from pydrake.systems.framework import DiagramBuilder
+
+import vservo
+from vservo.diagrams.scenario import load_scenario
+from vservo.systems.fused_loop import COMPILED
+
+ANALYTIC = ["simulation.camera=analytic"]
+
+
+@pytest.fixture(autouse=True)
+def session_cache(tmp_path_factory, monkeypatch):
+    """Compiled steps in a folder of the session (the suite never writes the user's)."""
+    monkeypatch.setenv("VSERVO_CACHE", str(tmp_path_factory.getbasetemp() / "compiled"))
+
+
+def _law():
+    return example("proportional_law").proportional_element(4.0)
+
+
+@pytest.mark.parametrize("form", ["fast", "reference"])
+def test_make_servo_diagram_follows_the_scenarios_form(form):
+    scenario = load_scenario("kelly-static", [*ANALYTIC, f"simulation.form={form}"])
+    handle = vservo.MakeServoDiagram(scenario, outer_loop=_law())
+    assert handle.form == scenario.simulation.form
+    assert "simulation.form" in handle.form_note or form == "fast"
+    assert "asked for" not in handle.form_note
+
+
+@pytest.mark.parametrize("form", ["fast", "reference"])
+def test_add_servo_loop_follows_the_scenarios_form(form):
+    scenario = load_scenario("kelly-static", [*ANALYTIC, f"simulation.form={form}"])
+    builder = DiagramBuilder()
+    loop = vservo.AddServoLoop(builder, scenario, outer_loop=_law())
+    loop.attach(builder.Build())
+    assert loop.form == scenario.simulation.form
+    assert "asked for" not in loop.form_note
+
+
+def test_a_form_given_to_the_factory_overrides_the_scenarios():
+    scenario = load_scenario("kelly-static", [*ANALYTIC, "simulation.form=fast"])
+    handle = vservo.MakeServoDiagram(scenario, outer_loop=_law(), form="reference")
+    assert handle.form == "reference"
+    assert handle.form_note == "reference form: asked for"
+
+
+@pytest.mark.slow
+def test_make_servo_diagram_runs_a_users_law_fused_and_compiled():
+    pytest.importorskip("numba", reason="the compiled step needs numba (pip install "
+                        "'vservo[compiled]'; `make test` installs it)")
+    scenario = load_scenario("kelly-static", [*ANALYTIC, "simulation.form=fast",
+                                              "simulation.compiled=true"])
+    handle = vservo.MakeServoDiagram(scenario, outer_loop=_law())
+    assert handle.form == "fast"
+    assert handle.form_note.endswith(COMPILED), handle.form_note
+    log = vservo.simulate(handle, 0.5)
+    assert log.completed
