@@ -124,7 +124,9 @@ class Analysis:
     def law(self) -> str:
         """The outer law analysed, in words: the scheme's (by its paper) or a user's."""
         if self.setup.closed_form_known:
-            return f"{self.setup.scheme.paper}'s outer law"
+            where = "" if self.setup.factory is None else \
+                f" in the diagram built by '{law_name(self.setup.factory)}'"
+            return f"{self.setup.scheme.paper}'s outer law{where}"
         if self.setup.outer_loop is None and self.setup.factory is None:
             return f"the outer law of the scheme '{self.setup.scheme.kind}'"
         if self.setup.factory is not None:
@@ -174,13 +176,13 @@ def analyze(scenario, *, outer_loop=None, differences: bool = True) -> Analysis:
     steps, latency = timing.steps_per_image, timing.latency_steps
     composed = {s.discretisation: sampled.composed}
     for other in s.scheme.discretisations:
-        if other not in composed and s.factory is None:   # a user's diagram is as built
+        if other not in composed and s.rebuildable:   # a user's diagram is as built
             composed[other] = composed_loop(s.with_discretisation(other))
     unit = float(np.max(s.scheme.nominal_gain(s.scenario))) if s.closed_form_known else 1.0
     largest = {name: unit * largest_stable_gain(loop, steps, latency=latency)
                for name, loop in composed.items()}
     rotation = None
-    if s.scheme.camera_errors and s.closed_form_known:
+    if s.scheme.camera_errors and s.closed_form_known and s.rebuildable:
         rotation = {kind: stability_margin(s, "rotation", sampled=kind == "sampled",
                                            start=0.0, stop=150.0, tolerance=0.1)
                     for kind in ("continuous", "sampled")}
@@ -278,7 +280,8 @@ def claims(a: Analysis) -> list[dict]:
             "holds": a.exact.max_rel_error < AGREEMENT_TOLERANCE,
             "evidence": f"largest relative difference {a.exact.max_rel_error:.3g} (tolerance "
                         f"{AGREEMENT_TOLERANCE:g}); with this scenario's own models and "
-                        f"friction {a.continuous.max_rel_error:.3g}",
+                        f"friction{'' if s.rebuildable else ', in the analysed diagram,'} "
+                        f"{a.continuous.max_rel_error:.3g}",
         })
     else:
         out.append({

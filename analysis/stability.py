@@ -36,6 +36,7 @@ from vservo.analysis.schemes import Scheme, scheme_for
 from vservo.diagrams.handle import Equilibrium, ServoDiagram
 from vservo.diagrams.scenario import apply_overrides
 from vservo.diagrams.scenario_types import Scenario
+from vservo.diagrams.servo_diagram import reference_by_default
 
 __all__ = [
     "AnalysisSetup",
@@ -80,15 +81,26 @@ class AnalysisSetup:
     """``factory(sampling)``: a diagram of the user's own, composed around the loop
     (``AddServoLoop``) and attached, for ``continuous`` and ``multirate``; None: the
     scheme's diagram."""
+    papers_loop: bool = True
+    """Whether the loop's law and camera model are the scheme's own (a user's diagram
+    may hold the scheme's law: its handle says)."""
 
     @property
     def closed_form_known(self) -> bool:
         """Whether the papers' closed forms describe this loop.
 
-        The scheme's own law, in the scheme's own diagram.
+        The scheme's own law and camera model, in the scheme's diagram or in a user's.
         """
-        return self.outer_loop is None and self.factory is None and \
-            self.scheme.has_closed_form
+        return self.outer_loop is None and self.papers_loop and self.scheme.has_closed_form
+
+    @property
+    def rebuildable(self) -> bool:
+        """Whether the analysis can build the loop again for other values.
+
+        For a camera-model error or another discretisation: not a user's diagram, which
+        is analysed as its factory builds it.
+        """
+        return self.factory is None
 
     @property
     def discretisation(self) -> str:
@@ -96,9 +108,14 @@ class AnalysisSetup:
         return self.scheme.discretisation(self.scenario)
 
     def build(self, sampling: str) -> ServoDiagram:
-        """The analytic-camera diagram of the loop (``multirate`` or ``continuous``)."""
+        """The analytic-camera diagram of the loop (``multirate`` or ``continuous``).
+
+        A user's factory builds its loop as the reference diagram unless it names a
+        form (:func:`~vservo.diagrams.servo_diagram.reference_by_default`).
+        """
         if self.factory is not None:
-            return self.factory(sampling)
+            with reference_by_default():
+                return self.factory(sampling)
         return self.scheme.build_analytic(self.scenario, sampling, task=self.task,
                                           outer_loop=self.outer_loop)
 
@@ -111,12 +128,20 @@ class AnalysisSetup:
 
     def replace(self, overrides) -> "AnalysisSetup":
         """The same loop (same law) for the scenario with ``--set`` overrides."""
+        self._require_rebuildable()
         return setup(apply_overrides(self.scenario, overrides), outer_loop=self.outer_loop)
 
     def with_discretisation(self, discretisation: str) -> "AnalysisSetup":
         """The same loop in another outer discretisation."""
+        self._require_rebuildable()
         return setup(self.scheme.with_discretisation(self.scenario, discretisation),
                      outer_loop=self.outer_loop)
+
+
+    def _require_rebuildable(self) -> None:
+        if not self.rebuildable:
+            raise ValueError("a diagram of your own is analysed as its factory builds it: "
+                             "vservo cannot build it again with other scenario values")
 
 
 def setup(scenario, *, outer_loop=None) -> AnalysisSetup:
@@ -157,18 +182,63 @@ def setup(scenario, *, outer_loop=None) -> AnalysisSetup:
 
 def _composed_setup(factory) -> AnalysisSetup:
     """The setup of a diagram of the user's own (see :func:`setup`)."""
-    handle = factory("continuous")
+    with reference_by_default():
+        handle = factory("continuous")
     scenario, scheme = handle.scenario, scheme_for(handle.scenario)
     if not scheme.analysable:
         raise scheme.not_analysable(scenario)
-    if scenario.target.kind != "static":
-        raise ValueError("a diagram of your own is analysed about a rest point: build it with "
-                         "a static target (target.kind: static)")
+    target = getattr(scenario, "target", None)
+    if target is not None and target.kind == "external":
+        scenario = apply_overrides(scenario, [
+            "target.kind=static", f"target.center_px={_constant_target(handle)}"])
+    elif target is not None and target.kind != "static":
+        raise ValueError(f"a diagram of your own is analysed about a rest point: build it "
+                         f"with a static target or a constant external one (target.kind is "
+                         f"'{target.kind}')")
     camera, truth, task = scheme.analysis_models(scenario)
     equilibrium = scheme.equilibrium(scenario, task)
     return AnalysisSetup(scenario=scenario, scheme=scheme,
                          equilibrium=_holding_integral(handle, equilibrium), camera=camera,
-                         truth=truth, task=task, factory=factory)
+                         truth=truth, task=task, factory=factory,
+                         papers_loop=handle.papers_loop)
+
+
+TARGET_TIMES = (0.0, 0.05, 0.5, 1.0, 10.0)
+"""When :func:`_constant_target` reads an external target (s)."""
+
+
+def _constant_target(handle: ServoDiagram) -> list[float]:
+    """The image point of a constant external target, [u, v] (px).
+
+    The loop's target input is read at :data:`TARGET_TIMES` in the diagram's default
+    context: it must not change, and its two derivatives must be zero.
+
+    Raises
+    ------
+    ValueError
+        For a target that moves (naming when and by how much): the analysis linearises
+        about a rest point.
+
+    """
+    context = handle.diagram.CreateDefaultContext()
+    port = handle.target_input
+    values = []
+    for t in TARGET_TIMES:
+        context.SetTime(t)
+        values.append(np.asarray(port.Eval(handle.context_of(port.get_system(), context)),
+                                 dtype=float).copy())
+    first = values[0]
+    for t, value in zip(TARGET_TIMES, values, strict=True):
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"the external target is not finite at t = {t:g} s: {value}")
+        moved = np.max(np.abs(value[:2] - first[:2]))
+        if moved > 0 or np.any(value[2:] != 0):
+            raise ValueError(
+                f"the external target moves (at t = {t:g} s it is {np.round(value, 6)}, at "
+                f"t = 0 {np.round(first, 6)}; its derivatives must be zero): the analysis "
+                "linearises about a rest point, so connect a constant target (or analyse "
+                "the scenario with target.kind: static)")
+    return [float(first[0]), float(first[1])]
 
 
 def _holding_integral(handle: ServoDiagram, equilibrium: Equilibrium) -> Equilibrium:

@@ -160,6 +160,9 @@ class ServoDiagram:
     """CH hybrid: the planned task (a HybridTask), or None."""
     random_seed: int | None = None
     """Seed of the diagram's random sources (pixel or encoder noise), None without any."""
+    papers_loop: bool = False
+    """Whether the outer law and the analytic camera model are the scheme's own (not a
+    user's), so that the paper's closed forms describe the loop."""
     form: str = "reference"
     """``reference`` (one block per element) or ``fast`` (the loop in one fused block)."""
     form_note: str = ""

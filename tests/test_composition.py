@@ -130,4 +130,60 @@ def test_the_composed_diagram_is_analysed_whole():
     # loop only through dM/dq Kp z* (Kelly eq. 8): the spectrum moves, a little.
     shift = abs(result.sampled.spectral_radius / alone.sampled.spectral_radius - 1)
     assert 1e-6 < shift < 1e-3   # measured 1.25e-5
-    assert result.setup.factory is factory and not result.setup.closed_form_known
+    # Kelly's own law in the test's diagram: the closed form describes it.
+    assert result.setup.factory is factory and result.setup.closed_form_known
+    assert "Kelly" in result.law and "factory" in result.law
+
+
+def _targeted(scenario, source, form=None):
+    """A factory of the loop whose target is the test's own: ``source(builder)`` a port."""
+
+    def factory(sampling=None):
+        builder = DiagramBuilder()
+        loop = AddServoLoop(builder, scenario, sampling=sampling, form=form)
+        builder.Connect(source(builder), loop.target_input)
+        return loop.attach(builder.Build())
+
+    return factory
+
+
+TARGET_PX = [230.0, 190.0]
+"""A constant external target, off the scenario's own static target."""
+
+
+def _constant(builder):
+    return builder.AddSystem(ConstantVectorSource([*TARGET_PX, 0, 0, 0, 0])).get_output_port()
+
+
+def test_a_constant_external_target_is_analysed_as_the_static_one():
+    external = static(["target.kind=external"])
+    factory = _targeted(external, _constant)
+    result = analyze(factory, differences=False)
+    assert result.setup.scenario.target.center_px == TARGET_PX
+    assert result.continuous.rest_residual < 1e-6 and result.sampled.rest_residual < 1e-6
+    # The same loop as the scheme's own diagram about the same static target.
+    alone = analyze(static(["target.kind=static", f"target.center_px={TARGET_PX}"]),
+                    differences=False)
+    assert result.setup.closed_form_known
+    np.testing.assert_allclose(result.sampled.spectral_radius, alone.sampled.spectral_radius,
+                               rtol=1e-9)
+    np.testing.assert_allclose(result.continuous.max_rel_error,
+                               alone.continuous.max_rel_error, rtol=1e-6, atol=1e-9)
+
+
+def test_a_moving_external_target_is_refused_saying_it_moves():
+    from pydrake.systems.primitives import Sine
+
+    external = static(["target.kind=external"])
+    factory = _targeted(external, lambda builder: builder.AddSystem(
+        Sine(np.full(6, 10.0), np.ones(6), np.zeros(6))).GetOutputPort("y0"))
+    with pytest.raises(ValueError, match="the external target moves"):
+        analyze(factory, differences=False)
+
+
+def test_the_analysis_builds_a_users_loop_as_the_reference_unless_it_names_a_form():
+    fast = static(["target.kind=external", "simulation.form=fast"])
+    result = analyze(_targeted(fast, _constant), differences=False)
+    handle = result.setup.build("multirate")
+    assert handle.form == "reference" and "analysis" in handle.form_note
+    assert _targeted(fast, _constant)("multirate").form == "fast", "simulated as the scenario says"

@@ -69,7 +69,7 @@ def report_maps(a: Analysis) -> ReportMaps:
     gain_period = gain_period_map(a.sampled.composed, scales, MAX_STEPS)
     limit = nominal * largest_stable_gains(a.sampled.composed, range(1, MAX_STEPS + 1))
     errors = {}
-    if a.setup.closed_form_known:
+    if a.setup.closed_form_known and a.setup.rebuildable:
         errors = {kind: camera_error_sweep(a.setup, kind, ERROR_VALUES[kind])
                   for kind in a.setup.scheme.camera_errors}
     system = continuous_lti(a.sampled.composed)
