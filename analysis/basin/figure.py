@@ -31,6 +31,11 @@ COLOURS = {"converged": "#4daf4a", "not_converged": "#a6d96a", "saturated": "#ff
            "error": "#666666"}
 """The colour of each outcome."""
 
+ESTIMATE_STYLES = ({"color": "#0b3fd6", "linestyle": "-", "alpha": 0.35},
+                   {"color": "#d6067c", "linestyle": "--", "alpha": 0.12})
+"""How the estimates' slices are drawn, in order (the certified one, the sampled one):
+colours apart from the outcomes' and the black image border."""
+
 
 def _image_of(scenario):
     """The function (q1, q2) -> the marker's image (px) by the true camera, any arm."""
@@ -49,57 +54,103 @@ def _field(rows, axes, values, key):
     return out
 
 
+ZOOM_BELOW = 0.05
+"""A slice whose boundary lies within this fraction of the picture's span about the
+target is drawn again in a zoom panel about the target."""
+
+
 def plot_basin(rows: list[dict], scenario, spec, path, *, estimates=(), budget=None):
     """Draw the basin of ``rows`` into ``path`` (PNG); return the path.
 
-    ``estimates`` are (label, ratio) pairs: ``ratio(row)`` is V / level at the row's start
-    (drawn where it is 1); ``budget`` the largest open-loop miss (px) of CH's budget.
+    ``estimates`` are (label, :class:`~vservo.analysis.basin.rest.RestSlice`) pairs, each
+    drawn as its boundary at rest (filled), and again in a zoom panel about the target
+    when it is small beside the picture (:data:`ZOOM_BELOW`); ``budget`` the largest
+    open-loop miss (px) of CH's budget.
     """
-    axes = spec.axes
+    axes, units = spec.axes, UNITS[spec.over]
     values, grid = outcome_grid(rows, axes)
-    present = [name for name in OUTCOMES if np.any(grid == name)]
-    codes = np.vectorize(lambda name: OUTCOMES.index(name) if name in OUTCOMES else -1)(grid)
-    cmap = ListedColormap([COLOURS[name] for name in OUTCOMES])
-    fig, ax = plt.subplots(figsize=(7.5, 6.0))
     dx = [np.min(np.diff(v)) if len(v) > 1 else 1.0 for v in values]
     extent = [values[0][0] - dx[0] / 2, values[0][-1] + dx[0] / 2,
               values[1][0] - dx[1] / 2, values[1][-1] + dx[1] / 2]
+    target = centre(scenario, spec.over)
+    zoom = _zoom(estimates, target, extent)
+    fig = plt.figure(figsize=(10.0, 6.0))
+    ax = fig.add_axes([0.08, 0.09, 0.52, 0.83])
+    handles = _layers(ax, rows, scenario, spec, values, grid, extent, estimates, budget)
+    ax.set_title(_title(scenario, spec))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
+    if zoom is not None:
+        inset = fig.add_axes([0.70, 0.09, 0.27, 0.36])
+        _layers(inset, rows, scenario, spec, values, grid, extent, estimates, budget)
+        inset.set_xlim(target[0] - zoom, target[0] + zoom)
+        inset.set_ylim(target[1] - zoom, target[1] + zoom)
+        if spec.over == "image":
+            inset.invert_yaxis()
+        inset.set_title(f"about the target, +-{zoom:.3g} {units[0]}", fontsize=9)
+        inset.tick_params(labelsize=7)
+        inset.set_xlabel("")
+        inset.set_ylabel("")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _title(scenario, spec) -> str:
+    law = getattr(getattr(scenario, "controller", None), "law", "")
+    return f"basin of {scenario.name} over {spec.over}" + (f", {law} law" if law else "")
+
+
+def _zoom(estimates, target, extent) -> float | None:
+    """The half-width of the zoom panel about the target, or None when none is needed."""
+    span = min(extent[1] - extent[0], extent[3] - extent[2])
+    sizes = [float(np.max(np.linalg.norm(cut.boundary - np.asarray(target), axis=1)))
+             for _, cut in estimates if cut.radius is not None]
+    small = [size for size in sizes if size < ZOOM_BELOW * span]
+    return 2.5 * min(small) if small else None
+
+
+def _layers(ax, rows, scenario, spec, values, grid, extent, estimates, budget) -> list:
+    """Draw the basin on ``ax``; return the legend's handles.
+
+    The outcomes, the torque region, the estimates, the bounds and the target, with the
+    picture's limits and labels.
+    """
+    axes, units = spec.axes, UNITS[spec.over]
+    codes = np.vectorize(lambda name: OUTCOMES.index(name) if name in OUTCOMES else -1)(grid)
+    cmap = ListedColormap([COLOURS[name] for name in OUTCOMES])
     ax.imshow(np.ma.masked_less(codes, 0), origin="lower", extent=extent, cmap=cmap,
               vmin=-0.5, vmax=len(OUTCOMES) - 0.5, aspect="auto", interpolation="nearest")
-    handles = [Patch(color=COLOURS[name], label=name.replace("_", " ")) for name in present]
+    handles = [Patch(color=COLOURS[name], label=name.replace("_", " "))
+               for name in OUTCOMES if np.any(grid == name)]
     X, Y = np.meshgrid(values[0], values[1])
     torque = _field(rows, axes, values, "initial_torque_ratio")
     if np.nanmax(np.nan_to_num(torque, nan=0.0)) > 1:
         ax.contourf(X, Y, np.nan_to_num(torque, nan=0.0), levels=[1, np.inf], colors="none",
                     hatches=["//"])
         handles.append(Patch(facecolor="none", hatch="//", label="torque at start > limit"))
-    for (label, ratio), style in zip(estimates, ("-", "--"), strict=False):
-        field = np.full(X.shape, np.nan)
-        for row in rows:
-            if row.get("q1_deg") is not None:
-                i = int(np.searchsorted(values[1], float(row[axes[1]])))
-                j = int(np.searchsorted(values[0], float(row[axes[0]])))
-                field[i, j] = ratio(row)
-        if np.nanmin(field) < 1 < np.nanmax(field):
-            ax.contour(X, Y, field, levels=[1.0], colors="black", linestyles=style)
-        handles.append(Line2D([], [], color="black", linestyle=style, label=label))
+    for (label, cut), style in zip(estimates, ESTIMATE_STYLES, strict=False):
+        handles.append(_estimate(ax, label, cut, style, units[0]))
     _bounds(ax, scenario, spec, handles, budget)
-    target = centre(scenario, spec.over)
-    ax.plot(*target, marker="+", color="black", markersize=12, mew=2)
+    ax.plot(*centre(scenario, spec.over), marker="+", color="black", markersize=12, mew=2,
+            zorder=5)
     ax.set_xlim(extent[:2])
     ax.set_ylim(extent[2:])
-    units = UNITS[spec.over]
     ax.set_xlabel(f"{axes[0]} ({units[0]})")
     ax.set_ylabel(f"{axes[1]} ({units[1]})")
     if spec.over == "image":
         ax.invert_yaxis()
-    law = getattr(getattr(scenario, "controller", None), "law", "")
-    ax.set_title(f"basin of {scenario.name} over {spec.over}" + (f", {law} law" if law else ""))
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return handles
+
+
+def _estimate(ax, label, cut, style, unit):
+    """Draw an estimate's slice at rest (filled, outlined); its legend entry."""
+    line = {"color": style["color"], "linestyle": style["linestyle"], "lw": 2.2}
+    if cut.radius is None:
+        return Line2D([], [], **line, label=f"{label}: {cut.note}")
+    ring = np.vstack([cut.boundary, cut.boundary[:1]])
+    ax.fill(ring[:, 0], ring[:, 1], color=style["color"], alpha=style["alpha"], lw=0)
+    ax.plot(ring[:, 0], ring[:, 1], **line, zorder=4)
+    return Line2D([], [], **line, label=f"{label}: r = {cut.radius:.3g} {unit} at rest")
 
 
 def _bounds(ax, scenario, spec, handles, budget) -> None:

@@ -4,8 +4,9 @@ For Kelly's loop over the image plane or the joints the summary carries both est
 and says which is which: ``certified`` (proved, :mod:`vservo.analysis.basin.certificate`,
 of the continuous loop) and ``sampled`` (not proved,
 :mod:`vservo.analysis.basin.sampled`, of the multirate loop); each with the radius of
-its slice at rest about the target and how many simulated starts inside that slice
-converged.
+its slice at rest about the target, found from the estimate's own set
+(:mod:`vservo.analysis.basin.rest`, whatever the grid), and how many simulated starts
+inside that slice converged.
 """
 
 import json
@@ -14,33 +15,46 @@ import math
 import numpy as np
 
 from vservo.analysis.basin.figure import plot_basin
-from vservo.analysis.basin.region import CONVERGED, largest_disc
-from vservo.analysis.basin.starts import centre, summarise
+from vservo.analysis.basin.region import CONVERGED
+from vservo.analysis.basin.rest import rest_slice
+from vservo.analysis.basin.starts import UNITS, summarise
 
 __all__ = ["describe", "estimates_of", "basin_section"]
 
 
-def _ratio(estimate):
-    def ratio(row):
-        q = np.radians([row["q1_deg"], row["q2_deg"]])
-        return estimate.at_rest(q) / estimate.level if estimate.level > 0 else math.inf
-
-    return ratio
-
-
-def _slice(rows, scenario, spec, ratio) -> dict:
-    """The estimate's slice at rest over the starts: its radius, the starts inside."""
+def _inside(rows, value, level) -> dict:
+    """How many of the starts (at rest) lie in {V <= level}, and how many of those converged."""
     placed = [r for r in rows if r.get("q1_deg") is not None]
-    marked = [{**r, "outcome": CONVERGED if ratio(r) <= 1 else "outside"} for r in placed]
-    inside = [r for r, m in zip(placed, marked, strict=True) if m["outcome"] == CONVERGED]
-    radius = largest_disc(marked, spec.axes, centre(scenario, spec.over))
-    return {"radius_at_rest": None if math.isinf(radius) else radius,
-            "starts_inside": len(inside),
+    inside = [r for r in placed
+              if value(np.radians([r["q1_deg"], r["q2_deg"]])) <= level]
+    return {"starts_inside": len(inside),
             "starts_inside_converged": sum(r["outcome"] == CONVERGED for r in inside)}
 
 
+def _at_rest(estimate, level, rows, scenario, spec, note):
+    """The estimate's slice at rest (:func:`rest_slice`) and its numbers for the JSON."""
+    cut = rest_slice(estimate.at_rest, level, scenario, spec, note=note)
+    return cut, {"radius_at_rest": cut.radius, "at_rest_reaches_edge": cut.reaches_edge,
+                 "at_rest_note": cut.note, **_inside(rows, estimate.at_rest, level)}
+
+
+def _sampled_level(estimate) -> tuple[float, str]:
+    """The level the sampled estimate's slice is drawn at, and what it is."""
+    if not estimate.spectral_radius < 1:
+        return 0.0, "none: the lifted map is unstable"
+    if math.isinf(estimate.level):
+        return (estimate.largest_sampled, "no sample failed to decrease: the set up to the "
+                "largest V sampled")
+    return estimate.level, "below the smallest V of a sample that did not decrease"
+
+
 def estimates_of(rows, scenario, spec, *, solver: str = "clarabel"):
-    """[(label, ratio)] for the picture and {name: data} for the JSON, of Kelly's loop."""
+    """[(label, RestSlice)] for the picture and {name: data} for the JSON, of Kelly's loop.
+
+    Each estimate's slice at rest (its radius about the target, its boundary) is found
+    from the estimate's own set (:mod:`vservo.analysis.basin.rest`); ``rows`` only say
+    how many simulated starts lie inside it and converged.
+    """
     from vservo.analysis.basin.certificate import certify
     from vservo.analysis.basin.sampled import sampled_estimate
 
@@ -50,32 +64,51 @@ def estimates_of(rows, scenario, spec, *, solver: str = "clarabel"):
     except ValueError as e:
         data["certified"] = {"proved": False, "note": f"not applicable: {e}"}
     else:
-        ratio = _ratio(certificate)
         b = certificate.bounds
+        cut, numbers = _at_rest(certificate, certificate.level, rows, scenario, spec,
+                                "the certified set at rest" if certificate.level > 0 else
+                                "none: no level is proved")
         data["certified"] = {
             "proved": True, "loop": "continuous", "method": certificate.method,
             "solver": certificate.solver, "level": certificate.level,
             "decay_per_s": certificate.decay,
             "e_max_px": None if not b else [float(x) for x in b["e_max_px"]],
             "torque_bound_Nm": None if not b else [t.magnitude for t in b["torque_Nm"]],
-            **_slice(rows, scenario, spec, ratio)}
-        data["certified"]["summary"] = (f"level {certificate.level:.4g}, |e| <= "
-                                        f"{data['certified']['e_max_px']} px on it")
-        pictures.append(("certified, continuous loop (proved)", ratio))
+            **numbers}
+        data["certified"]["summary"] = (
+            f"level {certificate.level:.4g}, |e| <= {_numbers(data['certified']['e_max_px'])}"
+            f" px on it; {_radius(cut, spec)}" if b else "none: no level is proved")
+        pictures.append(("certified (proved, continuous loop)", cut))
     estimate = sampled_estimate(scenario)
-    ratio = _ratio(estimate)
+    level, note = _sampled_level(estimate)
+    cut, numbers = _at_rest(estimate, level, rows, scenario, spec, note)
     data["sampled"] = {
         "proved": False, "loop": "multirate", "method": estimate.method,
         "level": None if math.isinf(estimate.level) else estimate.level,
         "largest_sampled": estimate.largest_sampled, "samples": estimate.samples,
         "samples_below_level": estimate.inside, "spectral_radius": estimate.spectral_radius,
-        **_slice(rows, scenario, spec, ratio)}
+        **numbers}
     data["sampled"]["summary"] = (
-        f"level {data['sampled']['level']}, {estimate.inside} of {estimate.samples} samples "
-        "below it, all decreasing" if estimate.spectral_radius < 1 else
+        f"level {level:.4g} ({note}), {estimate.inside} of {estimate.samples} samples "
+        f"below it, all decreasing; {_radius(cut, spec)}" if level > 0 else
         f"none: the lifted map is unstable (spectral radius {estimate.spectral_radius:.4g})")
-    pictures.append(("sampled, multirate loop (not proved)", ratio))
+    pictures.append(("sampled (not proved, multirate loop)", cut))
     return pictures, data
+
+
+def _numbers(values) -> str:
+    """A list of numbers to 3 significant digits."""
+    return "[" + ", ".join(f"{x:.3g}" for x in values) + "]"
+
+
+def _radius(cut, spec) -> str:
+    """The slice's radius at rest in words."""
+    if cut.radius is None:
+        return f"no slice at rest ({cut.note})"
+    unit = UNITS[spec.over][0]
+    return (f"its slice at rest holds a disc of radius {cut.radius:.3g} {unit} about the "
+            "target" + (" at least (it reaches as far as it was searched)" if cut.reaches_edge
+                         else ""))
 
 
 def describe(rows, scenario, spec, folder, *, estimates: bool, solver: str = "clarabel",
@@ -129,16 +162,13 @@ def basin_section(scenario, folder, out, n: int):
     summary = describe(rows, scenario, spec, folder, estimates=True)
     laws = compare_laws(scenario, spec, out, periods=[scenario.timing.T_v])
     est = summary["estimates"]
-    radius = {k: est[k].get("radius_at_rest") for k in ("certified", "sampled")}
     text = (f"{summary['starts']} starts at rest over the image plane ({n} x {n}): "
             f"{summary['outcomes']}; basin area {summary['area']:.4g} px^2, largest disc about "
             f"the target {summary['largest_disc']['radius']} px (grid "
             f"{summary['largest_disc']['resolution']:.3g} px), bounded by "
             f"{summary['boundary_causes']}. Proved (the continuous loop, sum of squares): "
-            f"{est['certified'].get('summary', est['certified'].get('note'))}; its slice at "
-            f"rest reaches {radius['certified']} px. Sampled, not proved (the multirate "
-            f"loop's lifted map): {est['sampled']['summary']}; its slice at rest reaches "
-            f"{radius['sampled']} px.")
+            f"{est['certified'].get('summary', est['certified'].get('note'))}. Sampled, not "
+            f"proved (the multirate loop's lifted map): {est['sampled']['summary']}.")
     table = Table(("law", "T_v (ms)", "area (px^2)", "settled area (px^2)", "largest disc (px)",
                    "bounded by", "peak torques (N m)"),
                   tuple((r["law"], f"{1000 * r['T_v']:g}", f"{r['area']:.4g}",

@@ -63,9 +63,10 @@ class SampledEstimate:
         context = handle.diagram.CreateDefaultContext()
         handle.set_equilibrium(context, Equilibrium(q=np.asarray(q, float),
                                                     z=np.asarray(z, float)))
-        handle.plant.SetVelocities(handle.context_of(handle.plant, context),
-                                   np.asarray(qdot, float))
-        handle.prime(context)
+        if np.any(qdot):   # at rest, set_equilibrium has primed the holds already
+            handle.plant.SetVelocities(handle.context_of(handle.plant, context),
+                                       np.asarray(qdot, float))
+            handle.prime(context)
         return get_state(context)
 
     def value(self, x) -> float:

@@ -1,0 +1,163 @@
+"""An estimate's slice at rest in a basin's coordinates, found from the estimate itself.
+
+An estimate of a basin (the certified set of :mod:`vservo.analysis.basin.certificate`,
+the sampled one of :mod:`vservo.analysis.basin.sampled`) is a sublevel set {V <= level}
+of the loop's whole state. A basin over the image plane or the joints has its starts at
+rest, so what it can show of an estimate is the estimate's slice at rest: the starts at
+rest that lie in the set -- the arm at rest with the marker's image at (u, v), placed by
+inverse kinematics through the true camera (the branch of the target's configuration,
+continued along the ray), or the arm at rest at (q1, q2).
+
+Its boundary is searched along :data:`RAYS` rays from the target, each to the edge of
+the basin's ranges: outward in geometric steps until V / level reaches 1, then by
+bisection. The boundary drawn is the first such point of every ray (the part of the
+slice seen from the target, which holds it), and the radius is the nearest of them: the
+largest disc about the target inside the slice, whatever grid the basin's starts are on.
+A ray that stays inside to the edge of the ranges ends there (``reaches_edge``).
+"""
+
+import dataclasses as dc
+import math
+
+import numpy as np
+
+from vservo.analysis.basin.starts import centre, default_spec
+from vservo.analysis.basin.worker import image_placement
+from vservo.diagrams.scene import marker_image
+
+__all__ = ["RAYS", "RestSlice", "rest_slice"]
+
+RAYS = 60
+"""Rays from the target along which the slice's boundary is searched (every 6 deg)."""
+
+_GROWTH = 1.25
+"""The outward scan's step: the radius grows by this factor."""
+
+_FIRST = 1e-3
+"""The scan's first radius, a fraction of the distance to the ranges' farthest corner."""
+
+_BISECTIONS = 10
+"""Bisection steps on the radius where a ray leaves the slice."""
+
+
+@dc.dataclass
+class RestSlice:
+    """The slice at rest of an estimate {V <= level} about the target."""
+
+    target: tuple
+    """The target in the basin's coordinates."""
+    radius: float | None
+    """The largest disc about the target inside the slice (the coordinates' units;
+    unscaled, as the basin's largest disc); None when there is no slice (``note``)."""
+    boundary: np.ndarray
+    """(RAYS, 2): the first point of each ray where the slice ends (empty: no slice)."""
+    reaches_edge: bool
+    """Whether some ray stays inside the slice as far as it is searched."""
+    note: str
+    """What the slice is, or why there is none."""
+
+
+def _placement(scenario):
+    """(point, q_from, q_home) -> the configuration at rest imaging the marker there, or None.
+
+    Newton's method on the true camera's image from ``q_from`` (a configuration nearby),
+    then from ``q_home``, staying on the start's side of the singular configurations (the
+    sign of det J); None when neither converges: out of the arm's reach on that branch.
+    """
+    image = marker_image(scenario)
+
+    def jacobian(q):
+        h = 1e-7
+        return np.column_stack([(image(q + h * e) - image(q - h * e)) / (2 * h)
+                                for e in np.eye(2)])
+
+    def newton(point, q):
+        side = np.sign(np.linalg.det(jacobian(q)))
+        for _ in range(30):
+            residual = np.asarray(point, float) - image(q)
+            if np.max(np.abs(residual)) < 1e-7:
+                return q
+            J = jacobian(q)
+            if np.sign(np.linalg.det(J)) != side:
+                return None
+            q = q + np.linalg.solve(J, residual)
+        return None
+
+    def place(point, q_from, q_home):
+        found = newton(point, np.array(q_from, float))
+        return found if found is not None else newton(point, np.array(q_home, float))
+
+    return place
+
+
+def _ray_exit(ratio, direction, far: float) -> tuple[float, bool]:
+    """(r, inside to the edge): the first radius along ``direction`` where ratio >= 1."""
+    inner, r = 0.0, _FIRST * far
+    while True:
+        r = min(r, far)
+        if not ratio(r * direction) < 1:
+            break
+        inner = r
+        if r >= far:
+            return far, True
+        r *= _GROWTH
+    outer = r
+    for _ in range(_BISECTIONS):
+        middle = 0.5 * (inner + outer)
+        if ratio(middle * direction) < 1:
+            inner = middle
+        else:
+            outer = middle
+    return 0.5 * (inner + outer), False
+
+
+def rest_slice(value, level: float, scenario, spec, *, note: str) -> RestSlice:
+    """The slice at rest of {V <= level} over ``spec``'s coordinates (module docstring).
+
+    Parameters
+    ----------
+    value : callable
+        ``value(q)``: V of the start at rest at q (rad).
+    level : float
+        The set's level (no slice when it is not a positive finite number).
+    scenario : KellyScenario
+        The loop (its target and camera).
+    spec : BasinSpec
+        The basin: ``image`` or ``joints``, and its ranges (the rays reach past them).
+    note : str
+        What the set is; said of the slice.
+
+    """
+    target = np.array(centre(scenario, spec.over), float)
+    if not (math.isfinite(level) and level > 0):
+        return RestSlice(tuple(target), None, np.empty((0, 2)), False, note)
+    if spec.over == "image":
+        place, at_target = _placement(scenario), image_placement(scenario, *target)
+    else:
+        place, at_target = None, np.radians(target)
+    if not value(at_target) < level:
+        return RestSlice(tuple(target), None, np.empty((0, 2)), False,
+                         f"{note}; the target's own rest point is outside it")
+    whole = default_spec(scenario, spec.over).ranges
+    corners = np.array([[x, y] for ranges in (spec.ranges, whole)
+                        for x in ranges[0] for y in ranges[1]])
+    far = float(np.max(np.linalg.norm(corners - target, axis=1)))
+    boundary, radii, edge = [], [], False
+    for angle in np.linspace(0.0, 2 * math.pi, RAYS, endpoint=False):
+        direction = np.array([math.cos(angle), math.sin(angle)])
+        last = [at_target]
+
+        def ratio(offset, last=last):
+            if place is None:
+                return value(np.radians(target + offset)) / level
+            q = place(target + offset, last[0], at_target)
+            if q is None:
+                return math.inf
+            last[0] = q
+            return value(q) / level
+
+        r, reached = _ray_exit(ratio, direction, far)
+        boundary.append(target + r * direction)
+        radii.append(r)
+        edge = edge or reached
+    return RestSlice(tuple(target), float(min(radii)), np.array(boundary), edge, note)
