@@ -577,10 +577,7 @@ class HybridScheme(Scheme):
 
     def save_figures(self, run: SchemeRun, out_dir) -> list[str]:
         """Errors by phase, the image path, the 3-D path."""
-        s = run.scenario
-        return save_hybrid_figures(run.detail, out_dir, target_px=s.hybrid.target_px,
-                                   width=s.camera.width, height=s.camera.height,
-                                   ray_duration=s.hybrid.ray_duration_s)
+        return save_hybrid_figures(run.detail, out_dir, run.scenario)
 
     def analysis_models(self, scenario):
         """The true camera with the deliberate calibration error, the truth, the task."""

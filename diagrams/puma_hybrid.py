@@ -34,7 +34,7 @@ from vservo.diagrams.puma_loop import hybrid_loop
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import PumaHybridScenario
-from vservo.diagrams.scene import initial_positions, noise_seed, robot_parameters
+from vservo.diagrams.scene import fault_plan, initial_positions, noise_seed, robot_parameters
 from vservo.diagrams.servo_diagram import MakeLoopDiagram
 from vservo.diagrams.servo_loop import LoopSetting, as_element, users_vision
 from vservo.diagrams.yaml_input import read_yaml
@@ -46,6 +46,7 @@ from vservo.systems.ch_projection import (
 )
 from vservo.systems.element import Element
 from vservo.systems.hybrid_control import hybrid_law_element
+from vservo.systems.image_arrival import arrives_now, control_step
 from vservo.systems.lens_distortion import BrownConrady, undistort_pixels
 from vservo.systems.motion_plan import DwellPlan, plan_dwell_motion
 from vservo.systems.open_loop import ch_open_loop_point
@@ -61,6 +62,8 @@ __all__ = [
     "HybridRun",
     "RunHybrid",
     "hybrid_errors",
+    "true_depth",
+    "image_rows",
     "true_ray",
     "OPEN_LOOP_REST_S",
     "FINAL_HOLD_S",
@@ -284,6 +287,28 @@ def true_ray(camera: CameraConfig, pixel) -> tuple[np.ndarray, np.ndarray]:
     return camera.C, direction / np.linalg.norm(direction)
 
 
+def true_depth(tool_position, scenario: PumaHybridScenario) -> np.ndarray:
+    """The true tool's depth d = a . P - C_a along the true camera's axis (CH eq. 14), m.
+
+    ``tool_position`` is the log's column (N, 3): the tool centre in the world.
+    """
+    truth = ch_parameters_from_camera(scenario.camera)
+    return np.asarray(tool_position) @ truth.a - truth.C_a
+
+
+def image_rows(time, scenario: PumaHybridScenario) -> np.ndarray:
+    """The rows of a control log (one row per T_c) at which an image reached the law.
+
+    There the held-velocity law's measured s and its target were sampled together: the
+    error it acted on is the two columns at those rows (between them its s is held while
+    the target moves on).
+    """
+    timing, faults = scenario.timing, fault_plan(scenario)
+    steps = [control_step(t, timing.T_c) for t in np.asarray(time)]
+    return np.flatnonzero([arrives_now(step, timing.steps_per_image, timing.latency_steps,
+                                       faults) for step in steps])
+
+
 def hybrid_errors(run: HybridRun, scenario: PumaHybridScenario) -> dict:
     """Image and depth errors over the phases (the numbers of ``vservo run --json``).
 
@@ -306,8 +331,7 @@ def hybrid_errors(run: HybridRun, scenario: PumaHybridScenario) -> dict:
         return min(int(np.searchsorted(t, time)), len(t) - 1)
 
     ray = (t >= task.t_ray) & (t <= task.t_ray + scenario.hybrid.ray_duration_s)
-    truth = ch_parameters_from_camera(scenario.camera)
-    true_depth = s["tool_position"] @ truth.a - truth.C_a
+    depth = true_depth(s["tool_position"], scenario)
     true_image_error = np.linalg.norm(s["feature_true"] - target, axis=1)
     origin, direction = true_ray(scenario.camera, target)
     offset = s["tool_position"] - origin
@@ -318,7 +342,7 @@ def hybrid_errors(run: HybridRun, scenario: PumaHybridScenario) -> dict:
         "open_loop_true_image_error_px": float(true_image_error[opened]),
         "open_loop_ray_miss_m": float(ray_miss[opened]),
         "open_loop_true_depth_error_m": float(abs(scenario.hybrid.distance_m
-                                                  - true_depth[opened])),
+                                                  - depth[opened])),
         "final_ray_miss_m": float(ray_miss[settled]),
         "final_error_px": float(image_error[at(task.t_ray) - 1]),
         "final_depth_error_m": float(abs(depth_error[at(task.t_ray) - 1])),
@@ -327,6 +351,6 @@ def hybrid_errors(run: HybridRun, scenario: PumaHybridScenario) -> dict:
         "final_true_image_error_px": float(np.linalg.norm(
             s["feature_true"][at(task.t_ray) - 1] - target)),
         "final_true_depth_error_m": float(abs(scenario.hybrid.distance_m
-                                              - true_depth[at(task.t_ray) - 1])),
-        "true_depth_travel_m": float(np.ptp(true_depth[ray])) if ray.any() else 0.0,
+                                              - depth[at(task.t_ray) - 1])),
+        "true_depth_travel_m": float(np.ptp(depth[ray])) if ray.any() else 0.0,
     }

@@ -192,3 +192,32 @@ def test_the_ray_reference_element_is_the_reference_at_once_and_row_by_row():
     for t, row in zip(times, rows, strict=True):
         np.testing.assert_array_equal(row, ray_reference(t, *args))
         np.testing.assert_array_equal(kernel.output(Instant(t=t, step=0), [], [], [])[0], row)
+
+
+def test_the_depth_panel_plots_the_laws_error_at_each_image_and_the_true_depth(tmp_path):
+    from vservo.analysis.reporting.hybrid_figures import (
+        LAW_DEPTH,
+        TRUE_DEPTH,
+        depth_errors,
+        save_hybrid_figures,
+    )
+    from vservo.diagrams.puma_hybrid import RunHybrid, true_depth
+
+    scenario = load_scenario("puma-hybrid", ["simulation.camera=analytic"])
+    run = RunHybrid(scenario)
+    series = depth_errors(run, scenario)
+    c, task = run.log.control, run.task
+    along = (c["time"] >= task.t_ray) & (c["time"] <= task.t_ray + scenario.hybrid.ray_duration_s)
+    # Between images the held d_I lags the moving d_I*: a saw-tooth of the sampling, which
+    # the old panel showed as the depth error.
+    saw = np.max(np.abs(c["task"][along, 2] - c["target"][along, 2]))
+    t, law = series[LAW_DEPTH]
+    on_ray = (t >= task.t_ray) & (t <= task.t_ray + scenario.hybrid.ray_duration_s)
+    assert np.count_nonzero(on_ray) >= scenario.hybrid.ray_duration_s / scenario.timing.T_v - 1
+    assert np.max(np.abs(law[on_ray])) < 0.25 * saw, (np.max(np.abs(law[on_ray])), saw)
+    # The true tool's depth through the true camera, at every control instant.
+    t, true = series[TRUE_DEPTH]
+    np.testing.assert_allclose(true, true_depth(c["tool_position"], scenario) - c["target"][:, 2])
+    assert len(t) == len(c["time"])
+    names = {p.rsplit("/", 1)[-1] for p in save_hybrid_figures(run, tmp_path, scenario)}
+    assert names == {"errors.png", "image_path.png", "path_3d.png"}

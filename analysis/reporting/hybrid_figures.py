@@ -4,9 +4,10 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from vservo.analysis.reporting.run_figures import mark_status, save_figure
-from vservo.diagrams.puma_hybrid import HybridRun
+from vservo.diagrams.puma_hybrid import HybridRun, image_rows, true_depth
+from vservo.diagrams.scenario_types import PumaHybridScenario
 
-__all__ = ["save_hybrid_figures"]
+__all__ = ["save_hybrid_figures", "depth_errors", "TRUE_DEPTH", "LAW_DEPTH"]
 
 
 def _mark_phases(ax, run: HybridRun, ray_duration: float) -> None:
@@ -20,11 +21,41 @@ def _mark_phases(ax, run: HybridRun, ray_duration: float) -> None:
                 ha="center", va="bottom", fontsize=8)
 
 
-def save_hybrid_figures(run: HybridRun, out_dir, *, target_px, width: int, height: int,
-                        ray_duration: float) -> list[str]:
-    """Write ``errors.png``, ``image_path.png`` and ``path_3d.png``; return the paths."""
+TRUE_DEPTH = "true depth - d_I* (the true camera)"
+"""The depth panel's line of the true tool's depth error."""
+
+LAW_DEPTH = "d_I - d_I* at each image (encoders)"
+"""The depth panel's points of the error the law acted on."""
+
+
+def depth_errors(run: HybridRun, scenario: PumaHybridScenario) -> dict:
+    """The depth panel's series, label -> (time, error in m), at the control instants.
+
+    The true tool's depth against d_I* at every control instant, and the law's d_I (the
+    encoders', CH eq. 14) against the d_I* sampled with it, at the instants an image
+    reached the law (between them d_I is held while d_I* moves: their difference there
+    is a saw-tooth of the sampling, not an error of the loop). A law without a ``task``
+    output has no measured d_I.
+    """
+    c = run.log.control
+    out = {TRUE_DEPTH: (c["time"], true_depth(c["tool_position"], scenario) - c["target"][:, 2])}
+    if "task" in c:
+        # A row holds the values before its instant's update: the d_I measured with the
+        # image arriving at row r is logged from row r + 1 on, its target at row r.
+        rows = image_rows(c["time"][:-1], scenario)
+        out[LAW_DEPTH] = (c["time"][rows], c["task"][rows + 1, 2] - c["target"][rows, 2])
+    return out
+
+
+def save_hybrid_figures(run: HybridRun, out_dir, scenario: PumaHybridScenario) -> list[str]:
+    """Write ``errors.png``, ``image_path.png`` and ``path_3d.png``; return the paths.
+
+    The depth panel shows :func:`depth_errors`: the error the law acted on and the true
+    tool's depth error, which no image sees (CH §4's visual constraint surface).
+    """
     s, t = run.log.signals, run.log.signals["time"]
-    target = np.asarray(target_px)
+    target = np.asarray(scenario.hybrid.target_px)
+    ray_duration = scenario.hybrid.ray_duration_s
     paths = []
 
     fig = Figure(figsize=(8, 5.2))
@@ -33,7 +64,9 @@ def save_hybrid_figures(run: HybridRun, out_dir, *, target_px, width: int, heigh
     ax_px.plot(t, s["feature"][:, 1] - target[1], label="J - J* (measured)")
     ax_px.set_ylabel("image error (px)")
     ax_px.legend(loc="upper right", fontsize=8)
-    ax_d.plot(t, 1e3 * (s["task"][:, 2] - s["target"][:, 2]), label="d_I - d_I* (encoders)")
+    for label, (time, error) in depth_errors(run, scenario).items():
+        style = dict(color="C3") if label == TRUE_DEPTH else dict(ls="", marker=".", ms=2)
+        ax_d.plot(time, 1e3 * error, label=label, **style)
     ax_d.set(xlabel="t (s)", ylabel="depth error (mm)")
     ax_d.legend(loc="upper right", fontsize=8)
     for ax in (ax_px, ax_d):
@@ -48,7 +81,8 @@ def save_hybrid_figures(run: HybridRun, out_dir, *, target_px, width: int, heigh
     ax.plot(s["feature_true"][:, 0], s["feature_true"][:, 1], lw=1, label="tool centre")
     ax.plot(*s["feature_true"][0], "o", color="C0")
     ax.plot(*target, "+", color="r", ms=14, label="target (I*, J*)")
-    ax.set(xlim=(0, width), ylim=(height, 0), xlabel="I (px)", ylabel="J (px)",
+    ax.set(xlim=(0, scenario.camera.width), ylim=(scenario.camera.height, 0), xlabel="I (px)",
+           ylabel="J (px)",
            aspect="equal", title="Tool centre in the image")
     ax.legend(fontsize=8)
     mark_status(fig, run.log)
