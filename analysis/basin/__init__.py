@@ -12,6 +12,7 @@ __all__ = [
     "outcome",
     "region",
     "report",
+    "rest",
     "sampled",
     "starts",
     "system",
