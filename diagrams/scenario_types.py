@@ -29,7 +29,12 @@ from vservo.systems.fields import (
     within,
 )
 from vservo.systems.rendered_camera import RENDER_ENGINES
-from vservo.systems.robot_file import arm_from_file, is_robot_file
+from vservo.systems.robot_file import (
+    RobotFileError,
+    arm_from_file,
+    is_robot_file,
+    limits_text,
+)
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.robots import MODEL_NAMES, list_presets, load_parameters
 from vservo.systems.target import parse_time_expression
@@ -160,12 +165,9 @@ class RobotConfig:
                                  base_frame=self.base_frame,
                                  gravity=self.gravity or (0.0, 0.0, -9.81),
                                  marker_diameter=self.marker_diameter_m)
-        except ValueError as e:
-            which = f"{key}.controller_model" if model else f"{key}.model"
-            if "robot.marker_frame" in str(e) or "robot.base_frame" in str(e):
-                which = f"{key}.marker_frame" if "marker_frame" in str(e) else \
-                    f"{key}.base_frame"
-            raise FieldError(which, str(e)) from None
+        except RobotFileError as e:
+            which = "controller_model" if model and e.option == "model" else e.option
+            raise FieldError(f"{key}.{which}", str(e), also=(f"{key}.model",)) from None
 
     def controller_description(self, key: str = "robot"):
         """The controller's model of the robot: ``controller_model``, or the robot's."""
@@ -176,7 +178,12 @@ class RobotConfig:
         return self.description(key)
 
     def validate(self, key: str = "robot") -> None:
-        """Check the values against the robot model they name."""
+        """Check the values against the robot model they name.
+
+        A prismatic joint's entry of ``q0_deg`` is its position in m times 180/pi (every
+        entry is turned from degrees to radians, a prismatic joint's radians read as m);
+        a message gives its position and limits in m.
+        """
         if not self.from_file:
             for name in ("marker_frame", "base_frame", "controller_model", "package_paths",
                          "marker_offset_m", "gravity"):
@@ -192,11 +199,16 @@ class RobotConfig:
             _require(other.num_joints == n, f"{key}.controller_model",
                      f"has {other.num_joints} joints, the robot {n}")
         lower, upper = params.joint_limits
-        for i, x in enumerate(self.q0_deg):
-            _require(math.degrees(lower[i]) <= x <= math.degrees(upper[i]), f"{key}.q0_deg",
-                     f"joint {i + 1} = {x} deg is outside its limits "
-                     f"[{math.degrees(lower[i]):.1f}, {math.degrees(upper[i]):.1f}] deg",
-                     also=(f"{key}.model", f"{key}.preset"))
+        names = getattr(params, "joint_names", ())
+        for i, (x, kind) in enumerate(zip(self.q0_deg, params.kinds, strict=True)):
+            if math.degrees(lower[i]) <= x <= math.degrees(upper[i]):
+                continue
+            joint = f"joint {i + 1}" + (f" ('{names[i]}')" if names else "")
+            given = (f"{x} (a prismatic joint's position in m x 180/pi: "
+                     f"{math.radians(x):.4g} m)" if kind == "prismatic" else f"{x} deg")
+            raise FieldError(f"{key}.q0_deg", f"{joint} = {given} is outside its limits "
+                             f"{limits_text(lower[i], upper[i], kind)}",
+                             also=(f"{key}.model", f"{key}.preset"))
 
 
 @documented_schema

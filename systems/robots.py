@@ -21,7 +21,11 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
 from vservo.models import MODELS_DIR, PACKAGE_XML
-from vservo.systems.robot_file import ArmFromFile, add_arm_from_file
+from vservo.systems.robot_file import (
+    ArmFromFile,
+    add_arm_from_file,
+    limits_text,
+)
 
 __all__ = [
     "PlanarLink",
@@ -129,6 +133,11 @@ class _Common:
     def num_joints(self) -> int:
         """Number of joints."""
         return len(self._rows())
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """Each joint's type: a published arm's are all revolute."""
+        return ("revolute",) * self.num_joints
 
     @property
     def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
@@ -484,9 +493,16 @@ def parse_configuration(text: str, params: RobotParameters) -> np.ndarray:
 
 
 def check_joint_limits(q: np.ndarray, params: RobotParameters) -> None:
-    """Raise ValueError naming the first joint of ``q`` outside its limits."""
+    """Raise ValueError naming the first joint of ``q`` outside its limits.
+
+    A revolute joint's position and limits are shown in rad and deg, a prismatic
+    joint's in m.
+    """
     lower, upper = params.joint_limits
-    for i, (x, lo, hi) in enumerate(zip(q, lower, upper, strict=True), start=1):
+    for i, (x, lo, hi, kind) in enumerate(zip(q, lower, upper, params.kinds, strict=True),
+                                          start=1):
         if not lo - 1e-12 <= x <= hi + 1e-12:
-            raise ValueError(f"joint {i} = {x:.6g} rad ({math.degrees(x):.2f} deg) is outside "
-                             f"its limits [{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg")
+            given = (f"{x:.6g} m" if kind == "prismatic" else
+                     f"{x:.6g} rad ({math.degrees(x):.2f} deg)")
+            raise ValueError(f"joint {i} = {given} is outside its limits "
+                             f"{limits_text(lo, hi, kind)}")
