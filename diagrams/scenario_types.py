@@ -33,6 +33,7 @@ from vservo.systems.robot_file import (
     RobotFileError,
     arm_from_file,
     is_robot_file,
+    joint_units,
     limits_text,
 )
 from vservo.systems.robot_model import RobotModel
@@ -59,6 +60,7 @@ __all__ = [
     "HybridControl",
     "PumaHybridScenario",
     "SCENARIO_KINDS",
+    "STABILITY_BOUNDS",
     "Scenario",
     "register_scenario_kind",
 ]
@@ -571,6 +573,7 @@ class KellyScenario:
         _require_marker_in_view(self)
         self.timing.validate()
         self.simulation.validate()
+        _require_stable_step(self)
         _validate_start_speed(self)
         self.faults.validate("faults", self.timing)
 
@@ -840,9 +843,71 @@ def _validate_ch(scenario) -> None:
     scenario.inner_loop.validate(n)
     scenario.timing.validate()
     scenario.simulation.validate()
+    _require_stable_step(scenario)
     _validate_start_speed(scenario)
     scenario.kinematic_error.validate(n)
     scenario.faults.validate("faults", scenario.timing)
+
+
+STABILITY_BOUNDS = {"explicit_euler": 2.0, "semi_explicit_euler": 2.0, "runge_kutta2": 2.0,
+                    "runge_kutta3": 2.5127, "bogacki_shampine3": 2.5127,
+                    "runge_kutta5": 3.3066}
+"""The largest h lambda at which each of Drake's explicit schemes, at a fixed step h, damps
+a decay x' = -lambda x: where |R(-h lambda)| = 1 for the scheme's stability polynomial R,
+1 + z for Euler's (semi-explicit Euler's velocities too), to z^2/2 for RK2's, to z^3/6
+for RK3's and Bogacki-Shampine's, to z^5/120 + z^6/600 for RK5's (Dormand-Prince). The
+implicit schemes damp any decay."""
+
+
+def _require_stable_step(scenario) -> None:
+    """Refuse a fixed step at which the integrator diverges on the robot's stiffest joint.
+
+    The rule: the joints' damping D -- viscous (``robot.viscous_friction``), plus the
+    slope fc / v_s at rest of the smoothed Coulomb friction (``robot.coulomb_friction``)
+    -- against the mass matrix M at q(0) gives the stiffest decay, at the largest rate
+    lambda of M^-1 D. An explicit scheme at a fixed step h, the smaller of
+    ``max_step_size`` and T_c (the control log ends a step every T_c), damps it only while
+    h lambda <= its bound (:data:`STABILITY_BOUNDS`); beyond, the run diverges within
+    some hundred steps. A necessary condition, checked only without error control. The
+    joint named carries the largest share of that decay's kinetic energy; its damping is
+    given over its inertia about its axis (M's diagonal: the links beyond it).
+    """
+    config, robot = scenario.simulation.simulator, scenario.robot
+    bound = STABILITY_BOUNDS.get(config.integration_scheme)
+    params = robot.description()
+    damping = params.viscous * robot.viscous_friction
+    if robot.coulomb_friction:
+        damping = damping + params.coulomb / robot.coulomb_velocity
+    if config.use_error_control or bound is None or not np.any(damping):
+        return
+    M = RobotModel.build(params).mass_matrix(np.radians(robot.q0_deg))
+    L = np.linalg.cholesky(M)
+    values, vectors = np.linalg.eigh(np.linalg.solve(L, np.linalg.solve(L, np.diag(damping)).T))
+    rate, step = values[-1], min(config.max_step_size, scenario.timing.T_c)
+    if step * rate <= bound:
+        return
+    mode = np.linalg.solve(L.T, vectors[:, -1])
+    i = int(np.argmax(mode ** 2 * np.diag(M)))
+    names, kind = getattr(params, "joint_names", ()), params.kinds[i]
+    joint = f"joint '{names[i]}'" if names else f"joint {i + 1}"
+    inertia = "kg" if kind == "prismatic" else "kg m^2"
+    coulomb = (("robot.coulomb_friction", "robot.coulomb_velocity")
+               if robot.coulomb_friction and params.coulomb[i] else ())
+    friction = " (viscous, and fc / v_s of its Coulomb friction)" if coulomb else ""
+    largest = bound / rate
+    digits = 10.0 ** (math.floor(math.log10(largest)) - 1)
+    key = "simulation.simulator"
+    raise FieldError(
+        f"{key}.max_step_size",
+        f"{config.integration_scheme} at a fixed step of {step * 1e3:.3g} ms diverges on "
+        f"{joint} of {robot.model}: its damping {damping[i]:.3g} {joint_units(kind)[2]}"
+        f"{friction} over its inertia {M[i, i]:.3g} {inertia} about its axis at q(0) decays "
+        f"at {rate:.4g} 1/s, and the scheme damps a decay only while step x rate <= "
+        f"{bound:g} (a step of at most {largest * 1e3:.3g} ms): set "
+        f"{key}.use_error_control=true, or {key}.max_step_size="
+        f"{math.floor(largest / digits) * digits:.2g}",
+        also=(f"{key}.integration_scheme", f"{key}.use_error_control", "timing.T_c",
+              "robot.model", *coulomb))
 
 
 def _validate_start_speed(scenario) -> None:

@@ -1,14 +1,17 @@
 """A robot file is checked when it is read: a robot that cannot move is bad input that
-names the file and the link or joint, and a file that places itself in the world is used
-as it says (issue 29, items 8, 19 and 22). The files are the test's own: the example's
-three-joint arm, changed."""
+names the file and the link or joint, a file that places itself in the world is used as
+it says, and a step the stiffest joint cannot take is refused at load (issue 29, items
+8, 9, 19 and 22). The files are the test's own: the example's three-joint arm, changed."""
 
 import numpy as np
 import pytest
 from example_modules import example
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.primitives import LinearSystem
 
 from vservo.cli.main import main
 from vservo.diagrams.scenario import ScenarioError
+from vservo.diagrams.scenario_types import STABILITY_BOUNDS
 from vservo.systems.robot_file import MAX_ROBOT_FILE_BYTES, RobotFileError, arm_from_file
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.robots import check_joint_limits
@@ -203,4 +206,43 @@ def test_a_prismatic_joints_limits_and_position_are_given_in_metres(tmp_path):
     assert rows[0][3] == pytest.approx(-177.6, abs=0.1) and rows[0][-1] == "deg, N m, N m s"
 
 
+STIFF = changed(L3, '<link name="l3"><inertial><mass value="0.001"/>\n    <inertia ixx="4.5e-5" '
+                'iyy="4.5e-5" izz="4.5e-5" ixy="0" ixz="0" iyz="0"/></inertial></link>',
+                changed('<dynamics damping="0.1"/>', '<dynamics damping="0.05"/>'))
 """The example arm with a light wrist: damping 0.05 N m s on 4.5e-5 kg m^2, 1100 1/s."""
+
+
+def test_a_fixed_step_the_stiffest_joint_cannot_take_is_refused_at_load(tmp_path):
+    """It diverged at 0.1 s of kelly-circle (RK3 at 2.5 ms: 2.78 > 2.51) with no hint."""
+    message = refused(tmp_path, STIFF, scenario="kelly-circle")
+    urdf = tmp_path / "arm3.urdf"
+    assert message.startswith("--set robot.model=/"), message   # what gave the file
+    assert (": simulation.simulator.max_step_size: runge_kutta3 at a fixed step of 2.5 ms "
+            f"diverges on joint 'wrist' of {urdf}: its damping 0.05 N m s over its inertia "
+            "4.5e-05 kg m^2 about its axis at q(0) decays at 1112 1/s, and the scheme damps "
+            "a decay only while ") in message, message
+    assert message.endswith("step x rate <= 2.5127 (a step of at most 2.26 ms): set "
+                            "simulation.simulator.use_error_control=true, or "
+                            "simulation.simulator.max_step_size=0.0022"), message
+    for fix in ("simulation.simulator.max_step_size=0.0022",
+                "simulation.simulator.use_error_control=true",
+                "simulation.simulator.integration_scheme=radau3"):
+        ARM3.scenario_of(urdf, "kelly-circle", [fix])
+
+
+@pytest.mark.parametrize("scheme", sorted(STABILITY_BOUNDS))
+def test_each_explicit_schemes_bound_is_where_drakes_integrator_stops_damping(scheme):
+    """x' = -lambda x at a fixed step h: Drake's integrator damps it at h lambda 1 %
+    inside the bound and amplifies it 1 % outside."""
+    bound, h = STABILITY_BOUNDS[scheme], 0.01
+    final = []
+    for factor in (0.99, 1.01):
+        system = LinearSystem(A=[[-factor * bound / h]], B=np.zeros((1, 0)),
+                              C=np.zeros((0, 1)), D=np.zeros((0, 0)))
+        simulator = Simulator(system)
+        ApplySimulatorConfig(SimulatorConfig(integration_scheme=scheme, max_step_size=h,
+                                             use_error_control=False), simulator)
+        simulator.get_mutable_context().SetContinuousState([1.0])
+        simulator.AdvanceTo(1000 * h)
+        final.append(abs(simulator.get_context().get_continuous_state_vector()[0]))
+    assert final[0] < 1.0 < final[1], final
