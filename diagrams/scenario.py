@@ -11,6 +11,12 @@ value, and is blamed on what gave the value: ``--set camera.cx=.nan: camera.cx: 
 or the file. A scenario changed in Python is checked the same way, with the same
 messages, by :func:`check_scenario` (which every diagram factory calls) and by
 :func:`replace`, which takes the keys of ``--set``.
+
+``--set robot.model=FILE`` clears the options of a named model the scenario gave
+(:data:`~vservo.diagrams.scenario_types.MODEL_OPTIONS`: ``robot.preset``,
+``controller.model_preset``, the PUMA 560's encoder counts and DH errors), so that a
+scenario of the PUMA runs on an arm of one's own; the same options given with ``--set``
+are refused, naming the ``--set``.
 """
 
 import collections.abc
@@ -24,10 +30,11 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_dump, yaml_dump_typed, yaml_load, yaml_load_typed
 
-from vservo.diagrams.scenario_types import SCENARIO_KINDS, Scenario
+from vservo.diagrams.scenario_types import MODEL_OPTIONS, SCENARIO_KINDS, Scenario
 from vservo.diagrams.yaml_input import YamlInputError, read_yaml
 from vservo.models import MODELS_DIR
 from vservo.systems.fields import FieldError, excerpt
+from vservo.systems.robot_file import is_robot_file
 
 __all__ = [
     "ScenarioError",
@@ -204,6 +211,7 @@ def _build(data, overrides, source: str, *, blame_sets: bool) -> Scenario:
         raise ScenarioError(f"{source}: kind: {problem} (known: {known})")
     schema = SCENARIO_KINDS[kind]
     given = [(_apply_override(data, schema, text), _set_label(text)) for text in overrides]
+    _clear_model_options(data, [key for key, _ in given])
     if not blame_sets:
         given = []
     try:
@@ -218,6 +226,24 @@ def _build(data, overrides, source: str, *, blame_sets: bool) -> Scenario:
     except ValueError as e:  # a FieldError names the key
         raise ScenarioError(f"{_blamed(e, given, source)}: {e}") from None
     return scenario
+
+
+def _clear_model_options(data: dict, set_keys: list) -> None:
+    """After an override of ``robot.model`` by a file, drop the MODEL_OPTIONS the data gave.
+
+    Those an override gave stay (and are refused, naming it).
+    """
+    robot = data.get("robot")
+    if not any(key in ("robot", "robot.model") for key in set_keys) or \
+            not isinstance(robot, dict) or not isinstance(robot.get("model"), str) or \
+            not is_robot_file(robot["model"]):
+        return
+    for option in MODEL_OPTIONS:
+        if any(option == key or option.startswith(f"{key}.") for key in set_keys):
+            continue
+        section, name = option.split(".")
+        if isinstance(data.get(section), dict):
+            data[section].pop(name, None)
 
 
 def scenario_to_data(scenario: Scenario) -> dict:

@@ -60,6 +60,7 @@ __all__ = [
     "HybridControl",
     "PumaHybridScenario",
     "SCENARIO_KINDS",
+    "MODEL_OPTIONS",
     "STABILITY_BOUNDS",
     "Scenario",
     "register_scenario_kind",
@@ -75,8 +76,12 @@ def _require(condition: bool, key: str, problem: str, also=()) -> None:
         raise FieldError(key, problem, also)
 
 
-def _require_length(values, n: int, key: str) -> None:
-    _require(len(values) == n, key, f"needs {n} values, got {len(values)}")
+def _require_length(values, n: int, key: str, also=()) -> None:
+    _require(len(values) == n, key, f"needs {n} values, got {len(values)}", also)
+
+
+_JOINTS = ("robot.model",)
+"""What a length of one value per joint is held against: the robot (its number of joints)."""
 
 
 def _parameters(model: str, preset: str, model_key: str, preset_key: str):
@@ -94,6 +99,45 @@ def _parameters(model: str, preset: str, model_key: str, preset_key: str):
         return load_parameters(model, preset or None)
     except ValueError as e:   # the set contradicts its description
         raise FieldError(preset_key, str(e)) from None
+
+
+MODEL_OPTIONS: dict[str, tuple[str, str]] = {
+    "robot.preset": ("a named model", "its parameter set: a file's numbers are its own"),
+    "controller.model_preset": ("a named model", "the controller's parameter set: a file's "
+                                "controller takes robot.controller_model"),
+    "kinematic_error.encoder_count_scale": ("puma560", "the PUMA 560's encoder counts"),
+    "kinematic_error.dh_length_sd_m": ("puma560", "errors of the PUMA 560's DH table"),
+    "kinematic_error.dh_angle_sd_deg": ("puma560", "errors of the PUMA 560's DH table"),
+}
+"""The options of a named model (or of the PUMA 560 alone), each with what it is: a robot
+file takes none of them (its model error is a second file, ``robot.controller_model``).
+``--set robot.model=FILE`` clears those the scenario file gave (``load_scenario``)."""
+
+
+def _require_model_options(node, key: str = "") -> None:
+    """Refuse, in one message, every option of :data:`MODEL_OPTIONS` the robot does not take.
+
+    ``node`` is a scenario, or its RobotConfig with its ``key`` (then only the robot's own
+    options are checked). An option is given when its value is not 0 or empty.
+    """
+    robot = node if isinstance(node, RobotConfig) else node.robot
+    given = []
+    for option, (owner, what) in MODEL_OPTIONS.items():
+        path = option.split(".")
+        if key and path[0] != key:
+            continue
+        value = node
+        for name in path[1:] if key else path:
+            value = getattr(value, name, None)
+        theirs = robot.model == owner if owner == "puma560" else not robot.from_file
+        if value and not theirs:
+            given.append(f"{option} ({what})")
+    keys = [text.split(" ", 1)[0] for text in given]
+    _require(not given, ", ".join(keys), f"{'is an option' if len(keys) == 1 else 'are options'}"
+             f" of another model than robot.model '{robot.model}': {'; '.join(given)}. Leave "
+             f"{'it' if len(keys) == 1 else 'them'} out (0 or empty); an arm of your own takes "
+             "its model error as a second file, robot.controller_model",
+             also=(*keys, "robot.model"))
 
 
 @documented_schema
@@ -155,8 +199,6 @@ class RobotConfig:
         if not self.from_file:
             return _parameters(self.model, self.preset, f"{key}.model", f"{key}.preset")
         source = model or self.model
-        _require(not self.preset, f"{key}.preset", "a robot file has no presets: its numbers "
-                 "are the file's")
         for name, size in (("marker_offset_m", 3), ("gravity", 3)):
             if getattr(self, name):
                 _require_length(getattr(self, name), size, f"{key}.{name}")
@@ -187,15 +229,18 @@ class RobotConfig:
         a message gives its position and limits in m.
         """
         if not self.from_file:
-            for name in ("marker_frame", "base_frame", "controller_model", "package_paths",
-                         "marker_offset_m", "gravity"):
-                _require(not getattr(self, name), f"{key}.{name}",
-                         f"is for a robot from a file; '{self.model}' has its own")
+            given = [f"{key}.{name}" for name in ("marker_frame", "base_frame",
+                                                  "controller_model", "package_paths",
+                                                  "marker_offset_m", "gravity")
+                     if getattr(self, name)]
+            _require(not given, ", ".join(given), f"{'is' if len(given) == 1 else 'are'} for "
+                     f"a robot from a file; '{self.model}' has its own", also=given)
+        _require_model_options(self, key)
         params = self.description(key)
         n = params.num_joints
-        _require_length(self.q0_deg, n, f"{key}.q0_deg")
+        _require_length(self.q0_deg, n, f"{key}.q0_deg", (f"{key}.model",))
         if self.qdot0_deg:
-            _require_length(self.qdot0_deg, n, f"{key}.qdot0_deg")
+            _require_length(self.qdot0_deg, n, f"{key}.qdot0_deg", (f"{key}.model",))
         if self.controller_model:
             other = self.controller_description(key)
             _require(other.num_joints == n, f"{key}.controller_model",
@@ -226,7 +271,7 @@ class InnerLoopGains:
     def validate(self, n: int, key: str = "inner_loop") -> None:
         """Check sizes against a robot of ``n`` joints."""
         for name in ("Kp", "Kv"):
-            _require_length(getattr(self, name), n, f"{key}.{name}")
+            _require_length(getattr(self, name), n, f"{key}.{name}", _JOINTS)
 
 
 @documented_schema
@@ -459,7 +504,7 @@ class KellyController:
         _require(self.outer_loop in ("held-feature", "held-velocity"), f"{key}.outer_loop",
                  f"must be 'held-feature' or 'held-velocity', got {excerpt(self.outer_loop)}")
         if self.posture_deg:
-            _require_length(self.posture_deg, n, f"{key}.posture_deg")
+            _require_length(self.posture_deg, n, f"{key}.posture_deg", _JOINTS)
 
 
 @documented_schema
@@ -554,14 +599,13 @@ class KellyScenario:
     def validate(self) -> None:
         """Check every number, then every section."""
         check_fields(self)
+        _require_model_options(self)
         self.robot.validate()
         params = self.robot.description()
         _require(params.num_joints >= 2, "robot.model", "Kelly's scheme needs an arm of at "
                  f"least 2 joints (the image feature has 2 coordinates), got "
                  f"{params.num_joints}")
         if self.controller.model_preset:
-            _require(not self.robot.from_file, "controller.model_preset", "a robot file "
-                     "takes a second file for the controller: robot.controller_model")
             _parameters(self.robot.model, self.controller.model_preset, "robot.model",
                         "controller.model_preset")
         self.camera.validate()
@@ -647,9 +691,11 @@ class KinematicError:
     def validate(self, n: int, key: str = "kinematic_error") -> None:
         """Check sizes against a robot of ``n`` joints."""
         if self.joint_offsets_deg:
-            _require_length(self.joint_offsets_deg, n, f"{key}.joint_offsets_deg")
+            _require_length(self.joint_offsets_deg, n, f"{key}.joint_offsets_deg",
+                            _JOINTS)
         if self.joint_origin_offsets_m:
-            _require_length(self.joint_origin_offsets_m, n, f"{key}.joint_origin_offsets_m")
+            _require_length(self.joint_origin_offsets_m, n, f"{key}.joint_origin_offsets_m",
+                            _JOINTS)
             for i, d in enumerate(self.joint_origin_offsets_m):
                 _require_length(d, 3, f"{key}.joint_origin_offsets_m[{i}]")
 
@@ -823,21 +869,12 @@ def _validate_ch(scenario) -> None:
     The encoder counts and the DH-error model are the PUMA's.
     """
     check_fields(scenario)
+    _require_model_options(scenario)
     robot = scenario.robot
     n = robot.description().num_joints
     _require(n == 6, "robot.model", f"CH's hybrid law (eq. 16-18) moves 6 joints -- the image "
              f"rows I, J, the depth d and 3 of orientation; '{robot.model}' has {n} joints")
     robot.validate()
-    if robot.model != "puma560":
-        error = scenario.kinematic_error
-        _require(error.encoder_count_scale == 0, "kinematic_error.encoder_count_scale",
-                 "counts are the PUMA 560's encoders' (robot.model: puma560); set 0 for an "
-                 "arm of your own")
-        for name in ("dh_length_sd_m", "dh_angle_sd_deg"):
-            _require(getattr(error, name) == 0, f"kinematic_error.{name}",
-                     "DH errors perturb the PUMA 560's DH table (robot.model: puma560); an "
-                     "arm of your own takes its error as a second file "
-                     "(robot.controller_model)")
     scenario.camera.validate()
     _place_camera(scenario)
     scenario.inner_loop.validate(n)

@@ -223,7 +223,7 @@ def test_a_marker_outside_the_image_at_the_start_is_refused_saying_where():
     (["robot.model=/nowhere/arm.urdf", "robot.preset="], "robot.model"),
     (["robot.model=ARM", "robot.preset=", "robot.marker_frame=nothere"], "robot.marker_frame"),
     (["robot.model=ARM", "robot.preset="], "robot.marker_frame"),
-    (["robot.model=ARM"], "robot.preset"),
+    (["robot.model=ARM", "robot.marker_frame=tool", "robot.preset=pelican"], "robot.preset"),
     (["robot.marker_frame=tool"], "robot.marker_frame"),
 ], ids=["no-file", "no-frame", "frame-missing", "preset-of-a-file", "frame-of-a-name"])
 def test_a_robot_file_the_scenario_cannot_use_is_one_line_naming_the_key(tmp_path,
