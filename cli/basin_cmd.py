@@ -1,5 +1,6 @@
 """``vservo basin``: a scenario's basin of attraction, simulated, with its estimates."""
 
+import math
 from pathlib import Path
 
 from vservo.cli.cluster_options import add_cluster_arguments, check_workers, interrupted_exit
@@ -72,6 +73,8 @@ def _range(text: str | None, option: str, default):
         low, high = (float(x) for x in text.split(":"))
     except ValueError:
         raise ValueError(f"{option} '{text}': expected LO:HI (two numbers)") from None
+    if not (math.isfinite(low) and math.isfinite(high)):
+        raise ValueError(f"{option} '{text}': LO and HI must be finite numbers")
     return (low, high)
 
 
@@ -81,11 +84,12 @@ def _basin(args) -> int:
     if args.draws < 0:
         raise ValueError("--draws must be at least 0")
     check_workers(args)
+    from vservo.analysis.basin.starts import check_numbers
+
+    check_numbers(args.direction_deg, args.duration)
     if args.over != "offset" and (args.budget or args.direction_deg):
         raise ValueError(f"--{'budget' if args.budget else 'direction-deg'} is for --over "
                          f"offset (CH's open-loop miss), not --over {args.over}")
-    if args.duration is not None and not args.duration > 0:
-        raise ValueError("--duration must be positive")
     scenario = load_scenario(args.scenario, args.overrides)
     name = f"{scenario.name}-basin-{args.over}" + (f"-{args.law}" if args.law else "")
     out = check_output_folder(args.out or Path("out") / name, "--out")
@@ -137,19 +141,20 @@ def _read_budget(path) -> dict:
 
 
 def _print(summary: dict) -> None:
+    from vservo.analysis.basin.starts import disc_text
+
     units = summary["area_units"]
     print(f"{summary['scenario']} over {summary['over']}: {summary['starts']} starts, "
           f"outcomes {summary['outcomes']}")
     print(f"basin area {summary['area']:.4g} {units} ({100 * summary['area_fraction']:.1f} % "
           "of the starts)")
-    disc = summary["largest_disc"]
-    if disc["radius"] is not None:
-        print(f"largest disc about the target inside it: {disc['radius']:.4g} (grid "
-              f"resolution {disc['resolution']:.3g})")
+    if summary["over"] != "offset":
+        print(disc_text(summary))
     nearest = summary["nearest_failure"]
     if nearest:
-        print(f"nearest start that did not converge: {nearest['outcome']} "
-              f"({nearest['cause']}) at {nearest['distance']:.4g}")
+        cause = f" ({nearest['cause']})" if nearest["cause"] else ""
+        print(f"nearest start that did not converge: {nearest['outcome']}{cause} at "
+              f"{nearest['distance']:.4g} {summary['units'][0]} from the target")
     for name, estimate in summary.get("estimates", {}).items():
         print(f"{name} estimate ({'proved' if estimate.get('proved') else 'not proved'}): "
               f"{estimate.get('summary', estimate.get('note', ''))}")

@@ -54,6 +54,9 @@ def _field(rows, axes, values, key):
     return out
 
 
+MAIN_AXES = (0.08, 0.09, 0.52, 0.83)
+"""Where the basin is drawn in the figure (left, bottom, width, height; a fraction of it)."""
+
 ZOOM_BELOW = 0.05
 """A slice whose boundary lies within this fraction of the picture's span about the
 target is drawn again in a zoom panel about the target."""
@@ -67,21 +70,18 @@ def plot_basin(rows: list[dict], scenario, spec, path, *, estimates=(), budget=N
     when it is small beside the picture (:data:`ZOOM_BELOW`); ``budget`` the largest
     open-loop miss (px) of CH's budget.
     """
-    axes, units = spec.axes, UNITS[spec.over]
-    values, grid = outcome_grid(rows, axes)
-    dx = [np.min(np.diff(v)) if len(v) > 1 else 1.0 for v in values]
-    extent = [values[0][0] - dx[0] / 2, values[0][-1] + dx[0] / 2,
-              values[1][0] - dx[1] / 2, values[1][-1] + dx[1] / 2]
+    units = UNITS[spec.over]
+    extent = _extent(rows, spec)
     target = centre(scenario, spec.over)
     zoom = _zoom(estimates, target, extent)
     fig = plt.figure(figsize=(10.0, 6.0))
-    ax = fig.add_axes([0.08, 0.09, 0.52, 0.83])
-    handles = _layers(ax, rows, scenario, spec, values, grid, extent, estimates, budget)
+    ax = fig.add_axes(MAIN_AXES)
+    handles = _layers(ax, rows, scenario, spec, extent, estimates, budget)
     ax.set_title(_title(scenario, spec))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     if zoom is not None:
         inset = fig.add_axes([0.70, 0.09, 0.27, 0.36])
-        _layers(inset, rows, scenario, spec, values, grid, extent, estimates, budget)
+        _layers(inset, rows, scenario, spec, extent, estimates, budget)
         inset.set_xlim(target[0] - zoom, target[0] + zoom)
         inset.set_ylim(target[1] - zoom, target[1] + zoom)
         if spec.over == "image":
@@ -109,13 +109,19 @@ def _zoom(estimates, target, extent) -> float | None:
     return 2.5 * min(small) if small else None
 
 
-def _layers(ax, rows, scenario, spec, values, grid, extent, estimates, budget) -> list:
-    """Draw the basin on ``ax``; return the legend's handles.
+def _extent(rows, spec) -> list[float]:
+    """[x0, x1, y0, y1] of the picture: the grid's cells, or the draws' ranges."""
+    if spec.draws:
+        return [float(x) for x in (*spec.ranges[0], *spec.ranges[1])]
+    values, _ = outcome_grid(rows, spec.axes)
+    dx = [np.min(np.diff(v)) if len(v) > 1 else 1.0 for v in values]
+    return [values[0][0] - dx[0] / 2, values[0][-1] + dx[0] / 2,
+            values[1][0] - dx[1] / 2, values[1][-1] + dx[1] / 2]
 
-    The outcomes, the torque region, the estimates, the bounds and the target, with the
-    picture's limits and labels.
-    """
-    axes, units = spec.axes, UNITS[spec.over]
+
+def _grid_outcomes(ax, rows, spec, extent) -> list:
+    """A grid's starts as cells of their outcomes' colours, the torque region hatched."""
+    values, grid = outcome_grid(rows, spec.axes)
     codes = np.vectorize(lambda name: OUTCOMES.index(name) if name in OUTCOMES else -1)(grid)
     cmap = ListedColormap([COLOURS[name] for name in OUTCOMES])
     ax.imshow(np.ma.masked_less(codes, 0), origin="lower", extent=extent, cmap=cmap,
@@ -123,11 +129,45 @@ def _layers(ax, rows, scenario, spec, values, grid, extent, estimates, budget) -
     handles = [Patch(color=COLOURS[name], label=name.replace("_", " "))
                for name in OUTCOMES if np.any(grid == name)]
     X, Y = np.meshgrid(values[0], values[1])
-    torque = _field(rows, axes, values, "initial_torque_ratio")
+    torque = _field(rows, spec.axes, values, "initial_torque_ratio")
     if np.nanmax(np.nan_to_num(torque, nan=0.0)) > 1:
         ax.contourf(X, Y, np.nan_to_num(torque, nan=0.0), levels=[1, np.inf], colors="none",
                     hatches=["//"])
         handles.append(Patch(facecolor="none", hatch="//", label="torque at start > limit"))
+    return handles
+
+
+def _drawn_outcomes(ax, rows, spec) -> list:
+    """Drawn starts as dots of their outcomes' colours, each where it was drawn.
+
+    Those whose torque at the start exceeded a limit are ringed in black.
+    """
+    handles = []
+    for name in OUTCOMES:
+        mine = [r for r in rows if (r.get("outcome") or "error") == name]
+        if not mine:
+            continue
+        points = np.array([[float(r[a]) for a in spec.axes] for r in mine])
+        over = np.array([(r.get("initial_torque_ratio") or 0.0) > 1 for r in mine])
+        ax.scatter(points[:, 0], points[:, 1], s=36, color=COLOURS[name],
+                   edgecolors=np.where(over, "black", "none"), linewidths=1.2, zorder=2)
+        handles.append(Patch(color=COLOURS[name], label=name.replace("_", " ")))
+    if any((r.get("initial_torque_ratio") or 0.0) > 1 for r in rows):
+        handles.append(Line2D([], [], marker="o", color="none", markeredgecolor="black",
+                              label="torque at start > limit"))
+    return handles
+
+
+def _layers(ax, rows, scenario, spec, extent, estimates, budget) -> list:
+    """Draw the basin on ``ax``; return the legend's handles.
+
+    The outcomes (a grid's cells, or the draws where they were drawn), the torque
+    region, the estimates, the bounds and the target, with the picture's limits and
+    labels.
+    """
+    axes, units = spec.axes, UNITS[spec.over]
+    handles = (_drawn_outcomes(ax, rows, spec) if spec.draws else
+               _grid_outcomes(ax, rows, spec, extent))
     for (label, cut), style in zip(estimates, ESTIMATE_STYLES, strict=False):
         handles.append(_estimate(ax, label, cut, style, units[0]))
     _bounds(ax, scenario, spec, handles, budget)

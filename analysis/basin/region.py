@@ -8,7 +8,8 @@ system they came from (Kelly's loop, CH's, a toy system of a test).
 The boundary is known to the grid's resolution: between a converged start and its
 neighbour that did not converge. The largest disc about a centre inside the basin has
 the radius of the nearest start that did not converge (in the axes' units, or scaled per
-axis), which over-estimates the true radius by at most one grid spacing.
+axis), which over-estimates the true radius by at most one grid spacing; it is 0 when
+no converged start is nearer the centre than that one.
 """
 
 import math
@@ -75,10 +76,17 @@ def largest_disc(rows: list[dict], axes, centre, scale=None) -> float:
 
     It is the distance to the nearest start that did not converge (inf when none), in
     the axes' units divided by ``scale`` per axis; the true radius lies within one grid
-    spacing below it.
+    spacing below it. It is 0 when no converged start lies nearer to ``centre`` than
+    that one: then no start shows the basin about the centre.
     """
     row = nearest_failure(rows, axes, centre, scale)
-    return math.inf if row is None else float(_distances([row], axes, centre, scale)[0])
+    if row is None:
+        return math.inf
+    radius = float(_distances([row], axes, centre, scale)[0])
+    inside = converged(rows)
+    if not inside or np.min(_distances(inside, axes, centre, scale)) >= radius:
+        return 0.0
+    return radius
 
 
 def outcome_grid(rows: list[dict], axes) -> tuple[list[np.ndarray], np.ndarray]:

@@ -17,7 +17,7 @@ import numpy as np
 from vservo.analysis.basin.figure import plot_basin
 from vservo.analysis.basin.region import CONVERGED
 from vservo.analysis.basin.rest import rest_slice
-from vservo.analysis.basin.starts import UNITS, summarise
+from vservo.analysis.basin.starts import UNITS, disc_text, summarise
 
 __all__ = ["describe", "estimates_of", "basin_section"]
 
@@ -96,6 +96,11 @@ def estimates_of(rows, scenario, spec, *, solver: str = "clarabel"):
     return pictures, data
 
 
+def _rounded(value) -> str:
+    """A number to 4 significant digits, or what it is when it is not one."""
+    return "-" if value is None else f"{value:.4g}"
+
+
 def _numbers(values) -> str:
     """A list of numbers to 3 significant digits."""
     return "[" + ", ".join(f"{x:.3g}" for x in values) + "]"
@@ -163,16 +168,15 @@ def basin_section(scenario, folder, out, n: int):
     laws = compare_laws(scenario, spec, out, periods=[scenario.timing.T_v])
     est = summary["estimates"]
     text = (f"{summary['starts']} starts at rest over the image plane ({n} x {n}): "
-            f"{summary['outcomes']}; basin area {summary['area']:.4g} px^2, largest disc about "
-            f"the target {summary['largest_disc']['radius']} px (grid "
-            f"{summary['largest_disc']['resolution']:.3g} px), bounded by "
+            f"{summary['outcomes']}; basin area {summary['area']:.4g} px^2, "
+            f"{disc_text(summary)}, bounded by "
             f"{summary['boundary_causes']}. Proved (the continuous loop, sum of squares): "
             f"{est['certified'].get('summary', est['certified'].get('note'))}. Sampled, not "
             f"proved (the multirate loop's lifted map): {est['sampled']['summary']}.")
     table = Table(("law", "T_v (ms)", "area (px^2)", "settled area (px^2)", "largest disc (px)",
                    "bounded by", "peak torques (N m)"),
                   tuple((r["law"], f"{1000 * r['T_v']:g}", f"{r['area']:.4g}",
-                         f"{r['settled_area']:.4g}", str(r["largest_disc"]),
+                         f"{r['settled_area']:.4g}", _rounded(r["largest_disc"]),
                          str(r["boundary_causes"]), str(r["peak_torque_Nm"])) for r in laws))
     section = Section("Basin of attraction", (
         Paragraph((text,)), Figure("basin over the image plane", "basin.png"), table,

@@ -38,7 +38,7 @@ from vservo.analysis.schemes import scheme_for
 from vservo.diagrams.scenario import apply_overrides
 
 __all__ = ["AXES", "UNITS", "KINDS", "BasinSpec", "BasinError", "default_spec", "centre",
-           "with_law", "run_basin", "summarise"]
+           "with_law", "check_numbers", "run_basin", "summarise", "disc_text"]
 
 AXES = {"image": ("u_px", "v_px"), "joints": ("q1_deg", "q2_deg"),
         "velocity": ("qdot1_deg", "qdot2_deg"), "offset": ("offset_px", "depth_m")}
@@ -140,6 +140,23 @@ def with_law(scenario, law: str):
     return apply_overrides(scenario, ["controller.law=tanh", f"controller.K={K}"])
 
 
+def check_numbers(direction_deg: float, duration: float | None) -> None:
+    """Refuse a start's direction or a run's duration that is not a finite number.
+
+    Raises
+    ------
+    BasinError
+        Naming the option: ``--direction-deg`` not finite, ``--duration`` not positive
+        and finite.
+
+    """
+    if not math.isfinite(direction_deg):
+        raise BasinError(f"--direction-deg {direction_deg:g}: must be a finite number (deg)")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise BasinError(f"--duration {duration:g}: must be a positive, finite number of "
+                         "seconds")
+
+
 def _check(scenario, spec: BasinSpec, duration: float | None) -> None:
     if spec.over not in AXES:
         raise BasinError(f"--over {spec.over}: must be one of {', '.join(AXES)}")
@@ -151,6 +168,7 @@ def _check(scenario, spec: BasinSpec, duration: float | None) -> None:
         raise BasinError(f"--over {spec.over}: the starts are those of a two-joint arm (the "
                          f"image placed by its inverse kinematics, or q1, q2); "
                          f"robot.model has {joints} joints")
+    check_numbers(spec.direction_deg, duration)
     for (lo, hi), n in zip(spec.ranges, spec.n, strict=True):
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi and n >= 2):
             raise BasinError(f"--over {spec.over}: each range needs finite low < high and "
@@ -203,7 +221,9 @@ def summarise(rows: list[dict], scenario, spec: BasinSpec) -> dict:
 
     ``area`` is in the units of the two coordinates (px^2 for the image plane);
     ``largest_disc.radius`` is the distance from the target to the nearest start that did
-    not converge (the true radius lies within ``resolution`` below it).
+    not converge (the true radius lies within ``resolution`` below it), 0 when no
+    converged start is nearer than that, None when every start converged (its ``note``
+    says which).
     """
     axes, units = spec.axes, UNITS[spec.over]
     target = centre(scenario, spec.over)
@@ -233,18 +253,40 @@ def summarise(rows: list[dict], scenario, spec: BasinSpec) -> dict:
         "outcomes": outcome_counts(done),
         "area": area, "area_units": f"{units[0]} x {units[1]}",
         "area_fraction": share, "settled_area": settled_area,
-        "largest_disc": {"centre": list(target),
-                         "radius": None if spec.over == "offset" else
-                         _finite(largest_disc(done, axes, target)),
-                         "resolution": resolution},
+        "largest_disc": _disc(done, spec, target, resolution),
         "nearest_failure": nearest,
         "boundary_causes": _counts(r.get("cause") for r in edge),
         "failure_causes": _counts(r.get("cause") for r in done if r["outcome"] != CONVERGED),
     }
 
 
-def _finite(x: float) -> float | None:
-    return x if math.isfinite(x) else None
+def _disc(done, spec: BasinSpec, target, resolution) -> dict:
+    """The summary's largest disc about the target, and what its radius means."""
+    out = {"centre": list(target), "radius": None, "resolution": resolution}
+    if spec.over == "offset":
+        return {**out, "note": "not measured over CH's offsets (see the budget's margin)"}
+    if not done:
+        return {**out, "note": "none: no start has ended"}
+    radius = largest_disc(done, spec.axes, target)
+    if math.isinf(radius):
+        return {**out, "note": "past the starts: every start converged"}
+    if radius == 0:
+        return {**out, "radius": 0.0, "note": "none: the start nearest the target did not "
+                "converge (no start shows the basin about it)"}
+    return {**out, "radius": radius, "note": "the distance to the nearest start that did "
+            "not converge (the true radius lies within the resolution below it)"
+            if resolution is not None else "the distance to the nearest draw that did not "
+            "converge"}
+
+
+def disc_text(summary: dict) -> str:
+    """The summary's largest disc about the target in words, its numbers rounded."""
+    disc, unit = summary["largest_disc"], summary["units"][0]
+    if not disc["radius"]:
+        return f"largest disc about the target inside it: {disc['note']}"
+    grid = (f"grid resolution {disc['resolution']:.3g} {unit}" if disc["resolution"]
+            else f"{summary['draws']} draws")
+    return f"largest disc about the target inside it: {disc['radius']:.4g} {unit} ({grid})"
 
 
 def _counts(names) -> dict[str, int]:
