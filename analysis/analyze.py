@@ -135,8 +135,15 @@ class Analysis:
 
 
 def law_name(factory) -> str:
-    """A user's outer-law factory's name, for text (at most 60 characters)."""
-    name = getattr(factory, "__qualname__", None) or type(factory).__name__
+    """A user's outer-law factory's name, for text (at most 60 characters).
+
+    Its ``__name__`` where the user set one (a closure's qualified name, such as
+    ``make_law.<locals>.make``, says nothing), else its qualified name, else its type's.
+    """
+    qualified = getattr(factory, "__qualname__", None)
+    name = getattr(factory, "__name__", None)
+    if not name or (qualified and qualified.rsplit(".", 1)[-1] == name):
+        name = qualified or type(factory).__name__
     return name if len(name) <= 60 else name[:57] + "..."
 
 
@@ -246,7 +253,7 @@ def _number(value: float, unit: str = "") -> str:
 def claims(a: Analysis) -> list[dict]:
     """The papers' claims with a verdict (True, False, or None: not applicable) and evidence."""
     s, timing = a.setup, a.scenario.timing
-    labels = s.scheme.claim_labels()
+    labels = s.scheme.claim_labels(a.scenario)
     period = f"T_v = {1e3 * timing.T_v:g} ms"
     inner_max = float(np.max(a.inner_eigenvalues.real))
     out = [{
@@ -266,12 +273,13 @@ def claims(a: Analysis) -> list[dict]:
                     f"{REST_TOLERANCE:g}",
     })
     cmax = float(np.max(a.continuous.eigenvalues.real))
+    slowest = _slowest_mode(a.continuous)
     out.append({
         "claim": labels["continuous"] if s.closed_form_known else
         "closed loop locally asymptotically stable, continuous idealisation",
         "holds": cmax < 0,
         "evidence": f"largest real part of the linearised diagram's eigenvalues {cmax:.4g} 1/s "
-                    f"({a.continuous.method})",
+                    f"({a.continuous.method})" + (f", the {slowest}'s" if slowest else ""),
     })
     if s.closed_form_known:
         out.append({
@@ -335,6 +343,22 @@ def claims(a: Analysis) -> list[dict]:
     return out
 
 
+def _at(frequency: float) -> str:
+    """Where a margin is read, as text (nothing when there is no crossover)."""
+    return "" if not math.isfinite(frequency) else f" at {frequency:.3g} rad/s"
+
+
+def _slowest_mode(continuous: ContinuousResult) -> str | None:
+    """The closed-form mode nearest the linearised loop's slowest eigenvalue (None without)."""
+    if not continuous.modes:
+        return None
+    eig = continuous.eigenvalues
+    slowest = eig[np.argmax(eig.real)]
+    distance = {name: float(np.min(np.abs(np.asarray(values) - slowest)))
+                for name, values in continuous.modes.items() if len(values)}
+    return min(distance, key=distance.get)
+
+
 def _margins_claim(a: Analysis, axes: str) -> dict:
     """Gain margin above 2 (and no reduction margin above 1/2), phase margin above 30 deg."""
     stable = all(m.closed_loop_stable for m in a.margins)
@@ -347,8 +371,9 @@ def _margins_claim(a: Analysis, axes: str) -> dict:
     def text(m: LoopMargins) -> str:
         reduction = "" if m.gain_reduction_margin is None else \
             f", gain reduction margin {m.gain_reduction_margin:.3g}"
-        return (f"{axes[m.axis]}: GM {_number(m.gain_margin)}{reduction}, PM "
-                f"{_number(m.phase_margin_deg, 'deg')}")
+        return (f"{axes[m.axis]}: GM {_number(m.gain_margin)}{_at(m.phase_crossover_rad_s)}"
+                f"{reduction}, PM {_number(m.phase_margin_deg, 'deg')}"
+                f"{_at(m.gain_crossover_rad_s)}")
 
     evidence = "; ".join(text(m) for m in a.margins)
     if not stable:

@@ -44,8 +44,11 @@ class LoopMargins:
     conditionally stable loop; None when lowering the gain never destabilises it."""
     phase_margin_deg: float
     """Phase that can be lost before instability (deg; inf if no gain crossover)."""
-    crossover_rad_s: float
+    phase_crossover_rad_s: float
     """Phase crossover frequency, where the gain margin is read (rad/s; nan if none)."""
+    gain_crossover_rad_s: float
+    """Gain crossover frequency, where |L| = 1 and the phase margin is read (rad/s; nan
+    if none)."""
 
 
 def loop_margins(open_loop: control.StateSpace) -> list[LoopMargins]:
@@ -89,10 +92,14 @@ def _margins(axis: int, channel: control.StateSpace, stable: bool) -> LoopMargin
     above = [c for c in crossings if c[0] > 1]
     below = [c[0] for c in crossings if c[0] < 1]
     gain, crossing = min(above) if above else (np.inf, np.nan)
-    phase = float(np.min(np.atleast_1d(pm))) if np.size(pm) else np.inf
+    phases, unit_gains = np.atleast_1d(pm), np.atleast_1d(wgc)
+    nearest = int(np.argmin(phases)) if phases.size else None
+    phase = np.inf if nearest is None else float(phases[nearest])
     return LoopMargins(axis=axis, closed_loop_stable=stable, gain_margin=float(gain),
                        gain_reduction_margin=max(below) if below else None,
-                       phase_margin_deg=phase, crossover_rad_s=float(crossing))
+                       phase_margin_deg=phase, phase_crossover_rad_s=float(crossing),
+                       gain_crossover_rad_s=np.nan if nearest is None
+                       else float(unit_gains[nearest]))
 
 
 def damping(system: control.StateSpace):

@@ -245,12 +245,20 @@ class Scheme:
 
     @property
     def has_closed_form(self) -> bool:
-        """Whether the scheme predicts its loop's eigenvalues (:meth:`closed_form`)."""
-        return type(self).closed_form is not Scheme.closed_form
+        """Whether the scheme predicts its loop's eigenvalues (:meth:`closed_form_modes`)."""
+        return type(self).closed_form_modes is not Scheme.closed_form_modes
+
+    def closed_form_modes(self, scenario, camera, truth) -> dict:
+        """The closed-loop eigenvalues the paper predicts for the scheme's own law, by mode.
+
+        Name -> eigenvalues (``"inner loop"``, ``"image error"``, ...), so that the report
+        can say which mode a linearised eigenvalue is.
+        """
+        raise NotImplementedError
 
     def closed_form(self, scenario, camera, truth) -> np.ndarray:
-        """The closed-loop eigenvalues the paper predicts for the scheme's own law."""
-        raise NotImplementedError
+        """Every eigenvalue of :meth:`closed_form_modes`, in one array."""
+        return np.concatenate(list(self.closed_form_modes(scenario, camera, truth).values()))
 
     def exact_models(self, scenario):
         """The scenario with every model exact and no friction: the closed forms' setting."""
@@ -268,7 +276,7 @@ class Scheme:
         """The scenario with another outer discretisation."""
         return scenario
 
-    def claim_labels(self) -> dict:
+    def claim_labels(self, scenario) -> dict:
         """Texts of the claims: ``inner``, ``continuous``, ``closed_form``, ``axes``."""
         return {"inner": "inner velocity loop exponentially stable, linearised with the "
                          "outer loop open",
@@ -354,7 +362,7 @@ class KellyScheme(Scheme):
         """Feature on the target, arm at rest (elbow as at q(0); the posture for n > 2)."""
         return kelly_equilibrium(scenario)
 
-    def closed_form(self, scenario, camera, truth) -> np.ndarray:
+    def closed_form_modes(self, scenario, camera, truth) -> dict:
         """Kelly eq. 13: [[0, I], [-Kp, -Kv]] and the image block, at the equilibrium.
 
         Kelly eq. 13's argument: in (z, qtilde_dot, q) the loop is block-triangular, the
@@ -363,7 +371,9 @@ class KellyScheme(Scheme):
         (-K Gamma for exact models; J_true J_est^-1 = S_true S_est^-1 in the paper's
         setting). For more than 2 joints the kinematic loop's eigenvalues are -K Gamma
         (the image error, exact models) and n - 2 of the null-space posture task, found
-        from its Jacobian d qdot_d / dq at the equilibrium (:func:`_kinematic_loop`).
+        from its Jacobian d qdot_d / dq at the equilibrium (:func:`_kinematic_loop`): the
+        image error's two are those whose modes the camera sees most (|J_true v|), the
+        posture task's the others, in the null space of J.
         """
         inner = np.linalg.eigvals(inner_loop_matrix(scenario.inner_loop.Kp,
                                                     scenario.inner_loop.Kv))
@@ -379,9 +389,14 @@ class KellyScheme(Scheme):
             J_est = image_jacobian(model, model.context, frame, camera, q)[1]
         gain = np.diag(self.nominal_gain(scenario))
         if len(q) == 2:
-            return np.concatenate([inner, np.linalg.eigvals(-J_true @ np.linalg.inv(J_est)
-                                                            @ gain)])
-        return np.concatenate([inner, np.linalg.eigvals(_kinematic_loop(scenario, q))])
+            return {"inner loop": inner,
+                    "image error": np.linalg.eigvals(-J_true @ np.linalg.inv(J_est) @ gain)}
+        values, vectors = np.linalg.eig(_kinematic_loop(scenario, q))
+        seen = np.linalg.norm(J_true @ vectors, axis=0) / np.linalg.norm(vectors, axis=0)
+        image = np.argsort(seen)[-2:]
+        posture = np.setdiff1d(np.arange(len(q)), image)
+        return {"inner loop": inner, "image error": values[image],
+                "null-space posture task": values[posture]}
 
     def exact_models(self, scenario):
         """No camera error, a pin-hole lens, the robot's own model, no friction."""
@@ -404,13 +419,24 @@ class KellyScheme(Scheme):
         """The scenario with ``controller.outer_loop`` set."""
         return apply_overrides(scenario, [f"controller.outer_loop={discretisation}"])
 
-    def claim_labels(self) -> dict:
-        """Kelly's claims."""
+    def claim_labels(self, scenario) -> dict:
+        """Kelly's claims; an arm of more than two joints adds its null-space posture task."""
+        if len(scenario.robot.q0_deg) == 2:
+            return {
+                "inner": "inner velocity loop exponentially stable (Kelly eq. 8-9), linearised "
+                         "with the outer loop open",
+                "continuous": "closed loop locally asymptotically stable (Kelly eq. 13)",
+                "closed_form": "eigenvalues of [[0, I], [-Kp, -Kv]] and of -K Gamma "
+                               "(Kelly eq. 13)",
+                "axes": "uv",
+            }
         return {
-            "inner": "inner velocity loop exponentially stable (Kelly eq. 8-9), linearised "
-                     "with the outer loop open",
-            "continuous": "closed loop locally asymptotically stable (Kelly eq. 13)",
-            "closed_form": "eigenvalues of [[0, I], [-Kp, -Kv]] and of -K Gamma (Kelly eq. 13)",
+            "inner": "inner velocity loop exponentially stable (Kelly eq. 8-9 on every joint), "
+                     "linearised with the outer loop open",
+            "continuous": "closed loop locally asymptotically stable: the image error (Kelly "
+                          "eq. 13's argument) and the null-space posture task",
+            "closed_form": "eigenvalues of [[0, I], [-Kp, -Kv]], of the image error (-K Gamma) "
+                           "and of the posture task in the null space of J(q)",
             "axes": "uv",
         }
 
@@ -596,14 +622,16 @@ class HybridScheme(Scheme):
         return MakeHybridDiagram(scenario, task, camera="analytic", sampling=sampling,
                                  phases=False, outer_loop=outer_loop, form="reference")
 
-    def closed_form(self, scenario, camera, truth) -> np.ndarray:
+    def closed_form_modes(self, scenario, camera, truth) -> dict:
         """The inner loop's, -k_R three times and those of -gain J_true J_est^-1 (CH §5)."""
         inner = np.linalg.eigvals(inner_loop_matrix(scenario.inner_loop.Kp,
                                                     scenario.inner_loop.Kv))
         hybrid = scenario.hybrid
         J_meas, J_est = _hybrid_jacobians(scenario, truth, camera)
-        outer = np.linalg.eigvals(-hybrid.gain * J_meas @ np.linalg.inv(J_est))
-        return np.concatenate([inner, np.full(3, -hybrid.orientation_gain), outer])
+        return {"inner loop": inner,
+                "held orientation": np.full(3, -hybrid.orientation_gain),
+                "hybrid task (I, J, d_I)": np.linalg.eigvals(-hybrid.gain * J_meas
+                                                             @ np.linalg.inv(J_est))}
 
     def exact_models(self, scenario):
         """No kinematic, calibration or camera-model error, no friction."""
@@ -617,7 +645,7 @@ class HybridScheme(Scheme):
         """The resolved-rate gain on [I, J, d_I] (1/s)."""
         return np.full(3, scenario.hybrid.gain)
 
-    def claim_labels(self) -> dict:
+    def claim_labels(self, scenario) -> dict:
         """CH's claims."""
         return {
             "inner": "joint-velocity inner loop exponentially stable (the loop of Kelly eq. "

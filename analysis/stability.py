@@ -300,6 +300,8 @@ class ContinuousResult:
     """Its eigenvalues."""
     predicted: np.ndarray | None
     """The closed-form eigenvalues (None when no closed form describes the law)."""
+    modes: dict | None
+    """The same by mode (name -> eigenvalues, :meth:`Scheme.closed_form_modes`), or None."""
     max_rel_error: float | None
     """Largest relative distance between the two, matched one to one (None without)."""
     rest_residual: float
@@ -320,11 +322,12 @@ def continuous_analysis(s: AnalysisSetup) -> ContinuousResult:
     A, method = _linearise(diagram, context)
     eig = np.linalg.eigvals(A)
     rest = float(np.max(np.abs(diagram.EvalTimeDerivatives(context).CopyToVector())))
-    predicted = error = None
+    predicted = error = modes = None
     if s.closed_form_known:
-        predicted = s.scheme.closed_form(s.scenario, s.camera, s.truth)
+        modes = s.scheme.closed_form_modes(s.scenario, s.camera, s.truth)
+        predicted = np.concatenate(list(modes.values()))
         error = match_spectra(eig, predicted)
-    return ContinuousResult(A=A, eigenvalues=eig, predicted=predicted,
+    return ContinuousResult(A=A, eigenvalues=eig, predicted=predicted, modes=modes,
                             max_rel_error=error, rest_residual=rest, method=method)
 
 

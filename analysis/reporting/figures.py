@@ -154,7 +154,7 @@ def step_figure(a: Analysis, maps: ReportMaps) -> Figure:
     response = maps.step
     fig = Figure(figsize=(6.5, 3.8))
     ax = fig.subplots()
-    axes = a.setup.scheme.claim_labels()["axes"]
+    axes = a.setup.scheme.claim_labels(a.scenario)["axes"]
     for i in range(min(response.outputs.shape[0], 2)):
         ax.plot(response.time, response.outputs[i, i], color=COLOURS.get("uv"[i]),
                 label=f"{axes[i]} to a unit target step")

@@ -148,7 +148,7 @@ def _camera_section(a: Analysis, err_png: str | None) -> Section:
 def _classical_section(a: Analysis, step_png: str) -> Section:
     wn, zeta, _ = a.damping
     frequencies = ", ".join(f"{w:.3g}" for w in sorted(set(np.round(wn, 6))))
-    axes = a.setup.scheme.claim_labels()["axes"]
+    axes = a.setup.scheme.claim_labels(a.scenario)["axes"]
     margins = "; ".join(
         f"{axes[m.axis]}: gain margin {m.gain_margin:.3g}, phase margin "
         f"{m.phase_margin_deg:.1f} deg" for m in a.margins)
