@@ -12,7 +12,9 @@ or the file. A scenario changed in Python is checked the same way, with the same
 messages, by :func:`check_scenario` (which every diagram factory calls) and by
 :func:`replace`, which takes the keys of ``--set``.
 
-``--set robot.model=FILE`` clears the options of a named model the scenario gave
+A relative path in a scenario file (:data:`PATH_KEYS`) is relative to the file's
+folder; one given with ``--set``, to the current folder. ``--set robot.model=FILE``
+clears the options of a named model the scenario gave
 (:data:`~vservo.diagrams.scenario_types.MODEL_OPTIONS`: ``robot.preset``,
 ``controller.model_preset``, the PUMA 560's encoder counts and DH errors), so that a
 scenario of the PUMA runs on an arm of one's own; the same options given with ``--set``
@@ -53,6 +55,7 @@ __all__ = [
     "replace",
     "option_override",
     "MAX_FILE_BYTES",
+    "PATH_KEYS",
 ]
 
 SCENARIOS_DIR = MODELS_DIR / "scenarios"
@@ -63,6 +66,11 @@ CAMERAS_DIR = MODELS_DIR / "cameras"
 
 MAX_FILE_BYTES = 1_000_000
 """The largest scenario file read (a built-in one is about 3 kB)."""
+
+PATH_KEYS = ("robot.model", "robot.controller_model", "robot.package_paths",
+             "hybrid.calibration_file")
+"""The keys whose values are paths (``robot.model`` when it names a file, not a
+``package://`` URI): relative to the scenario file's folder when the file gives them."""
 
 
 class ScenarioError(ValueError):
@@ -132,7 +140,33 @@ def load_scenario(name_or_path: str, overrides: typing.Sequence[str] = ()) -> Sc
     data = _read_mapping(path)
     if data.get("name", None) in (None, "") and path.parent == SCENARIOS_DIR:
         data["name"] = path.stem
+    _paths_beside(data, path.parent)
     return _build(data, overrides, str(path), blame_sets=True)
+
+
+def _paths_beside(data: dict, folder: Path) -> None:
+    """Make the relative paths of :data:`PATH_KEYS` in a file's data relative to ``folder``.
+
+    A value that is not text is left for the schema's check to refuse.
+    """
+    for key in PATH_KEYS:
+        section, name = key.split(".")
+        node = data.get(section)
+        if not isinstance(node, dict) or name not in node:
+            continue
+        value = node[name]
+        if key == "robot.model" and not (isinstance(value, str) and is_robot_file(value)):
+            continue
+        node[name] = ([_beside(v, folder) for v in value] if isinstance(value, list)
+                      else _beside(value, folder))
+
+
+def _beside(value, folder: Path):
+    """``value`` as a path in ``folder`` if it is a relative one, else as it is."""
+    if not isinstance(value, str) or not value or value.startswith("package://") or \
+            Path(value).expanduser().is_absolute():
+        return value
+    return str(folder.absolute() / value)
 
 
 def _read_mapping(path: Path) -> dict:

@@ -1,12 +1,13 @@
-"""What a scenario takes from where: ``--set robot.model=FILE`` clears the named model's
-options, and a message names the ``--set`` or file that caused it (issue 29, item 10)."""
+"""What a scenario takes from where: the paths of a scenario file are beside it, ``--set
+robot.model=FILE`` clears the named model's options, and a message names the ``--set``
+or file that caused it (issue 29, items 10 and 17)."""
 
 import pytest
 import yaml
 from example_modules import example
 from test_own_ch_arm import ARM, SIX_JOINTS
 
-from vservo.diagrams.scenario import SCENARIOS_DIR, ScenarioError, load_scenario
+from vservo.diagrams.scenario import SCENARIOS_DIR, ScenarioError, dump_scenario, load_scenario
 
 ARM3 = example("three_joint_arm")
 
@@ -57,6 +58,67 @@ def test_the_named_models_options_in_a_file_are_refused_at_once_naming_the_file(
     assert message.startswith(f"{path}: robot.preset, kinematic_error.encoder_count_scale, "
                               "kinematic_error.dh_length_sd_m, "
                               "kinematic_error.dh_angle_sd_deg: are options of"), message
+
+
+def own_scenario_file(folder, extra=()) -> str:
+    """Kelly's static scenario on the three-joint arm (``arm3.urdf`` in ``folder``) as a
+    file in ``folder`` whose paths are relative to it; returns the file's path."""
+    urdf = folder / "arm3.urdf"
+    urdf.write_text(ARM3.URDF)
+    text = dump_scenario(ARM3.scenario_of(urdf, "kelly-static", extra))
+    relative = text.replace(f"{folder}/", "")
+    assert relative != text and str(folder) not in relative
+    path = folder / "own.yaml"
+    path.write_text(relative)
+    return str(path)
+
+
+def decoy(text: str = ARM3.URDF) -> str:
+    """The arm with its shoulder's effort 7.5 N m instead of 80: another file of that name."""
+    assert 'effort="80"' in text
+    return text.replace('effort="80"', 'effort="7.5"', 1)
+
+
+def test_a_relative_robot_file_in_a_scenario_file_is_the_one_beside_it(tmp_path, monkeypatch):
+    """It was looked for in the current folder: missing, or another of the same name."""
+    project, elsewhere = tmp_path / "project", tmp_path / "elsewhere"
+    project.mkdir()
+    elsewhere.mkdir()
+    path = own_scenario_file(project)
+    (elsewhere / "arm3.urdf").write_text(decoy())
+    monkeypatch.chdir(elsewhere)
+    scenario = load_scenario(path)
+    assert scenario.robot.model == str(project / "arm3.urdf")
+    assert scenario.robot.description().torque_limits[0] == 80.0
+    given = load_scenario(path, ["robot.model=arm3.urdf"])   # --set: the current folder's
+    assert given.robot.description().torque_limits[0] == 7.5
+
+
+def test_relative_package_folders_controller_models_and_calibrations_are_beside_it_too(
+        tmp_path, monkeypatch):
+    project = tmp_path / "project"
+    (project / "pkg").mkdir(parents=True)
+    (project / "pkg" / "package.xml").write_text(
+        '<?xml version="1.0"?><package format="2"><name>armpkg</name><version>0.0.1'
+        '</version><description>an arm</description><maintainer email="a@b.c">a'
+        '</maintainer><license>BSD</license></package>')
+    (project / "pkg" / "arm3.urdf").write_text(ARM3.URDF)
+    (project / "model.urdf").write_text(decoy())
+    path = own_scenario_file(project, ["robot.model=package://armpkg/arm3.urdf",
+                                       f"robot.package_paths=[{project / 'pkg'}]",
+                                       f"robot.controller_model={project / 'model.urdf'}"])
+    monkeypatch.chdir(tmp_path)
+    scenario = load_scenario(path)
+    assert scenario.robot.model == "package://armpkg/arm3.urdf"
+    assert scenario.robot.package_paths == [str(project / "pkg")]
+    assert scenario.robot.controller_model == str(project / "model.urdf")
+    assert scenario.robot.controller_description().torque_limits[0] == 7.5
+    data = yaml.safe_load((SCENARIOS_DIR / "puma-hybrid.yaml").read_text())
+    data["hybrid"]["calibration_file"] = "calibration.json"
+    hybrid = project / "hybrid.yaml"
+    hybrid.write_text(yaml.safe_dump(data))
+    assert load_scenario(str(hybrid)).hybrid.calibration_file == str(project /
+                                                                      "calibration.json")
 
 
 def test_a_value_per_joint_that_a_robot_file_makes_wrong_blames_the_set_of_the_file(
