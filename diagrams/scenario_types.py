@@ -243,8 +243,10 @@ class RobotConfig:
             _require_length(self.qdot0_deg, n, f"{key}.qdot0_deg", (f"{key}.model",))
         if self.controller_model:
             other = self.controller_description(key)
-            _require(other.num_joints == n, f"{key}.controller_model",
-                     f"has {other.num_joints} joints, the robot {n}")
+            _require(other.joint_names == params.joint_names, f"{key}.controller_model",
+                     f"its joints ({', '.join(other.joint_names)}) are not the robot's "
+                     f"({', '.join(params.joint_names)}, {self.model}): a controller's model "
+                     "names the joints it controls, in the same order", also=(f"{key}.model",))
         lower, upper = params.joint_limits
         names = getattr(params, "joint_names", ())
         for i, (x, kind) in enumerate(zip(self.q0_deg, params.kinds, strict=True)):

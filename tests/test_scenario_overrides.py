@@ -1,6 +1,6 @@
 """What a scenario takes from where: the paths of a scenario file are beside it, ``--set
 robot.model=FILE`` clears the named model's options, and a message names the ``--set``
-or file that caused it (issue 29, items 10 and 17)."""
+or file that caused it (issue 29, items 10, 11 and 17)."""
 
 import pytest
 import yaml
@@ -119,6 +119,18 @@ def test_relative_package_folders_controller_models_and_calibrations_are_beside_
     hybrid.write_text(yaml.safe_dump(data))
     assert load_scenario(str(hybrid)).hybrid.calibration_file == str(project /
                                                                       "calibration.json")
+
+
+def test_a_controller_model_whose_joints_have_other_names_is_refused_naming_both(tmp_path):
+    """It was accepted silently (its wrist3 driven as the robot's wrist)."""
+    renamed = tmp_path / "model.urdf"
+    renamed.write_text(ARM3.URDF.replace('<joint name="wrist"', '<joint name="wrist3"'))
+    urdf = tmp_path / "arm3.urdf"
+    urdf.write_text(ARM3.URDF)
+    with pytest.raises(ScenarioError) as error:
+        ARM3.scenario_of(urdf, "kelly-static", [f"robot.controller_model={renamed}"])
+    assert (f"robot.controller_model: its joints (shoulder, elbow, wrist3) are not the "
+            f"robot's (shoulder, elbow, wrist, {urdf})") in str(error.value), str(error.value)
 
 
 def test_a_value_per_joint_that_a_robot_file_makes_wrong_blames_the_set_of_the_file(
