@@ -1,5 +1,9 @@
 """``vservo scenarios`` and ``vservo show``: the built-in scenarios and a resolved one."""
 
+import shutil
+
+from tabulate import tabulate
+
 from vservo.cli.output import print_json, print_table
 from vservo.diagrams.scenario import (
     dump_scenario,
@@ -9,7 +13,10 @@ from vservo.diagrams.scenario import (
 )
 from vservo.diagrams.schema_docs import explain_scenario
 
-__all__ = ["register", "add_scenario_arguments"]
+__all__ = ["register", "add_scenario_arguments", "MAX_WIDTH"]
+
+MAX_WIDTH = 100
+"""The widest line of ``vservo show --explain`` (characters); a narrower terminal's width."""
 
 
 def add_scenario_arguments(parser) -> None:
@@ -51,11 +58,27 @@ def _show(args) -> int:
         if args.json:
             print_json(rows)
         else:
-            print_table([[r["key"], "" if r["value"] is None else r["value"], r["meaning"]]
-                         for r in rows], headers=("key", "value", "meaning (unit)"))
+            print(_explained(rows))
         return 0
     if args.json:
         print_json(scenario_to_data(scenario))
     else:
         print(dump_scenario(scenario), end="")
     return 0
+
+
+def _explained(rows: list[dict]) -> str:
+    """The rows of ``--explain`` as a table that fits the terminal (at most MAX_WIDTH).
+
+    The keys are whole; the values take up to a third of the rest, the meanings the
+    remainder, each wrapped at its width (on a terminal too narrow, the two keep 30).
+    """
+    width = min(MAX_WIDTH, shutil.get_terminal_size((MAX_WIDTH, 24)).columns)
+    headers = ("key", "value", "meaning (unit)")
+    cells = [[r["key"], "" if r["value"] is None else str(r["value"]), r["meaning"]]
+             for r in rows]
+    keys = max(len(text) for text, *_ in [headers, *cells])
+    room = max(width - keys - 4, 30)   # two gaps of 2 between the columns
+    values = min(max(len(value) for _, value, _ in cells), room // 3)
+    return tabulate(cells, headers=headers, maxcolwidths=[None, values, room - values],
+                    disable_numparse=True)

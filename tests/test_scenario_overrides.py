@@ -1,12 +1,14 @@
 """What a scenario takes from where: the paths of a scenario file are beside it, ``--set
-robot.model=FILE`` clears the named model's options, and a message names the ``--set``
-or file that caused it (issue 29, items 10, 11 and 17)."""
+robot.model=FILE`` clears the named model's options, a message names the ``--set`` or
+file that caused it, and ``show --explain`` fits the terminal (issue 29, items 10, 11
+and 17)."""
 
 import pytest
 import yaml
 from example_modules import example
 from test_own_ch_arm import ARM, SIX_JOINTS
 
+from vservo.cli.main import main
 from vservo.diagrams.scenario import SCENARIOS_DIR, ScenarioError, dump_scenario, load_scenario
 
 ARM3 = example("three_joint_arm")
@@ -131,6 +133,17 @@ def test_a_controller_model_whose_joints_have_other_names_is_refused_naming_both
         ARM3.scenario_of(urdf, "kelly-static", [f"robot.controller_model={renamed}"])
     assert (f"robot.controller_model: its joints (shoulder, elbow, wrist3) are not the "
             f"robot's (shoulder, elbow, wrist, {urdf})") in str(error.value), str(error.value)
+
+
+@pytest.mark.parametrize("columns, width", [("200", 100), ("90", 90), ("80", 80)])
+def test_show_explain_fits_the_terminal(monkeypatch, capsys, columns, width):
+    """Its rows were about 700 characters wide."""
+    monkeypatch.setenv("COLUMNS", columns)
+    assert main(["show", "puma-hybrid", "--explain"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert max(len(line) for line in lines) == width
+    text = " ".join(" ".join(lines).split())
+    assert "Vision period: images are sampled and held this often (s)." in text
 
 
 def test_a_value_per_joint_that_a_robot_file_makes_wrong_blames_the_set_of_the_file(
