@@ -639,11 +639,16 @@ def _marker_depth(scenario, point) -> float:
 def _place_camera(scenario) -> None:
     """Aim the camera at the marker (CH: the tool) at q(0) if ``camera.aim_distance_m`` > 0.
 
-    Once: the placed camera's ``aim_distance_m`` is 0.
+    Once: the placed camera's ``aim_distance_m`` is 0. A distance within the marker's
+    radius is refused: the camera would be inside the marker.
     """
-    if scenario.camera.aim_distance_m > 0:
-        scenario.camera = scenario.camera.aimed_at(_marker_at_start(scenario.robot),
-                                                   scenario.camera.aim_distance_m)
+    distance = scenario.camera.aim_distance_m
+    if distance > 0:
+        radius = scenario.robot.description().marker_diameter / 2
+        _require(distance > radius, "camera.aim_distance_m", f"{distance:g} m puts the camera "
+                 f"inside the marker (its radius is {radius:g} m): aim it from farther",
+                 also=("robot.marker_diameter_m", "robot.model"))
+        scenario.camera = scenario.camera.aimed_at(_marker_at_start(scenario.robot), distance)
 
 
 def _require_marker_in_view(scenario) -> None:

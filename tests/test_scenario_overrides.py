@@ -1,7 +1,7 @@
 """What a scenario takes from where: the paths of a scenario file are beside it, ``--set
 robot.model=FILE`` clears the named model's options, a message names the ``--set`` or
-file that caused it, and ``show --explain`` fits the terminal (issue 29, items 10, 11
-and 17)."""
+file that caused it, and ``show --explain`` fits the terminal (issue 29, items 10, 11,
+17 and 22)."""
 
 import pytest
 import yaml
@@ -133,6 +133,17 @@ def test_a_controller_model_whose_joints_have_other_names_is_refused_naming_both
         ARM3.scenario_of(urdf, "kelly-static", [f"robot.controller_model={renamed}"])
     assert (f"robot.controller_model: its joints (shoulder, elbow, wrist3) are not the "
             f"robot's (shoulder, elbow, wrist, {urdf})") in str(error.value), str(error.value)
+
+
+@pytest.mark.parametrize("distance", ["1e-9", "1e-20"])
+def test_an_aim_distance_inside_the_marker_is_refused_by_its_name(distance):
+    """1e-9 m was accepted (and later blamed on camera.look_at), 1e-20 m gave "the marker
+    is nan m behind the camera"."""
+    with pytest.raises(ScenarioError) as error:
+        load_scenario("kelly-static", [f"camera.aim_distance_m={distance}"])
+    assert str(error.value) == (
+        f"--set camera.aim_distance_m={distance}: camera.aim_distance_m: {float(distance):g} m "
+        "puts the camera inside the marker (its radius is 0.01 m): aim it from farther")
 
 
 @pytest.mark.parametrize("columns, width", [("200", 100), ("90", 90), ("80", 80)])
