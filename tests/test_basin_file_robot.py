@@ -20,12 +20,17 @@ PLANAR_ARM = MODELS_DIR / "cicese" / "cicese_reyes_kelly.urdf"
 """The CICESE arm's description file (the parameters kelly-static's preset names)."""
 
 
-def file_arm_overrides(folder) -> list[str]:
-    """kelly-static's overrides that put a copy of the planar arm's URDF in its place."""
-    urdf = folder / "arm.urdf"
-    shutil.copy(PLANAR_ARM, urdf)
+def arm_overrides(urdf) -> list[str]:
+    """kelly-static's overrides that put the planar arm of the file ``urdf`` in its place."""
     return [f"robot.model={urdf}", "robot.preset=", "robot.marker_frame=marker",
             "robot.gravity=[0, -9.81, 0]"]
+
+
+def file_arm_overrides(folder) -> list[str]:
+    """:func:`arm_overrides` of a copy of the planar arm's URDF, ``arm.urdf`` in ``folder``."""
+    urdf = folder / "arm.urdf"
+    shutil.copy(PLANAR_ARM, urdf)
+    return arm_overrides(urdf)
 
 
 def file_arm(folder, extra=()):

@@ -20,6 +20,7 @@ import numpy as np
 import yaml
 from pydrake.common.yaml import yaml_load
 
+from vservo.analysis.batch.inputs import input_digests
 from vservo.diagrams.scenario import ScenarioError, scenario_from_data, scenario_to_data
 from vservo.diagrams.scenario_types import Scenario
 
@@ -193,11 +194,20 @@ class SweepSpec:
         return out
 
     def fingerprint(self, scenario: Scenario, options: dict) -> str:
-        """A digest of everything that makes this sweep's rows what they are."""
-        text = json.dumps({"scenario": scenario_to_data(scenario), "options": options,
-                           "grid": [dc.asdict(p) for p in self.grid],
-                           "randoms": [dc.asdict(r) for r in self.randoms],
-                           "samples": self.samples, "seed": self.seed}, sort_keys=True)
+        """A digest of everything that makes this sweep's rows what they are.
+
+        The scenario's values, the run options, the samples, and the contents of the
+        files the runs read (:func:`vservo.analysis.batch.inputs.input_digests`: a robot's
+        description files and what they name, a user's scheme's module).
+        """
+        described = {"scenario": scenario_to_data(scenario), "options": options,
+                     "grid": [dc.asdict(p) for p in self.grid],
+                     "randoms": [dc.asdict(r) for r in self.randoms],
+                     "samples": self.samples, "seed": self.seed}
+        files = input_digests(scenario)
+        if files:   # a scenario that reads none keeps the fingerprint it had before
+            described["files"] = files
+        text = json.dumps(described, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

@@ -4,9 +4,12 @@ The sweep's samples (:mod:`vservo.analysis.batch.spec`) are mapped onto Dask wor
 plain data (:func:`vservo.analysis.batch.worker.run_sample`); rows are collected as they
 finish and the Parquet file is rewritten atomically every few seconds, so Ctrl-C, a
 killed client or a crash keeps every row written so far. A re-run with the same file
-skips the samples it already holds (the file records which sweep it belongs to, and a
-different sweep is refused). A worker that dies has its tasks redone by Dask's
-scheduler; each sample's row is written once, when its task's result arrives.
+skips the samples it already holds (the file records which sweep it belongs to -- its
+scenario, options and samples, and the contents of the files the runs read -- and a
+different sweep is refused, naming a file that changed; a basin's earlier rows are
+replaced instead, with a warning when a file changed). A worker that dies has its tasks
+redone by Dask's scheduler; each sample's row is written once, when its task's result
+arrives.
 
 SIGINT (Ctrl-C) and SIGTERM stop a sweep cleanly: the handlers only note the signal, so
 it cannot land inside a write or a shutdown; the sweep cancels what is left, writes
@@ -24,6 +27,7 @@ import shlex
 import signal
 import threading
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -34,6 +38,7 @@ from dask.distributed import Client, LocalCluster, WorkerPlugin, as_completed
 from distributed.utils import silence_logging_cmgr
 from tqdm import tqdm
 
+from vservo.analysis.batch.inputs import changed_inputs, input_digests
 from vservo.analysis.batch.spec import SweepSpec, check_keys, overrides_between, overrides_for
 from vservo.analysis.batch.worker import run_overrides, run_sample
 from vservo.analysis.schemes import SCHEMES, plugin_files
@@ -283,15 +288,22 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
     if worker is None:
         check_keys(scenario, spec)
     fingerprint = spec.fingerprint(scenario, options)
+    inputs = input_digests(scenario)
     info = {"fingerprint": fingerprint, "scenario": scenario_ref, "kind": scenario.kind,
             "options": options, "grid": [p.key for p in spec.grid],
-            "random": [r.key for r in spec.randoms]}
+            "random": [r.key for r in spec.randoms], "inputs": inputs}
     if rows and old.get("fingerprint") != fingerprint:
         same_kind = ("basin" in old.get("options", {})) == ("basin" in options)
+        what = "basin" if "basin" in old.get("options", {}) else "sweep"
+        changed = changed_inputs(old.get("inputs", {}), inputs)
+        why = f" ({'; '.join(changed)} since they were written)" if changed else ""
         if not (replace_other and same_kind):
-            raise ValueError(f"{out} holds the rows of a different "
-                             f"{'basin' if 'basin' in old.get('options', {}) else 'sweep'}; "
-                             "give another --out or remove it")
+            raise ValueError(f"{out} holds the rows of a different {what}{why}; give another "
+                             "--out or remove it")
+        if changed:   # the user changed a file, not the command: say why it starts again
+            warnings.warn(f"{out} held the rows of this basin as it was before: "
+                          f"{'; '.join(changed)}; its {len(rows)} rows are replaced",
+                          stacklevel=2)
         rows = []
     claim_file(out, "sweep")
     done = {row["sample_id"] for row in rows}

@@ -1,0 +1,107 @@
+"""The files a sweep's rows depend on besides the scenario's values, and their digests.
+
+A scenario names some of what its runs read by a path: a robot of the user's own is a
+description file (``robot.model``, and ``robot.controller_model`` for the controller's
+model), which may name files of its own (meshes: a URDF's ``filename`` attributes, an
+SDFormat file's ``<uri>`` elements, found beside it or through ``robot.package_paths``);
+a scheme a user registered is the source of its module. Rows computed from one version
+of these files are not rows of another, so a sweep's fingerprint covers their contents
+(:meth:`vservo.analysis.batch.spec.SweepSpec.fingerprint`), and a resumed sweep can say
+which of them changed. Not covered: modules a user's scheme imports in turn, files that
+a mesh names (a material's texture), and vservo's own code and models.
+"""
+
+import hashlib
+import sys
+from pathlib import Path
+from xml.etree import ElementTree
+
+__all__ = ["input_files", "input_digests", "changed_inputs"]
+
+_UNREADABLE = "unreadable"
+"""The digest of a file that cannot be read (absent, a folder, no permission)."""
+
+
+def _digest(path) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    except OSError:
+        return _UNREADABLE
+
+
+def _named_by(path: str, package_paths) -> list[str]:
+    """The files a robot description file names (meshes, included models), resolved.
+
+    A ``package://`` URI is resolved through ``package_paths``, a relative path against
+    the file's folder; one that cannot be resolved is kept as it is written (its text is
+    part of the file, whose digest is taken).
+    """
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (OSError, ElementTree.ParseError):
+        return []
+    names = [e.get("filename") for e in root.iter() if e.get("filename")]
+    names += [e.text.strip() for e in root.iter("uri") if e.text and e.text.strip()]
+    out = []
+    for name in dict.fromkeys(names):
+        if name.startswith("package://"):
+            from pydrake.multibody.parsing import PackageMap
+
+            packages = PackageMap()
+            for folder in package_paths:
+                packages.PopulateFromFolder(str(folder))
+            try:
+                out.append(packages.ResolveUrl(name))
+            except RuntimeError:
+                out.append(name)
+        elif "://" in name:
+            out.append(name.removeprefix("file://") if name.startswith("file://") else name)
+        else:
+            out.append(str((Path(path).parent / name).resolve()))
+    return out
+
+
+def input_files(scenario) -> dict[str, str]:
+    """{what: path} of the files the scenario's runs read besides its values.
+
+    ``robot.model`` and ``robot.controller_model`` (a robot from a file), each file they
+    name, and the module of the scenario's scheme when a user registered it.
+    """
+    from vservo.analysis.schemes import SCHEMES
+
+    out = {}
+    robot = getattr(scenario, "robot", None)
+    if robot is not None and getattr(robot, "from_file", False):
+        models = {"robot.model": robot.description()}
+        if robot.controller_model:
+            models["robot.controller_model"] = robot.controller_description()
+        for key, arm in models.items():
+            out[key] = arm.path
+            for name in _named_by(arm.path, robot.package_paths):
+                out.setdefault(f"{name} (named by {key})", name)
+    scheme = SCHEMES.get(scenario.kind)
+    module = sys.modules.get(type(scheme).__module__) if scheme is not None else None
+    source = getattr(module, "__file__", None)
+    if source and not type(scheme).__module__.startswith("vservo."):
+        out[f"the module of scheme '{scenario.kind}'"] = source
+    return out
+
+
+def input_digests(scenario) -> dict[str, str]:
+    """{what: "path sha256-prefix"} of :func:`input_files` (empty for a named robot)."""
+    return {what: f"{path} {_digest(path)}" for what, path in input_files(scenario).items()}
+
+
+def changed_inputs(old: dict, new: dict) -> list[str]:
+    """What of :func:`input_digests` differs between two versions, in words."""
+    out = []
+    for what in dict.fromkeys([*old, *new]):
+        if what not in new:
+            out.append(f"{what} is no longer read")
+        elif what not in old:
+            out.append(f"{what} is read now")
+        elif old[what] != new[what]:
+            was, now = old[what].rsplit(" ", 1)[0], new[what].rsplit(" ", 1)[0]
+            out.append(f"{what} ({now}) has changed" if was == now else
+                       f"{what} is {now} now, was {was}")
+    return out

@@ -1,0 +1,137 @@
+"""A resumed basin or sweep is of one model: the robot's files are part of its fingerprint."""
+
+import sys
+import warnings
+
+import pyarrow.parquet as pq
+import pytest
+from test_basin_file_robot import SHORT, arm_overrides, file_arm
+from test_own_scheme import pendulum  # noqa: F401  (the fixture: a scheme of the user's)
+
+from vservo.analysis.basin.starts import BasinSpec, run_basin
+from vservo.analysis.batch.inputs import changed_inputs, input_digests
+from vservo.analysis.batch.spec import SweepSpec, parse_param
+from vservo.analysis.batch.sweep import read_rows, run_sweep
+from vservo.diagrams.scenario import load_scenario
+
+SPEC = BasinSpec(over="image", ranges=((200.0, 240.0), (200.0, 240.0)), n=(2, 2))
+"""Four starts near kelly-static's target (220, 220) px."""
+
+MESH = """v 0 0 0
+v 0.01 0 0
+v 0 0.01 0
+f 1 2 3
+"""
+
+
+def heavier(urdf) -> None:
+    """Double the mass of the arm's second link in its file."""
+    text = urdf.read_text()
+    assert text.count('<mass value="3.88"/>') == 1
+    urdf.write_text(text.replace('<mass value="3.88"/>', '<mass value="7.76"/>'))
+
+
+def with_mesh(urdf) -> None:
+    """Give link 2 of the arm a visual mesh, ``marker.obj`` beside the file."""
+    (urdf.parent / "marker.obj").write_text(MESH)
+    text = urdf.read_text().replace(
+        '<link name="link2">', '<link name="link2"><visual><geometry>'
+        '<mesh filename="marker.obj"/></geometry></visual>', 1)
+    urdf.write_text(text)
+
+
+def _scenario(urdf):
+    """kelly-static on the arm of the file ``urdf``, as it is now."""
+    return load_scenario("kelly-static", [*arm_overrides(urdf), *SHORT])
+
+
+def _fingerprint(scenario) -> str:
+    return SPEC.sweep_spec().fingerprint(scenario, SPEC.options(camera="analytic",
+                                                                sampling=None, duration=None))
+
+
+def test_the_fingerprint_follows_the_robot_files_contents_not_its_writing(tmp_path):
+    urdf = tmp_path / "arm.urdf"
+    before = _fingerprint(file_arm(tmp_path))
+    urdf.write_text(urdf.read_text())             # written again, the same
+    assert _fingerprint(_scenario(urdf)) == before
+    heavier(urdf)
+    assert _fingerprint(_scenario(urdf)) != before
+
+
+def test_the_fingerprint_follows_a_mesh_the_file_names_and_the_controllers_file(tmp_path):
+    file_arm(tmp_path)
+    urdf = tmp_path / "arm.urdf"
+    with_mesh(urdf)
+    scenario = _scenario(urdf)
+    mesh = str((tmp_path / "marker.obj").resolve())
+    assert any(value.startswith(mesh + " ") for value in input_digests(scenario).values())
+    before = _fingerprint(scenario)
+    (tmp_path / "marker.obj").write_text(MESH.replace("0.01", "0.02"))
+    assert _fingerprint(scenario) != before
+    controller = tmp_path / "controller.urdf"
+    controller.write_text(urdf.read_text())
+    other = load_scenario("kelly-static", [*arm_overrides(urdf), *SHORT,
+                                           f"robot.controller_model={controller}"])
+    digests = input_digests(other)
+    heavier(controller)
+    changed = changed_inputs(digests, input_digests(other))
+    assert changed == [f"robot.controller_model ({controller.resolve()}) has changed"]
+
+
+def test_a_named_robots_fingerprint_reads_no_file():
+    assert input_digests(load_scenario("kelly-static")) == {}
+
+
+def test_the_fingerprint_reads_the_module_of_a_users_scheme(pendulum):  # noqa: F811
+    scheme, path = pendulum
+    module = sys.modules[type(scheme).__module__].__file__
+    digests = input_digests(load_scenario(str(path)))
+    assert digests[f"the module of scheme '{scheme.kind}'"].startswith(module + " ")
+    assert "robot.model" in digests
+
+
+@pytest.mark.slow
+def test_a_resumed_basin_whose_robot_file_changed_starts_again(tmp_path):
+    """Unchanged, the basin resumes its rows; with the file's masses changed, its earlier
+    rows are replaced (with a warning naming the file), never mixed with new ones."""
+    scenario = file_arm(tmp_path)
+    out = tmp_path / "basin.parquet"
+    run_basin(scenario, SPEC, out, scenario_ref="arm", workers=1, progress=False)
+    table = pq.read_table(out)   # as if interrupted after two starts
+    pq.write_table(table.slice(0, 2).replace_schema_metadata(table.schema.metadata), out)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        resumed = run_basin(scenario, SPEC, out, scenario_ref="arm", workers=1,
+                            progress=False)
+    assert not [w for w in caught if "rows are replaced" in str(w.message)]
+    assert resumed.skipped == 2 and len(resumed.rows) == 4
+    heavier(tmp_path / "arm.urdf")
+    changed = _scenario(tmp_path / "arm.urdf")
+    with pytest.warns(UserWarning, match=r"robot.model \(.*arm.urdf\) has changed"):
+        again = run_basin(changed, SPEC, out, scenario_ref="arm", workers=1, progress=False)
+    assert again.skipped == 0 and len(again.rows) == 4
+    rows, info = read_rows(out)
+    assert info["inputs"] == input_digests(changed) and len(rows) == 4
+
+
+@pytest.mark.slow
+def test_a_users_sweep_whose_robot_file_changed_is_refused(tmp_path):
+    """A sweep's file is the user's: rows of another robot are refused, naming the file."""
+    scenario = file_arm(tmp_path)
+    spec = SweepSpec(grid=[parse_param("controller.K[0]=100:120:2")], randoms=[], samples=1,
+                     seed=0)
+    options = {"camera": "analytic", "sampling": None, "duration": 0.2, "analysis": False}
+    out = tmp_path / "sweep.parquet"
+    first = run_sweep(scenario, spec, out, options=options, scenario_ref="arm", workers=1,
+                      progress=False)
+    assert first.skipped == 0 and len(first.rows) == 2
+    again = run_sweep(scenario, spec, out, options=options, scenario_ref="arm", workers=1,
+                      progress=False)
+    assert again.skipped == 2
+    heavier(tmp_path / "arm.urdf")
+    changed = _scenario(tmp_path / "arm.urdf")
+    with pytest.raises(ValueError, match=r"different sweep \(robot.model .* has changed"):
+        run_sweep(changed, spec, out, options=options, scenario_ref="arm", workers=1,
+                  progress=False)
+    assert read_rows(out)[0] == first.rows
