@@ -99,3 +99,15 @@ def test_the_basins_estimates_are_measured_drawn_and_rounded(tmp_path, scenario,
     assert _pixels_of(tmp_path / "basin.png", ESTIMATE_STYLES[1]["color"]) > 20
     for text in (proved["summary"], sampled["summary"]):
         assert not re.search(r"\d\.\d{4,}", text), text
+
+
+def test_an_unstable_lifted_map_has_no_sampled_slice_and_no_start_inside(scenario):
+    from vservo.analysis.basin.report import estimates_of
+
+    unstable = load_scenario("kelly-static", ["controller.K=[5000, 5000]"])
+    spec = BasinSpec(over="image", ranges=ZOOM, n=(2, 2))
+    pictures, data = estimates_of(_grid_rows(unstable, spec), unstable, spec)
+    sampled = data["sampled"]
+    assert sampled["spectral_radius"] > 1 and sampled["radius_at_rest"] is None
+    assert sampled["starts_inside"] == 0 and "unstable" in sampled["summary"]
+    assert pictures[-1][1].radius is None

@@ -23,8 +23,11 @@ __all__ = ["describe", "estimates_of", "basin_section"]
 
 
 def _inside(rows, value, level) -> dict:
-    """How many of the starts (at rest) lie in {V <= level}, and how many of those converged."""
-    placed = [r for r in rows if r.get("q1_deg") is not None]
+    """How many of the starts (at rest) lie in {V <= level}, and how many of those converged.
+
+    None do when there is no set (a level that is not positive).
+    """
+    placed = [r for r in rows if r.get("q1_deg") is not None and level > 0]
     inside = [r for r in placed
               if value(np.radians([r["q1_deg"], r["q2_deg"]])) <= level]
     return {"starts_inside": len(inside),
