@@ -79,6 +79,16 @@ def test_the_fingerprint_follows_a_mesh_the_file_names_and_the_controllers_file(
     assert changed == [f"robot.controller_model ({controller.resolve()}) has changed"]
 
 
+def test_the_fingerprint_reads_chs_saved_calibration(tmp_path):
+    saved = tmp_path / "calibration.json"
+    saved.write_text("{}")
+    scenario = load_scenario("puma-hybrid", [f"hybrid.calibration_file={saved}"])
+    digests = input_digests(scenario)
+    saved.write_text('{"H": [1, 0, 0]}')
+    assert changed_inputs(digests, input_digests(scenario)) == [
+        f"hybrid.calibration_file ({saved.resolve()}) has changed"]
+
+
 def test_a_named_robots_fingerprint_reads_no_file():
     assert input_digests(load_scenario("kelly-static")) == {}
 

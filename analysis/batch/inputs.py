@@ -4,7 +4,8 @@ A scenario names some of what its runs read by a path: a robot of the user's own
 description file (``robot.model``, and ``robot.controller_model`` for the controller's
 model), which may name files of its own (meshes: a URDF's ``filename`` attributes, an
 SDFormat file's ``<uri>`` elements, found beside it or through ``robot.package_paths``);
-a scheme a user registered is the source of its module. Rows computed from one version
+CH's loop may read a saved calibration (``hybrid.calibration_file``); a scheme a user
+registered is the source of its module. Rows computed from one version
 of these files are not rows of another, so a sweep's fingerprint covers their contents
 (:meth:`vservo.analysis.batch.spec.SweepSpec.fingerprint`), and a resumed sweep can say
 which of them changed. Not covered: modules a user's scheme imports in turn, files that
@@ -65,7 +66,8 @@ def input_files(scenario) -> dict[str, str]:
     """{what: path} of the files the scenario's runs read besides its values.
 
     ``robot.model`` and ``robot.controller_model`` (a robot from a file), each file they
-    name, and the module of the scenario's scheme when a user registered it.
+    name, CH's saved calibration (``hybrid.calibration_file``), and the module of the
+    scenario's scheme when a user registered it.
     """
     from vservo.analysis.schemes import SCHEMES
 
@@ -79,6 +81,9 @@ def input_files(scenario) -> dict[str, str]:
             out[key] = arm.path
             for name in _named_by(arm.path, robot.package_paths):
                 out.setdefault(f"{name} (named by {key})", name)
+    calibration = getattr(getattr(scenario, "hybrid", None), "calibration_file", "")
+    if calibration:
+        out["hybrid.calibration_file"] = str(Path(calibration).expanduser().resolve())
     scheme = SCHEMES.get(scenario.kind)
     module = sys.modules.get(type(scheme).__module__) if scheme is not None else None
     source = getattr(module, "__file__", None)
