@@ -80,20 +80,26 @@ def _command(argv) -> str | None:
     return next((word for word in argv if not word.startswith("-")), None)
 
 
-class _CtrlC:
-    """Python's Ctrl-C (KeyboardInterrupt), remembering that it came.
+class _Stop:
+    """SIGINT (Ctrl-C) or SIGTERM as Python's KeyboardInterrupt, remembering which came.
 
-    A Ctrl-C that arrives inside a compiled module (an import, a pybind11 call converting
-    its arguments) can reach the command as that module's own error, its
-    KeyboardInterrupt lost; the command was still interrupted.
+    A batch system stops a job with SIGTERM: the command stops as at a Ctrl-C, keeping
+    what it has (a run's partial log). A Ctrl-C that arrives inside a compiled module (an
+    import, a pybind11 call converting its arguments) can reach the command as that
+    module's own error, its KeyboardInterrupt lost; the command was still interrupted.
     """
 
     def __init__(self):
-        self.seen = False
+        self.signum = None
 
     def __call__(self, signum, frame):
-        self.seen = True
+        self.signum = signum
         raise KeyboardInterrupt
+
+
+_UNSET = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+"""Each stop signal's handler when no one has set it: only then does vservo handle it (a
+background job's ignored SIGINT, or a caller's own handler, is left as it is)."""
 
 
 def main(argv=None) -> int:
@@ -102,13 +108,16 @@ def main(argv=None) -> int:
 
 
 def _run(argv) -> tuple[int, bool]:
-    """The exit code, and whether a Ctrl-C reached the command through Python's handling."""
+    """The exit code, and whether a stop signal reached the command through Python's handling.
+
+    Stopped by a signal, the command exits with 128 + the signal (130 Ctrl-C, 143 SIGTERM).
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
     os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
-    ctrl_c = _CtrlC()
-    handled = signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    if handled:   # not when SIGINT is ignored (a background job) or already someone's
-        signal.signal(signal.SIGINT, ctrl_c)
+    stop = _Stop()
+    handled = [signum for signum, unset in _UNSET.items() if signal.getsignal(signum) is unset]
+    for signum in handled:
+        signal.signal(signum, stop)
     interrupted = False
     try:
         with warnings.catch_warnings():
@@ -118,17 +127,18 @@ def _run(argv) -> tuple[int, bool]:
     except KeyboardInterrupt:
         interrupted = True
     except Exception as e:
-        if not ctrl_c.seen:   # else a compiled call made the Ctrl-C its own error
+        if stop.signum is None:   # else a compiled call made the signal its own error
             if not isinstance(e, ValueError | OSError | RuntimeError):
                 raise
             print(f"vservo: error: {error_line(e)}", file=sys.stderr)
             return 1, False
     finally:
-        if handled and signal.getsignal(signal.SIGINT) is ctrl_c:
-            signal.signal(signal.SIGINT, signal.default_int_handler)
-    if interrupted or ctrl_c.seen:   # seen: also when a library swallowed it
+        for signum in handled:
+            if signal.getsignal(signum) is stop:
+                signal.signal(signum, _UNSET[signum])
+    if interrupted or stop.signum is not None:   # a signal: also when a library swallowed it
         print("vservo: interrupted", file=sys.stderr)
-        return 130, True
+        return 128 + (stop.signum or signal.SIGINT), True
     return code, False
 
 
@@ -154,11 +164,11 @@ def error_line(error: Exception) -> str:
 def entry() -> None:
     """The ``vservo`` command: :func:`main`, then exit with its code.
 
-    After a Ctrl-C that reached the command as a KeyboardInterrupt the process ends at
-    once, its output flushed: what the command wrote is complete (every file is closed by
-    then), and a simulation stopped inside a compiled call can leave Drake objects that
-    crash Python's own shutdown. A command that handles the signal itself (a sweep: it
-    writes its rows and closes its cluster) exits normally.
+    After a Ctrl-C (or SIGTERM) that reached the command as a KeyboardInterrupt the
+    process ends at once, its output flushed: what the command wrote is complete (every
+    file is closed by then), and a simulation stopped inside a compiled call can leave
+    Drake objects that crash Python's own shutdown. A command that handles the signal
+    itself (a sweep: it writes its rows and closes its cluster) exits normally.
     """
     code, abrupt = _run(None)
     if abrupt:

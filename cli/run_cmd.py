@@ -10,6 +10,7 @@ import numpy as np
 from vservo.cli.output import print_json, print_table, to_plain
 from vservo.cli.scenario_cmds import add_scenario_arguments
 from vservo.diagrams.health import EXIT_CODES
+from vservo.diagrams.runner import interrupted_runs_returned
 from vservo.diagrams.scenario import load_scenario
 from vservo.support.files import atomic_output, check_output_folder, output_folder
 from vservo.systems.rendered_camera import RENDER_ENGINES
@@ -86,9 +87,10 @@ def _run(args) -> int:
         raise ValueError(f"the duration of '{scenario.name}' follows from its phases; "
                          "--duration takes only 0 (the initial feature) for it")
     meshcat = _meshcat(args)
-    run = scheme.run(scenario, progress=not (args.json or args.quiet), meshcat=meshcat,
-                     record_images=args.video and scenario.simulation.camera == "rendered",
-                     realtime_rate=1.0 if args.meshcat else 0.0)
+    with interrupted_runs_returned():   # what a stopped run had is written, then it stops
+        run = scheme.run(scenario, progress=not (args.json or args.quiet), meshcat=meshcat,
+                         record_images=args.video and scenario.simulation.camera == "rendered",
+                         realtime_rate=1.0 if args.meshcat else 0.0)
     summary = scheme.summarise(run)
     with output_folder(out, "run") as result:
         names = _write_results(scheme, run, result.folder)

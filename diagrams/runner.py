@@ -11,10 +11,16 @@ Two logs are kept: the control log, every exported signal at every control insta
 (period T_c), from which the run's health and its summary figures are judged; and the
 log at ``simulation.log_period`` that the figures and ``log.npz`` show (every m-th row
 of the control log when the period is m T_c). What was simulated up to a stop is
-always returned, with the run's status and why it stopped -- whatever stopped it: a
-diverging state, a block that raised an error (a target that became singular), Ctrl-C.
+returned, with the run's status and why it stopped -- whatever stopped it: a diverging
+state, a block that raised an error (a target that became singular), Ctrl-C. A Ctrl-C
+(under ``vservo``, SIGTERM too) stops the caller as well: the log is kept and raised
+with :class:`SimulationInterrupted`, a KeyboardInterrupt, so that a script's loop stops
+(:func:`interrupted_runs_returned` returns it instead, for a caller that writes what a
+run had: ``vservo run``).
 """
 
+import contextlib
+import contextvars
 import dataclasses as dc
 import math
 import re
@@ -28,8 +34,10 @@ from tqdm import tqdm
 
 from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.health import divergence, judge
+from vservo.diagrams.scenario_types import MAX_LOG_SAMPLES
 
-__all__ = ["RunLog", "simulate", "prepared_simulator", "start_simulator", "AddLoopLoggers"]
+__all__ = ["RunLog", "SimulationInterrupted", "simulate", "interrupted_runs_returned",
+           "require_number", "prepared_simulator", "start_simulator", "AddLoopLoggers"]
 
 
 @dc.dataclass
@@ -69,6 +77,43 @@ class RunLog:
     def realtime_factor(self) -> float:
         """Simulated seconds per wall-clock second."""
         return self.duration_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+
+class SimulationInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped :func:`simulate`: ``log`` is the run up to there (status ``interrupted``).
+
+    A KeyboardInterrupt, so that it stops a script as Ctrl-C does; catch it to keep the
+    log::
+
+        try:
+            log = vservo.simulate(loop, 60.0)
+        except vservo.SimulationInterrupted as stopped:
+            log = stopped.log
+            raise
+    """
+
+    def __init__(self, log: RunLog):
+        super().__init__(f"the simulation was {log.stop_reason}; its log up to there is "
+                         "this exception's log")
+        self.log = log
+
+
+_RETURN_INTERRUPTED = contextvars.ContextVar("return_interrupted", default=False)
+"""Whether :func:`simulate` returns an interrupted run instead of raising it."""
+
+
+@contextlib.contextmanager
+def interrupted_runs_returned():
+    """Inside the block, :func:`simulate` returns the log of a run Ctrl-C stopped.
+
+    For a caller that writes what the run had and then stops (``vservo run``); elsewhere
+    the log is raised with :class:`SimulationInterrupted`.
+    """
+    token = _RETURN_INTERRUPTED.set(True)
+    try:
+        yield
+    finally:
+        _RETURN_INTERRUPTED.reset(token)
 
 
 _DRAKE_FAILURE = re.compile(r"Failure at \S+ in (?P<where>[\w:]+)\(\): "
@@ -132,6 +177,15 @@ def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None
     -------
     RunLog
 
+    Raises
+    ------
+    SimulationInterrupted
+        Ctrl-C stopped it (a KeyboardInterrupt): its ``log`` is the run up to there
+        (returned instead inside :func:`interrupted_runs_returned`).
+    ValueError
+        An option without meaning, or a duration that would log more samples than a
+        scenario's ``simulation.duration`` may (:data:`MAX_LOG_SAMPLES`).
+
     Examples
     --------
     >>> from vservo.diagrams.kelly import MakeKellyDiagram
@@ -144,13 +198,13 @@ def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None
     """
     simulation = handle.scenario.simulation
     duration = simulation.duration if duration is None else duration
-    _check_options(duration, chunk, realtime_rate)
+    _check_options(duration, chunk, realtime_rate, simulation.log_period)
     simulator = prepared_simulator(handle, realtime_rate)
     loggers = handle.loggers
     if handle.visualizer is not None:
         handle.visualizer.StartRecording(set_transforms_while_recording=realtime_rate > 0)
     context = simulator.get_mutable_context()
-    stop_reason = None
+    stop_reason, interrupted = None, False
     bar = tqdm(total=round(duration, 6), unit="s", desc=description or handle.scenario.name,
                disable=not progress, mininterval=0.5, leave=False,
                bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s simulated [{elapsed}<{remaining}]")
@@ -171,7 +225,7 @@ def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None
                 break
             bar.update(t - bar.n)
     except KeyboardInterrupt:
-        stop_reason = f"interrupted at t = {context.get_time():.3f} s"
+        stop_reason, interrupted = f"interrupted at t = {context.get_time():.3f} s", True
     except ZeroDivisionError as e:
         # A law dividing by a singular Jacobian (its message says so) stops the run as
         # singular; another division by zero (a target's expression) has diverged.
@@ -193,22 +247,39 @@ def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None
     if finish is not None and stop_reason is None:
         result = finish(context)
     status, health = judge(handle, control, stop_reason)
-    return RunLog(signals=signals, duration_s=float(context.get_time()), requested_s=duration,
-                  wall_time_s=wall, stop_reason=stop_reason, result=result, status=status,
-                  health=health, control=control)
+    log = RunLog(signals=signals, duration_s=float(context.get_time()), requested_s=duration,
+                 wall_time_s=wall, stop_reason=stop_reason, result=result, status=status,
+                 health=health, control=control)
+    if interrupted and not _RETURN_INTERRUPTED.get():
+        raise SimulationInterrupted(log) from None
+    return log
 
 
-def _check_options(duration, chunk, realtime_rate) -> None:
-    """Raise ValueError naming an option of :func:`simulate` that has no meaning."""
-    for name, value, low in (("duration", duration, 0.0), ("realtime_rate", realtime_rate, 0.0)):
-        if isinstance(value, bool) or not isinstance(value, int | float) or \
-                not (math.isfinite(value) and value >= low):
-            raise ValueError(f"simulate: {name} must be a finite number >= {low:g}, got "
-                             f"{value!r}")
-    if isinstance(chunk, bool) or not isinstance(chunk, int | float) or \
-            not (math.isfinite(chunk) and chunk > 0):
-        raise ValueError(f"simulate: chunk must be a finite number of seconds > 0, got "
-                         f"{chunk!r}")
+def require_number(caller: str, name: str, value, low: float = 0.0, *,
+                   strict: bool = False) -> None:
+    """Raise ValueError unless ``value`` is a finite number >= ``low`` (> with ``strict``).
+
+    The message names ``caller`` and the argument ``name``, and shows ``value``.
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (
+            math.isfinite(value) and (value > low if strict else value >= low)):
+        raise ValueError(f"{caller}: {name} must be a finite number {'>' if strict else '>='} "
+                         f"{low:g}, got {value!r}")
+
+
+def _check_options(duration, chunk, realtime_rate, log_period: float) -> None:
+    """Raise ValueError naming an option of :func:`simulate` that has no meaning.
+
+    The duration is bounded as a scenario's ``simulation.duration`` is: at most
+    MAX_LOG_SAMPLES rows at the log period.
+    """
+    require_number("simulate", "duration", duration)
+    require_number("simulate", "realtime_rate", realtime_rate)
+    require_number("simulate", "chunk", chunk, strict=True)
+    if duration > MAX_LOG_SAMPLES * log_period:
+        raise ValueError(f"simulate: duration {duration:g} s logs {duration / log_period:.3g} "
+                         f"samples at simulation.log_period {log_period:g} s (at most "
+                         f"{MAX_LOG_SAMPLES:g}); simulate less, or log less often")
 
 
 @dc.dataclass(frozen=True)
