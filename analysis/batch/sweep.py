@@ -18,6 +18,7 @@ every row it has, shuts the cluster down quietly and reports the signal
 that a terminal's Ctrl-C, which reaches the whole process group, stops only the client.
 """
 
+import asyncio
 import contextlib
 import dataclasses as dc
 import json
@@ -31,10 +32,13 @@ import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import dask
 import psutil
 import pyarrow as pa
 import pyarrow.parquet as pq
 from dask.distributed import Client, LocalCluster, WorkerPlugin, as_completed
+from dask.utils import parse_timedelta
+from distributed.comm import connect
 from distributed.utils import silence_logging_cmgr
 from tqdm import tqdm
 
@@ -197,6 +201,47 @@ class _WorkersIgnoreStopSignals(WorkerPlugin):
                 signal.signal(signum, signal.SIG_IGN)
 
 
+def _check_scheduler(address: str) -> None:
+    """Raise OSError, naming ``address``, unless a Dask scheduler answers there in time.
+
+    It is asked who it is, within Dask's connect timeout
+    (``distributed.comm.timeouts.connect``, e.g. ``DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT
+    =5s``): a service that is not Dask (one that answers something else, or nothing) is
+    refused, rather than read as Dask's messages or waited on. The question runs in a
+    thread of its own, so that a signal stops the caller while it waits.
+    """
+    timeout = parse_timedelta(dask.config.get("distributed.comm.timeouts.connect"), "s")
+    pool = ThreadPoolExecutor(1)
+    try:
+        reply = pool.submit(asyncio.run, _identity(address, timeout)).result()
+    except asyncio.TimeoutError:
+        raise OSError(f"--scheduler {address}: no answer within {timeout:g} s; is a Dask "
+                      "scheduler running there? (the wait is Dask's "
+                      "distributed.comm.timeouts.connect)") from None
+    except OSError as error:
+        raise OSError(f"--scheduler {address}: cannot connect ({error})") from None
+    except Exception:   # what answered does not speak Dask's protocol
+        reply = None
+    finally:
+        pool.shutdown(wait=False)
+    if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
+        raise OSError(f"--scheduler {address}: not a Dask scheduler (what answers there does "
+                      "not answer as one)")
+
+
+async def _identity(address: str, timeout: float):
+    """What a Dask server at ``address`` says it is, within ``timeout`` s."""
+    async def ask():
+        comm = await connect(address, timeout=timeout)
+        try:
+            await comm.write({"op": "identity"})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    return await asyncio.wait_for(ask(), timeout)   # connect's handshake waits without end
+
+
 def _client(workers: int | None, scheduler: str | None):
     if scheduler:
         return Client(scheduler), None
@@ -305,6 +350,8 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
                           f"{'; '.join(changed)}; its {len(rows)} rows are replaced",
                           stacklevel=2)
         rows = []
+    if scheduler:   # before anything is written, and the stop signals stop it
+        _check_scheduler(scheduler)
     claim_file(out, "sweep")
     done = {row["sample_id"] for row in rows}
     samples = [s for s in spec.samples_list() if s.index not in done]
