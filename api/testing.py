@@ -21,20 +21,39 @@ largest eigenvalues; the error reached and where). Keeping such tests fast: a fu
 ``analysed`` fixture keeps one result per scenario and law for a whole test session.
 Simulate with the analytic camera (``simulation.camera=analytic``) and the fast form
 (the default), for a few seconds of simulated time.
+
+The checks need pytest (``pip install pytest``, or ``pip install 'vservo[test]'``); a
+wrong argument is one ValueError naming the check and the argument, and a failing check
+shows the line of your test that called it, not the check's own source.
 """
 
+import dataclasses as dc
 import math
 
 import numpy as np
-import pytest
 
-from vservo.analysis.analyze import analysis_json, analyze
+try:
+    import pytest
+except ModuleNotFoundError as missing:
+    if missing.name != "pytest":
+        raise
+    raise ModuleNotFoundError("vservo.testing needs pytest: pip install pytest (or pip "
+                              "install 'vservo[test]')", name="pytest") from None
+
+from vservo import _require_law, _require_loop
+from vservo.analysis.analyze import Analysis, analysis_json, analyze
 from vservo.analysis.lifted import spectral_radius
 from vservo.analysis.run_summary import TAIL_S, feature_error, tail_rms
 from vservo.analysis.schemes import scheme_for
-from vservo.analysis.stability import sampled_analysis, setup
-from vservo.diagrams.runner import simulate
+from vservo.analysis.stability import (
+    GAIN_SEARCH_BOUND,
+    largest_stable_gain,
+    sampled_analysis,
+    setup,
+)
+from vservo.diagrams.runner import require_number, simulate
 from vservo.diagrams.scenario import apply_overrides, dump_scenario
+from vservo.systems.fields import excerpt
 from vservo.systems.fused_loop import COMPILED
 
 __all__ = ["assert_stable", "assert_tracks", "assert_forms_agree", "assert_compiled_agrees",
@@ -62,22 +81,36 @@ def assert_stable(scenario, *, outer_loop=None, gain_scale: float = 1.0,
     float
         The spectral radius.
 
+    Raises
+    ------
+    AssertionError
+        Not stable enough: the spectral radius, the largest eigenvalues, and the largest
+        gain scale at which the block model is stable.
+
     """
+    __tracebackhide__ = True
+    _require_loop("assert_stable", scenario, outer_loop, factory=True)
+    require_number("assert_stable", "gain_scale", gain_scale, strict=True)
+    require_number("assert_stable", "below", below, strict=True)
     s = setup(scenario, outer_loop=outer_loop)
     result = sampled_analysis(s, differences=False)
+    timing = s.scenario.timing
     Phi = result.lifted.Phi
     if gain_scale != 1.0:
-        timing = s.scenario.timing
         Phi = result.composed.Phi(timing.steps_per_image, gain_scale=gain_scale,
                                   latency=timing.latency_steps)
     rho = spectral_radius(Phi)
     if not rho < below:   # the eigenvalues of the map that was judged
         largest = sorted(np.abs(np.linalg.eigvals(Phi)))[-3:]
+        stable = largest_stable_gain(result.composed, timing.steps_per_image,
+                                     latency=timing.latency_steps)
+        up_to = (f"up to gain scale {stable:.4g}" if math.isfinite(stable) else
+                 f"at every gain scale up to {GAIN_SEARCH_BOUND:g}")
         raise AssertionError(
             f"the loop is not stable enough: spectral radius {rho:.6g} >= {below:g} "
             f"(gain scale {gain_scale:g}; the lifted map's largest |eigenvalues| "
-            f"{[round(float(x), 6) for x in largest]}; T_v = {s.scenario.timing.T_v:g} s, "
-            f"{s.discretisation})")
+            f"{[round(float(x), 6) for x in largest]}; T_v = {timing.T_v:g} s, "
+            f"{s.discretisation}); the block model is stable (spectral radius < 1) {up_to}")
     return rho
 
 
@@ -93,6 +126,11 @@ def assert_tracks(scenario, *, bound_px: float, outer_loop=None, tail_s: float =
     The RMS over its last ``tail_s`` seconds must be below ``bound_px``; returns the
     run's log (``duration``: the scenario's by default).
     """
+    __tracebackhide__ = True
+    _require_loop("assert_tracks", scenario, outer_loop)
+    require_number("assert_tracks", "bound_px", bound_px, strict=True)
+    require_number("assert_tracks", "tail_s", tail_s, strict=True)
+    _require_duration("assert_tracks", duration)
     log = simulate(_build(scenario, outer_loop, scenario.simulation.form), duration)
     if log.status != "ok":
         raise AssertionError(f"the run did not end ok: {log.status} ({log.stop_reason or ''}"
@@ -107,6 +145,17 @@ def assert_tracks(scenario, *, bound_px: float, outer_loop=None, tail_s: float =
     return log
 
 
+def _require_duration(caller: str, duration, tolerance: float | None = None) -> None:
+    """Raise ValueError, naming ``caller``, for a duration or a tolerance below 0.
+
+    Either must be a finite number >= 0 (a duration of None: the scenario's).
+    """
+    if duration is not None:
+        require_number(caller, "duration", duration)
+    if tolerance is not None:
+        require_number(caller, "tolerance", tolerance)
+
+
 def _build(scenario, outer_loop, form: str):
     """The scenario's diagram as its scheme builds it (its own law by default)."""
     return scheme_for(scenario).build(scenario, outer_loop=outer_loop, form=form)
@@ -117,6 +166,7 @@ def _assert_same(a, b, names: str, tolerance: float) -> None:
 
     A difference that is not a number (one run's NaN) is a difference.
     """
+    __tracebackhide__ = True
     if set(a.signals) != set(b.signals):
         raise AssertionError(f"{names} log different columns: "
                              f"{sorted(set(a.signals) ^ set(b.signals))}")
@@ -137,6 +187,9 @@ def _assert_same(a, b, names: str, tolerance: float) -> None:
 def assert_forms_agree(scenario, *, outer_loop=None, duration: float = 1.0,
                        tolerance: float = 1e-9) -> None:
     """Assert that the fused and the reference form of a loop log the same signals."""
+    __tracebackhide__ = True
+    _require_loop("assert_forms_agree", scenario, outer_loop)
+    _require_duration("assert_forms_agree", duration, tolerance)
     fast = _build(scenario, outer_loop, "fast")
     if fast.form != "fast":
         raise AssertionError(f"the loop has no fused form: {fast.form_note}")
@@ -151,6 +204,9 @@ def assert_compiled_agrees(scenario, *, outer_loop=None, duration: float = 1.0,
 
     ``simulation.compiled`` on and off; the message says why a loop is not compiled.
     """
+    __tracebackhide__ = True
+    _require_loop("assert_compiled_agrees", scenario, outer_loop)
+    _require_duration("assert_compiled_agrees", duration, tolerance)
     on, off = (apply_overrides(scenario, [f"simulation.compiled={value}"])
                for value in ("true", "false"))
     compiled = _build(on, outer_loop, "fast")
@@ -163,6 +219,11 @@ def assert_compiled_agrees(scenario, *, outer_loop=None, duration: float = 1.0,
 def assert_laws_agree(scenario, first, second, *, duration: float = 1.0,
                       tolerance: float = 1e-9) -> None:
     """Assert that two outer laws (factories) give the same run."""
+    __tracebackhide__ = True
+    _require_loop("assert_laws_agree", scenario)
+    _require_law("assert_laws_agree", "first", first)
+    _require_law("assert_laws_agree", "second", second)
+    _require_duration("assert_laws_agree", duration, tolerance)
     runs = [simulate(_build(scenario, law, scenario.simulation.form), duration)
             for law in (first, second)]
     _assert_same(*runs, "the two laws' runs", tolerance)
@@ -172,34 +233,63 @@ def assert_claim(result, claim: str) -> None:
     """Assert that an analysis's claim (found by the start of its text) holds.
 
     ``result`` is what :func:`vservo.analyze` returned; the message names the claim's
-    verdict and its evidence.
+    verdict and its evidence, or that the analysis did not compute it (the ``analysed``
+    fixture skips the central differences unless asked), or every claim it has.
     """
+    __tracebackhide__ = True
+    if not isinstance(result, Analysis):
+        raise ValueError(f"assert_claim: result must be what vservo.analyze returned, got "
+                         f"{excerpt(result)}")
+    if not (isinstance(claim, str) and claim):
+        raise ValueError(f"assert_claim: claim must be the start of a claim's text, got "
+                         f"{excerpt(claim)}")
     claims = analysis_json(result)["claims"]
     found = [c for c in claims if c["claim"].startswith(claim)]
     if not found:
-        known = "; ".join(c["claim"][:60] for c in claims)
+        skipped = [c for c in _claims_with_differences(result) if c not in claims
+                   and c["claim"].startswith(claim)]
+        if skipped:
+            raise AssertionError(
+                f"the claim '{skipped[0]['claim']}' was not computed: the analysis skipped "
+                "the central differences (the analysed fixture does, unless asked); ask for "
+                "it with analysed(scenario, differences=True), or vservo.analyze(scenario)")
+        known = "; ".join(c["claim"] for c in claims)
         raise AssertionError(f"no claim starts with {claim!r} (claims: {known})")
     for c in found:
         if c["holds"] is not True:
             raise AssertionError(f"the claim '{c['claim']}' does not hold: {c['evidence']}")
 
 
+def _claims_with_differences(result: Analysis) -> list[dict]:
+    """The claims of ``result`` had it computed the lifted map by differences too.
+
+    Their texts only: the verdicts of the claims it did not compute are not known.
+    """
+    if result.sampled.fd_agreement is not None:
+        return []
+    with_differences = dc.replace(result, sampled=dc.replace(result.sampled, fd_agreement=0.0))
+    return analysis_json(with_differences)["claims"]
+
+
 @pytest.fixture(scope="session")
 def analysed():
-    """``analysed(scenario, outer_loop=None, **changes)``: vservo.analyze, once per session.
+    """``analysed(scenario, outer_loop=None, differences=False, **changes)``: an analysis.
 
-    Results are kept by the scenario's whole YAML (after ``changes``, dotted keys) and
-    the law, so that several tests of one loop pay for one analysis.
+    vservo.analyze once per session, without the central differences unless
+    ``differences`` (they check the lifted map, and cost a second). Results are kept by
+    the scenario's whole YAML (after ``changes``, dotted keys), the law and
+    ``differences``, so that several tests of one loop pay for one analysis.
     """
     cache = {}
 
-    def run(scenario, outer_loop=None, **changes):
+    def run(scenario, outer_loop=None, differences=False, **changes):
+        _require_loop("analysed", scenario, outer_loop)
         if changes:
             scenario = apply_overrides(scenario, [f"{k}={v}" for k, v in changes.items()])
         scheme_for(scenario)   # a clear error for a scenario kind without a loop
-        key = (dump_scenario(scenario), outer_loop)
+        key = (dump_scenario(scenario), outer_loop, differences)
         if key not in cache:
-            cache[key] = analyze(scenario, outer_loop=outer_loop, differences=False)
+            cache[key] = analyze(scenario, outer_loop=outer_loop, differences=differences)
         return cache[key]
 
     return run

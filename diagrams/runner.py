@@ -35,6 +35,7 @@ from tqdm import tqdm
 from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.health import divergence, judge
 from vservo.diagrams.scenario_types import MAX_LOG_SAMPLES
+from vservo.systems.fields import excerpt
 
 __all__ = ["RunLog", "SimulationInterrupted", "simulate", "interrupted_runs_returned",
            "require_number", "prepared_simulator", "start_simulator", "AddLoopLoggers"]
@@ -264,7 +265,7 @@ def require_number(caller: str, name: str, value, low: float = 0.0, *,
     if isinstance(value, bool) or not isinstance(value, int | float) or not (
             math.isfinite(value) and (value > low if strict else value >= low)):
         raise ValueError(f"{caller}: {name} must be a finite number {'>' if strict else '>='} "
-                         f"{low:g}, got {value!r}")
+                         f"{low:g}, got {excerpt(value)}")
 
 
 def _check_options(duration, chunk, realtime_rate, log_period: float) -> None:
