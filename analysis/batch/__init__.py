@@ -4,6 +4,7 @@ The modules (import them by name, e.g. ``from vservo.analysis.batch.sweep import
 """
 
 __all__ = [
+    "inputs",
     "plot",
     "spec",
     "sweep",
