@@ -301,6 +301,8 @@ class KellyScheme(Scheme):
     primary_metric = "rms_feature_error_px"
     metrics = {
         "rms_feature_error_px": f"RMS image error over the last {TAIL_S:g} s (px)",
+        "rms_window_s_0": "start of the RMS error's window (s; 0 for a run shorter than it)",
+        "rms_window_s_1": "end of the RMS error's window (s)",
         "final_feature_error_px": "image error at the end (px)",
         "initial_feature_px_0": "feature u at t = 0 (px)",
         "initial_feature_px_1": "feature v at t = 0 (px)",
