@@ -13,21 +13,11 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from vservo.diagrams.handle import Equilibrium
-from vservo.diagrams.kelly import (
-    controller_pinhole,
-    kelly_controller_model,
-    law_posture,
-    paper_setting,
-)
-from vservo.diagrams.puma import puma_controller_model
+from vservo.diagrams.kelly import controller_pinhole, law_posture, paper_setting
 from vservo.diagrams.puma_hybrid import HybridTask
+from vservo.diagrams.resolve import Setup, resolve
 from vservo.diagrams.scenario_types import KellyScenario, PumaHybridScenario
-from vservo.diagrams.scene import (
-    kelly_camera_parameters,
-    marker_image,
-    robot_parameters,
-    true_robot_model,
-)
+from vservo.diagrams.scene import kelly_camera_parameters
 from vservo.systems.hybrid_control import orientation_error
 from vservo.systems.image_jacobian import image_jacobian
 from vservo.systems.kelly_camera import kelly_scale_matrix
@@ -47,8 +37,16 @@ def _integral_at_rest(model: RobotModel, plant_model: RobotModel, q, Kp) -> np.n
                            plant_model.gravity(q) - model.gravity(q))
 
 
-def kelly_equilibrium(scenario: KellyScenario) -> Equilibrium:
+def kelly_equilibrium(scenario: KellyScenario | Setup, target=None) -> Equilibrium:
     """The rest point of a Kelly loop with a static target (elbow as at q(0)).
+
+    Parameters
+    ----------
+    scenario : KellyScenario or Setup
+        The loop.
+    target : array-like, optional
+        The image point [u, v] (px) the feature rests on, anywhere (outside the image
+        too); the scenario's static target by default.
 
     Raises
     ------
@@ -56,41 +54,45 @@ def kelly_equilibrium(scenario: KellyScenario) -> Equilibrium:
         If the target is not static or not reachable.
 
     """
-    if scenario.target.kind != "static":
+    setup = resolve(scenario)
+    scenario = setup.scenario
+    if target is None and scenario.target.kind != "static":
         raise ValueError("an equilibrium needs a static target (target.kind: static)")
-    model = kelly_controller_model(scenario)
-    if not paper_setting(scenario, model):
-        return _general_equilibrium(scenario, model)
-    p = kelly_camera_parameters(scenario)
-    params = robot_parameters(scenario)
+    target = np.asarray(scenario.target.center_px if target is None else target, float)
+    model = setup.controller_model
+    if not paper_setting(setup):
+        return _general_equilibrium(setup, target)
+    p = kelly_camera_parameters(setup)
+    params = setup.params
     l1, l2 = (k.length for k in params.links)
     S = kelly_scale_matrix(p)
-    x = np.linalg.solve(S, np.asarray(scenario.target.center_px) - [p.u0, p.v0]) + p.o_C[:2]
+    x = np.linalg.solve(S, target - [p.u0, p.v0]) + p.o_C[:2]
     c2 = (x @ x - l1 * l1 - l2 * l2) / (2 * l1 * l2)
     if abs(c2) > 1:
-        raise ValueError(f"the target {scenario.target.center_px} px is out of the arm's reach")
+        raise ValueError(f"the target {target.tolist()} px is out of the arm's reach")
     q2 = math.copysign(math.acos(c2), scenario.robot.q0_deg[1] or 1.0)
     q1 = math.atan2(x[0], -x[1]) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
     q = np.array([q1, q2])
     cam = scenario.camera
     if cam.has_distortion or cam.centroid_bias:
         # Kelly eq. 5 is the pin-hole: through a real lens, solve for the measured image.
-        image, target = marker_image(scenario), np.asarray(scenario.target.center_px)
+        image = setup.marker_image
         q = least_squares(lambda q: image(q) - target, q, xtol=1e-15, ftol=1e-15,
                           gtol=1e-15).x
-    z = _integral_at_rest(model, true_robot_model(scenario), q, scenario.inner_loop.Kp)
+    z = _integral_at_rest(model, setup.true_model, q, scenario.inner_loop.Kp)
     return Equilibrium(q=q, z=z)
 
 
-def _general_equilibrium(scenario: KellyScenario, model: RobotModel) -> Equilibrium:
+def _general_equilibrium(setup: Setup, target: np.ndarray) -> Equilibrium:
     """The rest point of Kelly's law on the general image Jacobian, from q(0).
 
     The measured feature on the target (2 equations) and the null-space posture task at
     rest, N(q) (q_N - q) = 0 (the remaining n - 2; none for 2 joints): the configuration
     nearest the posture, in the controller's metric, among those imaging the target.
     """
-    image, target = marker_image(scenario), np.asarray(scenario.target.center_px)
-    camera, frame = controller_pinhole(scenario), model.params.tool_frame
+    scenario, model = setup.scenario, setup.controller_model
+    image = setup.marker_image
+    camera, frame = controller_pinhole(setup), model.params.tool_frame
     posture = law_posture(scenario)
 
     def residual(q):
@@ -101,14 +103,14 @@ def _general_equilibrium(scenario: KellyScenario, model: RobotModel) -> Equilibr
     q0 = np.radians(scenario.robot.q0_deg)
     solution = least_squares(residual, q0, xtol=1e-15, ftol=1e-15, gtol=1e-15)
     if np.max(np.abs(solution.fun)) > 1e-6:
-        raise ValueError(f"the target {scenario.target.center_px} px has no rest point of the "
-                         "loop near q(0) (out of the arm's reach, or behind it)")
+        raise ValueError(f"the target {target.tolist()} px has no rest point of the loop "
+                         "near q(0) (out of the arm's reach, or behind it)")
     q = solution.x
-    z = _integral_at_rest(model, true_robot_model(scenario), q, scenario.inner_loop.Kp)
+    z = _integral_at_rest(model, setup.true_model, q, scenario.inner_loop.Kp)
     return Equilibrium(q=q, z=z)
 
 
-def hybrid_equilibrium(scenario: PumaHybridScenario, task: HybridTask) -> Equilibrium:
+def hybrid_equilibrium(scenario: PumaHybridScenario | Setup, task: HybridTask) -> Equilibrium:
     """The rest point of the hybrid loop holding (I*, J*, d_I*) and the tool orientation.
 
     The image the true camera measures of the tool centre is (I*, J*), its distance from
@@ -116,11 +118,9 @@ def hybrid_equilibrium(scenario: PumaHybridScenario, task: HybridTask) -> Equili
     tool orientation is the one held: six equations in q, solved by least squares from
     the open-loop target.
     """
-    model = puma_controller_model(scenario)
-    truth_model = true_robot_model(scenario)
-    image = marker_image(scenario)
-    camera = task.camera
-    frame = robot_parameters(scenario).tool_frame
+    setup = resolve(scenario)
+    scenario, model, truth_model = setup.scenario, setup.controller_model, setup.true_model
+    image, camera, frame = setup.marker_image, task.camera, setup.tool_frame
     target = np.asarray(scenario.hybrid.target_px)
 
     def residual(q):

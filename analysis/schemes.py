@@ -25,7 +25,6 @@ from vservo.diagrams.kelly import (
     MakeServoDiagram,
     controller_camera,
     controller_pinhole,
-    kelly_controller_model,
     kelly_law,
     paper_setting,
 )
@@ -47,6 +46,7 @@ from vservo.diagrams.replay import (
     draw_trail,
     pixel_points,
 )
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario import apply_overrides, scenario_to_data
 from vservo.diagrams.scenario_types import (
@@ -55,16 +55,10 @@ from vservo.diagrams.scenario_types import (
     PumaHybridScenario,
     register_scenario_kind,
 )
-from vservo.diagrams.scene import (
-    kelly_camera_parameters,
-    marker_image,
-    robot_parameters,
-    true_robot_model,
-)
+from vservo.diagrams.scene import kelly_camera_parameters
 from vservo.diagrams.servo_loop import LoopSetting
 from vservo.systems.ch_projection import (
     ch_hybrid_jacobian,
-    ch_parameters_from_camera,
     perturb_ch_parameters,
 )
 from vservo.systems.element import Instant
@@ -95,6 +89,11 @@ class SchemeRun:
     """Why the reference form ran when the fast one was asked for (empty otherwise)."""
     handle: object = None
     """The main simulation's diagram (its visualizer and image recorder, if any)."""
+
+    @property
+    def setup(self):
+        """The scenario resolved (:class:`~vservo.diagrams.resolve.Setup`)."""
+        return self.handle.setup if self.handle is not None else resolve(self.scenario)
 
     @property
     def wall_time_s(self) -> float:
@@ -184,7 +183,7 @@ class Scheme:
     def summarise(self, run: SchemeRun) -> dict:
         """The run's figures of merit (the numbers of ``vservo run --json``)."""
         return {"scenario": run.scenario.name, **run.health(),
-                **image_summary(run.log, robot_parameters(run.scenario).torque_limits)}
+                **image_summary(run.log, run.setup.params.torque_limits)}
 
     def picture(self, scenario, *, camera=None, sampling=None) -> ServoDiagram:
         """The reference diagram that ``vservo diagram`` draws."""
@@ -213,7 +212,7 @@ class Scheme:
 
     def scene_depth(self, scenario) -> float:
         """How far from the camera its frustum is drawn (m)."""
-        return float(np.mean(scenario.marker_depth_range()))
+        return float(np.mean(resolve(scenario).marker_depth_range()))
 
     def video_overlay(self, run: SchemeRun, samples) -> dict:
         """What the camera's video draws beside the feature at the log ``samples``."""
@@ -330,7 +329,7 @@ class KellyScheme(Scheme):
         """The paper's Fig. 3 and 4 and the torques."""
         camera = run.scenario.camera
         return save_kelly_figures(run.log, out_dir, width=camera.width, height=camera.height,
-                                  torque_limits=robot_parameters(run.scenario).torque_limits)
+                                  torque_limits=run.setup.params.torque_limits)
 
     def replay_marks(self, run: SchemeRun, meshcat) -> Marks:
         """Besides the camera and the trail: the desired feature in the arm's plane."""
@@ -356,9 +355,10 @@ class KellyScheme(Scheme):
 
         Kelly eq. 5's parameters in the paper's setting, pinholes of any pose otherwise.
         """
-        if paper_setting(scenario, kelly_controller_model(scenario)):
-            return controller_camera(scenario), kelly_camera_parameters(scenario), None
-        return controller_pinhole(scenario), ch_parameters_from_camera(scenario.camera), None
+        setup = resolve(scenario)
+        if paper_setting(setup):
+            return controller_camera(setup), kelly_camera_parameters(setup), None
+        return controller_pinhole(setup), setup.truth, None
 
     def equilibrium(self, scenario, task) -> Equilibrium:
         """Feature on the target, arm at rest (elbow as at q(0); the posture for n > 2)."""
@@ -379,10 +379,10 @@ class KellyScheme(Scheme):
         """
         inner = np.linalg.eigvals(inner_loop_matrix(scenario.inner_loop.Kp,
                                                     scenario.inner_loop.Kv))
-        q = kelly_equilibrium(scenario).q
-        model, truth_model = kelly_controller_model(scenario), true_robot_model(scenario)
-        frame = model.params.tool_frame
-        truth_camera = ch_parameters_from_camera(scenario.camera)
+        setup = resolve(scenario)
+        q = kelly_equilibrium(setup).q
+        model, truth_model = setup.controller_model, setup.true_model
+        frame, truth_camera = model.params.tool_frame, setup.truth
         J_true = image_jacobian(truth_model, truth_model.context, frame, truth_camera, q)[1]
         if isinstance(camera, KellyParameters):   # the paper's: J_est = S_est J_A(q)
             J_est = kelly_scale_matrix(camera) @ np.linalg.solve(
@@ -393,7 +393,7 @@ class KellyScheme(Scheme):
         if len(q) == 2:
             return {"inner loop": inner,
                     "image error": np.linalg.eigvals(-J_true @ np.linalg.inv(J_est) @ gain)}
-        values, vectors = np.linalg.eig(_kinematic_loop(scenario, q))
+        values, vectors = np.linalg.eig(_kinematic_loop(setup, q))
         seen = np.linalg.norm(J_true @ vectors, axis=0) / np.linalg.norm(vectors, axis=0)
         image = np.argsort(seen)[-2:]
         posture = np.setdiff1d(np.arange(len(q)), image)
@@ -609,7 +609,7 @@ class HybridScheme(Scheme):
 
     def analysis_models(self, scenario):
         """The true camera with the deliberate calibration error, the truth, the task."""
-        truth = ch_parameters_from_camera(scenario.camera)
+        truth = resolve(scenario).truth
         error = scenario.hybrid.calibration_error
         camera = perturb_ch_parameters(truth, error.rotation_deg, error.translation_m)
         return camera, truth, plan_hybrid_task(scenario, camera)
@@ -679,16 +679,15 @@ def _exact_robot(scenario) -> list[str]:
             "robot.viscous_friction=false", "robot.coulomb_friction=false"]
 
 
-def _kinematic_loop(scenario, q) -> np.ndarray:
+def _kinematic_loop(setup, q) -> np.ndarray:
     """D qdot_d / dq at q of Kelly's law under ideal velocity tracking (central differences).
 
     The law sees the true camera's image of q (lens and centroid bias included, as the
     diagram's), the static target, and the arm at rest.
     """
-    setting = LoopSetting(scenario=scenario, discretisation="continuous",
-                          model=kelly_controller_model(scenario))
-    law, image = kelly_law(setting).kernel(float), marker_image(scenario)
-    target = [*scenario.target.center_px, 0.0, 0.0, 0.0, 0.0]
+    setting = LoopSetting(setup=setup, discretisation="continuous")
+    law, image = kelly_law(setting).kernel(float), setup.marker_image
+    target = [*setup.scenario.target.center_px, 0.0, 0.0, 0.0, 0.0]
     scratch = [m.context.Clone() for m in law.models]
     n = len(q)
 

@@ -16,9 +16,10 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from vservo.diagrams.kelly import MakeKellyDiagram
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scene import AddScene, initial_positions
+from vservo.diagrams.scene import AddScene
 from vservo.diagrams.snapshot import Snapshotter
 
 RUNS = 3
@@ -43,7 +44,7 @@ def plant_alone(scenario, duration: float = DURATION) -> tuple[float, float]:
     def run():
         builder = DiagramBuilder()
         scene = AddScene(builder, scenario, rendered=False)
-        scene.plant.SetDefaultPositions(initial_positions(scenario))
+        scene.plant.SetDefaultPositions(resolve(scenario).q0)
         zero = builder.AddSystem(ConstantVectorSource(np.zeros(scene.plant.num_actuators())))
         builder.Connect(zero.get_output_port(), scene.plant.get_actuation_input_port())
         LogVectorOutput(scene.plant.get_state_output_port(), builder,

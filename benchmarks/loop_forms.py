@@ -29,9 +29,10 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from vservo.diagrams.kelly import MakeServoDiagram
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import prepared_simulator, simulate, start_simulator
 from vservo.diagrams.scenario import apply_overrides, load_scenario
-from vservo.diagrams.scene import AddScene, initial_positions
+from vservo.diagrams.scene import AddScene
 from vservo.systems.element import Instant
 from vservo.systems.fused_loop import COMPILED
 
@@ -96,7 +97,7 @@ def floor(scenario, python_block: bool, duration: float = DURATION, *,
     builder = DiagramBuilder()
     scene = AddScene(builder, scenario, rendered=False)
     plant = scene.plant
-    plant.SetDefaultPositions(initial_positions(scenario))
+    plant.SetDefaultPositions(resolve(scenario).q0)
     n, T_c = plant.num_actuators(), scenario.timing.T_c
     if python_block:
         block = builder.AddSystem(FusedCeiling(n, T_c, ceiling_size, work) if ceiling_size

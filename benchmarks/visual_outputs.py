@@ -24,9 +24,10 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from vservo.analysis.reporting.camera_video import write_camera_video
 from vservo.diagrams.kelly import MakeKellyDiagram
 from vservo.diagrams.replay import AddReplayVisualizer, draw_camera, draw_trail, write_replay
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import prime_holds, simulate
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scene import robot_parameters, set_initial_velocities
+from vservo.diagrams.scene import set_initial_velocities
 from vservo.systems.robots import add_robot
 
 RUNS = 5
@@ -41,7 +42,7 @@ def recorded_diagram(scenario, meshcat):
     scene_graph = builder.AddSystem(SceneGraph())
     plant = MultibodyPlant(0.0)
     plant.RegisterAsSourceForSceneGraph(scene_graph)
-    add_robot(plant, robot_parameters(scenario))
+    add_robot(plant, resolve(scenario).params)
     plant.Finalize()
     to_pose = builder.AddSystem(MultibodyPositionToGeometryPose(plant, True))
     builder.Connect(kelly.GetOutputPort("plant_state"), to_pose.get_input_port())

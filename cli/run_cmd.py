@@ -139,16 +139,17 @@ def _write_results(scheme, run, folder: Path) -> list[str]:
 
 def initial_feature(scenario) -> np.ndarray:
     """The feature at the initial configuration, as the scenario's camera measures it."""
-    from vservo.diagrams.scene import initial_positions, projection_at_start
+    from vservo.diagrams.resolve import resolve
     from vservo.diagrams.snapshot import take_snapshot
 
+    setup = resolve(scenario)
     if scenario.simulation.camera == "rendered":
-        snap = take_snapshot(scenario, initial_positions(scenario))
+        snap = take_snapshot(setup, setup.q0)
         if snap.detected is None:
             raise ValueError(f"the marker is not visible at the initial configuration of "
                              f"'{scenario.name}'")
         return snap.detected
-    return projection_at_start(scenario)
+    return setup.projection_at_start
 
 
 def _save_log(run, out) -> str:

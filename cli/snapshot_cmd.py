@@ -5,8 +5,8 @@ import cv2
 from vservo.cli.model_cmd import add_configuration_option
 from vservo.cli.output import print_json
 from vservo.cli.scenario_cmds import add_scenario_arguments
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scene import initial_positions, robot_parameters
 from vservo.diagrams.snapshot import annotate, take_snapshot
 from vservo.support.files import output_file
 from vservo.systems.robots import check_joint_limits, parse_configuration
@@ -32,14 +32,13 @@ def register(sub) -> None:
 
 def _snapshot(args) -> int:
     with output_file(args.out, "snapshot", "--out", **SNAPSHOT_FILE) as partial:
-        scenario = load_scenario(args.scenario, args.overrides)
+        setup = resolve(load_scenario(args.scenario, args.overrides))
         if args.q is None:
-            q = initial_positions(scenario)
+            q = setup.q0
         else:
-            params = robot_parameters(scenario)
-            q = parse_configuration(args.q, params)
-            check_joint_limits(q, params)
-        snap = take_snapshot(scenario, q)
+            q = parse_configuration(args.q, setup.params)
+            check_joint_limits(q, setup.params)
+        snap = take_snapshot(setup, q)
         if not cv2.imwrite(str(partial), annotate(snap)):
             raise OSError(f"--out {args.out}: OpenCV could not write the image")
     detected = None if snap.detected is None else snap.detected.tolist()

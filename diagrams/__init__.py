@@ -14,6 +14,7 @@ __all__ = [
     "puma_hybrid",
     "puma_loop",
     "replay",
+    "resolve",
     "runner",
     "scenario",
     "scenario_types",

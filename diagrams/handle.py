@@ -130,7 +130,7 @@ class ServoDiagram:
     diagram: object
     """The Drake Diagram, named after the scenario."""
     scenario: object
-    """The (validated) scenario it was built from."""
+    """The (checked) scenario it was built from, its camera placed."""
     camera: str
     """``rendered`` or ``analytic``."""
     sampling: str
@@ -158,6 +158,9 @@ class ServoDiagram:
     """The joint plan itself (a DwellPlan), or None."""
     task: object = None
     """CH hybrid: the planned task (a HybridTask), or None."""
+    setup: object = None
+    """The scenario resolved (:class:`~vservo.diagrams.resolve.Setup`): its robot's
+    parameters and models, camera, faults and seeds."""
     random_seed: int | None = None
     """Seed of the diagram's random sources (pixel or encoder noise), None without any."""
     papers_loop: bool = False

@@ -25,9 +25,10 @@ import numpy as np
 from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.kelly_loop import LOG_COLUMNS, kelly_loop
 from vservo.diagrams.outer_loop import LAW_INPUTS, LAW_OUTPUTS
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import KellyScenario, TargetConfig
-from vservo.diagrams.scene import kelly_camera_parameters, noise_seed
+from vservo.diagrams.scene import kelly_camera_parameters
 from vservo.diagrams.servo_diagram import AddLoop, MakeLoopDiagram
 from vservo.diagrams.servo_loop import LoopSetting, as_element, users_vision
 from vservo.systems.ch_projection import (
@@ -39,8 +40,6 @@ from vservo.systems.element import Element
 from vservo.systems.image_jacobian import general_law_element, image_jacobian
 from vservo.systems.kelly_camera import KellyParameters
 from vservo.systems.kelly_outer_loop import kelly_law_element
-from vservo.systems.robot_model import RobotModel
-from vservo.systems.robots import load_parameters
 from vservo.systems.target import (
     CircleTarget,
     StaticTarget,
@@ -55,7 +54,6 @@ __all__ = [
     "MakeKellyDiagram",
     "kelly_law",
     "kelly_discretisation",
-    "kelly_controller_model",
     "make_target",
     "controller_camera",
     "controller_pinhole",
@@ -77,24 +75,15 @@ def make_target(config: TargetConfig) -> TargetTrajectory:
     return expression_target(config.u, config.v)
 
 
-def controller_camera(scenario: KellyScenario) -> KellyParameters:
-    """The controller's camera model: the exact one, with the scenario's deliberate error."""
-    error = scenario.controller.camera_error
-    return kelly_camera_parameters(scenario).with_error(
-        error.theta_deg, error.alpha_scale, error.depth_scale)
+def controller_camera(setup) -> KellyParameters:
+    """The controller's camera model: the exact one, with the scenario's deliberate error.
 
-
-def kelly_controller_model(scenario: KellyScenario) -> RobotModel:
-    """The controller's model of M, C, g and the kinematics.
-
-    A named model's ``controller.model_preset`` (the robot's preset by default), or a
-    robot file's ``robot.controller_model`` (the robot's file by default).
+    ``setup`` is a set-up or a checked scenario.
     """
-    robot = scenario.robot
-    if robot.from_file:
-        return RobotModel.build(robot.controller_description())
-    preset = scenario.controller.model_preset or robot.preset or None
-    return RobotModel.build(load_parameters(robot.model, preset))
+    setup = resolve(setup)
+    error = setup.scenario.controller.camera_error
+    return kelly_camera_parameters(setup).with_error(
+        error.theta_deg, error.alpha_scale, error.depth_scale)
 
 
 def kelly_discretisation(scenario: KellyScenario, sampling: str) -> str:
@@ -102,22 +91,24 @@ def kelly_discretisation(scenario: KellyScenario, sampling: str) -> str:
     return "continuous" if sampling == "continuous" else scenario.controller.outer_loop
 
 
-def paper_setting(scenario: KellyScenario, model: RobotModel) -> bool:
+def paper_setting(setup) -> bool:
     """Whether the loop is the paper's: the planar arm, the camera's axis normal to its plane.
 
     Then Kelly eq. 5 is the camera model and eq. 10 the image Jacobian; otherwise the
-    general image Jacobian (:mod:`vservo.systems.image_jacobian`) is.
+    general image Jacobian (:mod:`vservo.systems.image_jacobian`) is. The controller's
+    model decides (an exact two-link planar arm).
     """
-    if model.planar is None:
+    setup = resolve(setup)
+    if setup.controller_model.planar is None:
         return False
     try:
-        kelly_camera_parameters(scenario)
+        kelly_camera_parameters(setup)
     except ValueError:   # Kelly eq. 5 needs the optical axis normal to the arm's plane
         return False
     return True
 
 
-def controller_pinhole(scenario: KellyScenario) -> CHParameters:
+def controller_pinhole(setup) -> CHParameters:
     """The controller's camera as a pinhole of any pose (CH eq. 8), with its errors.
 
     The true camera with its focal lengths times ``alpha_scale``, turned by
@@ -128,8 +119,9 @@ def controller_pinhole(scenario: KellyScenario) -> CHParameters:
     the paper's arm and camera; the depth error is the pinhole's, not Kelly eq. 5's
     (which scales o_C3 with its lens lambda in the factor lambda / (lambda - o_C3)).
     """
-    error, camera = scenario.controller.camera_error, scenario.camera
-    depth = scenario.marker_depth_range()[0]
+    setup = resolve(setup)
+    error, camera = setup.scenario.controller.camera_error, setup.camera
+    depth = setup.marker_depth_range()[0]
     scaled = dc.replace(camera, fx=camera.fx * error.alpha_scale,
                         fy=camera.fy * error.alpha_scale)
     return perturb_ch_parameters(ch_parameters_from_camera(scaled),
@@ -149,13 +141,14 @@ def kelly_law(setting: LoopSetting) -> Element:
     camera; otherwise the same law on the general image Jacobian, with its null-space
     posture task for more than 2 joints (vservo's generalisation).
     """
-    scenario, model = setting.scenario, setting.model
+    setup, model = setting.setup, setting.model
+    scenario = setup.scenario
     control = scenario.controller
-    if paper_setting(scenario, model):
-        return kelly_law_element(controller_camera(scenario),
+    if paper_setting(setup):
+        return kelly_law_element(controller_camera(setup),
                                  [k.length for k in model.params.links], control.K,
                                  control.Gamma, control.law)
-    camera = controller_pinhole(scenario)
+    camera = controller_pinhole(setup)
     frame = model.params.tool_frame
     q0 = np.radians(scenario.robot.q0_deg)
     J = image_jacobian(model, model.context, frame, camera, q0)[1]
@@ -223,9 +216,9 @@ def AddServoLoop(builder, scenario: KellyScenario, *, plant=None, scene_graph=No
         two derivatives) are the loop's inputs for the caller to connect.
 
     """
-    loop, options = _kelly_loop(scenario, outer_loop, camera, sampling, camera_model,
-                                extractor)
-    return AddLoop(builder, scenario, loop, form=form, plant=plant, scene_graph=scene_graph,
+    setup, loop, options = _kelly_loop(scenario, outer_loop, camera, sampling, camera_model,
+                                       extractor)
+    return AddLoop(builder, setup, loop, form=form, plant=plant, scene_graph=scene_graph,
                    robot=robot, meshcat=meshcat, record_images=record_images, **options)
 
 
@@ -254,28 +247,28 @@ def MakeServoDiagram(scenario: KellyScenario, *, outer_loop=kelly_law,
     ('held-feature', 'outer_loop')
 
     """
-    loop, options = _kelly_loop(scenario, outer_loop, camera, sampling, camera_model,
-                                extractor)
-    return MakeLoopDiagram(scenario, loop, name="kelly", form=form, meshcat=meshcat,
+    setup, loop, options = _kelly_loop(scenario, outer_loop, camera, sampling, camera_model,
+                                       extractor)
+    return MakeLoopDiagram(setup, loop, name="kelly", form=form, meshcat=meshcat,
                            record_images=record_images, **options)
 
 
 def _kelly_loop(scenario, outer_loop, camera, sampling, camera_model, extractor) -> tuple:
-    """Kelly's loop of a scenario around an outer law, and its options for the handle."""
-    check_scenario(scenario, KellyScenario)
+    """The set-up, Kelly's loop around an outer law, and its options for the handle."""
+    setup = check_scenario(scenario, KellyScenario)
+    scenario = setup.scenario
     camera = camera or scenario.simulation.camera
     sampling = sampling or scenario.simulation.sampling
     discretisation = kelly_discretisation(scenario, sampling)
-    setting = LoopSetting(scenario=scenario, discretisation=discretisation,
-                          model=kelly_controller_model(scenario))
+    setting = LoopSetting(setup=setup, discretisation=discretisation)
     law = as_element(outer_loop(setting), "outer_loop", LAW_INPUTS, LAW_OUTPUTS)
     measuring, found = users_vision(setting, camera_model, extractor)
     external = scenario.target.kind == "external"
     target = None if external else target_element(make_target(scenario.target))
     loop = kelly_loop(setting, law=law, target=target, sampling=sampling, camera=camera,
                       camera_model=measuring, extractor=found)
-    return loop, {"camera": camera, "sampling": sampling, "discretisation": discretisation,
-                  "random_seed": noise_seed(scenario),
+    return setup, loop, {"camera": camera, "sampling": sampling, "discretisation": discretisation,
+                  "random_seed": setup.seed,
                   "papers_loop": outer_loop is kelly_law and camera_model is None}
 
 
@@ -301,6 +294,5 @@ def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
     ServoDiagram
 
     """
-    check_scenario(scenario, KellyScenario)
     return MakeServoDiagram(scenario, camera=camera, sampling=sampling, form=form,
                             meshcat=meshcat, record_images=record_images)

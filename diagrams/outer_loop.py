@@ -10,7 +10,7 @@ An outer law is any Drake system (or a loop element, :mod:`vservo.systems.elemen
   v_d, du_d/dt, dv_d/dt, d2u_d/dt2, d2v_d/dt2]; CH: [s*, ds*/dt, d2s*/dt2]);
 * output ``desired`` -- [qdot_d, qddot_d] for the inner loop (rad/s, rad/s^2).
 
-It is made by a factory ``law(setting)`` given the :class:`LoopSetting` (scenario,
+It is made by a factory ``law(setting)`` given the :class:`LoopSetting` (set-up,
 discretisation, controller's model), because analysis builds several diagrams of one
 loop. For AutoDiff analysis (the lifted map, the composed blocks) it must be a
 ``TemplateSystem``; otherwise the analysis falls back to central differences. Declare
@@ -37,7 +37,6 @@ and stops the arm (zero desired velocity) when no image has shown the marker for
 to a loop's elements (:class:`~vservo.diagrams.servo_loop.LoopParts`).
 """
 
-from vservo.diagrams.scene import fault_plan
 from vservo.diagrams.servo_loop import LoopParts
 from vservo.systems.command_guard import guard_element
 from vservo.systems.element import Element
@@ -87,7 +86,7 @@ def add_outer_law(parts: LoopParts, law: Element, target: Element | None) -> str
     if discretisation == "held-velocity":
         parts.add(image_arrival_element(
             {"state": 2 * n, "target": size}, steps_per_image=timing.steps_per_image,
-            latency_steps=timing.latency_steps, faults=fault_plan(scenario), name="image_time"),
+            latency_steps=timing.latency_steps, faults=setting.setup.faults, name="image_time"),
             {"state": parts.reading(), "target": law_target})
         law_state, law_target = "image_time.state", "image_time.target"
     elif discretisation == "held-feature":

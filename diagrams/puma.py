@@ -17,26 +17,21 @@ import numpy as np
 
 from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.puma_loop import calibration_loop
+from vservo.diagrams.resolve import Setup
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import PumaCalibrationScenario, PumaHybridScenario
-from vservo.diagrams.scene import (
-    initial_positions,
-    noise_seed,
-    robot_parameters,
-)
 from vservo.diagrams.servo_diagram import MakeLoopDiagram
 from vservo.diagrams.servo_loop import LoopSetting, users_vision
 from vservo.systems.calibration import CalibrationResult, calibrate, reprojection_rms
 from vservo.systems.calibration_recorder import recorded_points
-from vservo.systems.ch_projection import CHParameters, ch_parameters_from_camera
+from vservo.systems.ch_projection import CHParameters
 from vservo.systems.hybrid_control import HybridLaw
 from vservo.systems.motion_plan import DwellPlan, plan_dwell_motion
 from vservo.systems.robot_model import RobotModel
 from vservo.systems.tool_ik import tool_ik
 
 __all__ = [
-    "puma_controller_model",
     "ch_law",
     "calibration_targets",
     "calibration_plan",
@@ -49,26 +44,13 @@ __all__ = [
 PumaScenario = PumaCalibrationScenario | PumaHybridScenario
 
 
-def puma_controller_model(scenario: PumaScenario) -> RobotModel:
-    """The controller's model of the arm: the published robot, with the model's errors.
-
-    The PUMA's published DH table (the true robot may be one as built), or an arm's file
-    (``robot.controller_model``, or the robot's own), with the scenario's encoder
-    offsets and joint-origin errors (link-length errors), CH §5.
-    """
-    error = scenario.kinematic_error
-    return RobotModel.build(scenario.robot.controller_description(),
-                            joint_offsets=np.radians(error.joint_offsets_deg),
-                            origin_offsets=error.joint_origin_offsets_m)
-
-
-def ch_law(scenario: PumaHybridScenario, task, model: RobotModel) -> HybridLaw:
-    """CH's hybrid law (eq. 16-18) of a scenario for a task, with the controller's ``model``.
+def ch_law(setup: Setup, task, model: RobotModel) -> HybridLaw:
+    """CH's hybrid law (eq. 16-18) of a set-up for a task, with the controller's ``model``.
 
     The task gives the calibration the controller uses and the orientation it holds.
     """
-    hybrid = scenario.hybrid
-    return HybridLaw(model, robot_parameters(scenario).tool_frame, task.camera,
+    hybrid = setup.scenario.hybrid
+    return HybridLaw(model, setup.tool_frame, task.camera,
                      float(hybrid.gain), float(hybrid.orientation_gain),
                      np.asarray(task.rotation, dtype=float), float(hybrid.damping))
 
@@ -100,10 +82,10 @@ def calibration_targets(scenario: PumaScenario) -> np.ndarray:
     return points[order]
 
 
-def calibration_plan(scenario: PumaScenario, model: RobotModel) -> tuple[DwellPlan, np.ndarray]:
+def calibration_plan(setup: Setup) -> tuple[DwellPlan, np.ndarray]:
     """The calibration motion: (plan, target positions), solved in the controller's model."""
-    q0 = initial_positions(scenario)
-    frame = robot_parameters(scenario).tool_frame
+    scenario, model, q0, frame = setup.scenario, setup.controller_model, setup.q0, \
+        setup.tool_frame
     rotation = model.pose(q0, frame).rotation()
     targets = calibration_targets(scenario)
     waypoints, q = [], q0
@@ -129,19 +111,19 @@ def MakePumaCalibrationDiagram(scenario: PumaScenario, *, camera: str | None = N
     ``form`` is ``simulation.form`` by default (:func:`calibration_points` reads the
     recorder in either form).
     """
-    check_scenario(scenario, PumaCalibrationScenario)
+    setup = check_scenario(scenario, PumaCalibrationScenario)
+    scenario = setup.scenario
     camera = camera or scenario.simulation.camera
-    setting = LoopSetting(scenario=scenario, discretisation="held-velocity",
-                          model=puma_controller_model(scenario))
-    plan, _ = calibration_plan(scenario, setting.model)
+    setting = LoopSetting(setup=setup, discretisation="held-velocity")
+    plan, _ = calibration_plan(setup)
     measuring, found = users_vision(setting, camera_model, extractor)
     loop = calibration_loop(setting, plan=plan, camera=camera, camera_model=measuring,
                             extractor=found)
-    return MakeLoopDiagram(scenario, loop, form=form,
+    return MakeLoopDiagram(setup, loop, form=form,
                            camera=camera, sampling="multirate",
                            discretisation="held-velocity", name="puma-calibration",
                            meshcat=meshcat, record_images=record_images, plan=plan,
-                           random_seed=_calibration_seed(scenario))
+                           random_seed=_calibration_seed(setup))
 
 
 def calibration_points(handle: ServoDiagram, context):
@@ -153,15 +135,14 @@ def calibration_points(handle: ServoDiagram, context):
     return recorded_points(recorder.state(handle.context_of(recorder, context)))
 
 
-def _calibration_seed(scenario: PumaScenario) -> int:
+def _calibration_seed(setup: Setup) -> int:
     """The calibration's noise seed: ``faults.seed`` with a noisy camera or encoders.
 
     Then a drawn ``faults.seed`` draws the calibration's noise too; without camera or
     encoder noise, ``calibration.seed`` (which also lays out the motion) seeds
     ``calibration.noise_px``.
     """
-    seed = noise_seed(scenario)
-    return scenario.calibration.seed if seed is None else seed
+    return setup.scenario.calibration.seed if setup.seed is None else setup.seed
 
 
 @dc.dataclass
@@ -204,7 +185,7 @@ def RunCalibration(scenario: PumaScenario, *, camera: str | None = None,
     log = simulate(handle, handle.plan.duration,
                    finish=lambda context: calibration_points(handle, context), progress=progress,
                    description=description or scenario.name, realtime_rate=realtime_rate)
-    truth = ch_parameters_from_camera(scenario.camera)
+    truth = handle.setup.truth
     if not log.completed:
         return CalibrationRun(result=None, truth=truth, points=None, log=log, handle=handle)
     P, IJ, _ = log.result

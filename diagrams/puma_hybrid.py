@@ -24,24 +24,18 @@ import numpy as np
 
 from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.outer_loop import LAW_INPUTS, LAW_OUTPUTS
-from vservo.diagrams.puma import (
-    CalibrationRun,
-    RunCalibration,
-    ch_law,
-    puma_controller_model,
-)
+from vservo.diagrams.puma import CalibrationRun, RunCalibration, ch_law
 from vservo.diagrams.puma_loop import hybrid_loop
+from vservo.diagrams.resolve import Setup, resolve
 from vservo.diagrams.runner import RunLog, simulate
 from vservo.diagrams.scenario import check_scenario
 from vservo.diagrams.scenario_types import PumaHybridScenario
-from vservo.diagrams.scene import fault_plan, initial_positions, noise_seed, robot_parameters
 from vservo.diagrams.servo_diagram import MakeLoopDiagram
 from vservo.diagrams.servo_loop import LoopSetting, as_element, users_vision
 from vservo.diagrams.yaml_input import read_yaml
 from vservo.systems.camera import CameraConfig
 from vservo.systems.ch_projection import (
     CHParameters,
-    ch_parameters_from_camera,
     perturb_ch_parameters,
 )
 from vservo.systems.element import Element
@@ -125,6 +119,9 @@ def plan_hybrid_task(scenario: PumaHybridScenario, camera: CHParameters,
                      model=None) -> HybridTask:
     """Check the target and plan the open-loop move; fail before any simulation.
 
+    ``camera`` is the calibration the controller uses, ``model`` the robot's model it
+    plans in (the set-up's controller model by default).
+
     Raises
     ------
     ValueError
@@ -133,12 +130,11 @@ def plan_hybrid_task(scenario: PumaHybridScenario, camera: CHParameters,
         the tool cannot reach the target or the ray (outside the workspace).
 
     """
-    check_scenario(scenario, PumaHybridScenario)
-    hybrid = scenario.hybrid
+    setup = check_scenario(scenario, PumaHybridScenario)
+    hybrid = setup.scenario.hybrid
     I, J = hybrid.target_px
-    model = model or puma_controller_model(scenario)
-    frame = robot_parameters(scenario).tool_frame
-    q0 = initial_positions(scenario)
+    model = model or setup.controller_model
+    frame, q0 = setup.tool_frame, setup.q0
     rotation = model.pose(q0, frame).rotation()
     point = ch_open_loop_point(I, J, hybrid.distance_m, camera)            # CH eq. 15
     try:
@@ -162,7 +158,7 @@ def hybrid_law(task: HybridTask):
     """A factory of CH's hybrid law (eq. 16-18) for a task: ``law(setting)``."""
 
     def law(setting: LoopSetting) -> Element:
-        return hybrid_law_element(ch_law(setting.scenario, task, setting.model))
+        return hybrid_law_element(ch_law(setting.setup, task, setting.model))
 
     return law
 
@@ -206,13 +202,13 @@ def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
         (measured [I, J, d_I]).
 
     """
-    check_scenario(scenario, PumaHybridScenario)
+    setup = check_scenario(scenario, PumaHybridScenario)
+    scenario = setup.scenario
     camera = camera or scenario.simulation.camera
     sampling = sampling or scenario.simulation.sampling
     hybrid = scenario.hybrid
     discretisation = "held-velocity" if sampling == "multirate" else "continuous"
-    setting = LoopSetting(scenario=scenario, discretisation=discretisation,
-                          model=puma_controller_model(scenario))
+    setting = LoopSetting(setup=setup, discretisation=discretisation)
     law = as_element((outer_loop or hybrid_law(task))(setting), "outer_loop", LAW_INPUTS,
                      LAW_OUTPUTS)
     measuring, found = users_vision(setting, camera_model, extractor)
@@ -222,11 +218,11 @@ def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
     loop = hybrid_loop(setting, law=law, target=target, sampling=sampling,
                        plan=task.plan if phases else None, switch_time=task.t_close,
                        camera=camera, camera_model=measuring, extractor=found)
-    return MakeLoopDiagram(scenario, loop, form=form,
+    return MakeLoopDiagram(setup, loop, form=form,
                            camera=camera, sampling=sampling, discretisation=discretisation,
                            name="puma-hybrid", meshcat=meshcat, record_images=record_images,
                            plan=task.plan if phases else None, task=task,
-                           random_seed=noise_seed(scenario),
+                           random_seed=setup.seed,
                            papers_loop=outer_loop is None and camera_model is None)
 
 
@@ -287,23 +283,22 @@ def true_ray(camera: CameraConfig, pixel) -> tuple[np.ndarray, np.ndarray]:
     return camera.C, direction / np.linalg.norm(direction)
 
 
-def true_depth(tool_position, scenario: PumaHybridScenario) -> np.ndarray:
+def true_depth(tool_position, setup: Setup) -> np.ndarray:
     """The true tool's depth d = a . P - C_a along the true camera's axis (CH eq. 14), m.
 
     ``tool_position`` is the log's column (N, 3): the tool centre in the world.
     """
-    truth = ch_parameters_from_camera(scenario.camera)
-    return np.asarray(tool_position) @ truth.a - truth.C_a
+    return np.asarray(tool_position) @ setup.truth.a - setup.truth.C_a
 
 
-def image_rows(time, scenario: PumaHybridScenario) -> np.ndarray:
+def image_rows(time, setup: Setup) -> np.ndarray:
     """The rows of a control log (one row per T_c) at which an image reached the law.
 
     There the held-velocity law's measured s and its target were sampled together: the
     error it acted on is the two columns at those rows (between them its s is held while
     the target moves on).
     """
-    timing, faults = scenario.timing, fault_plan(scenario)
+    timing, faults = setup.timing, setup.faults
     steps = [control_step(t, timing.T_c) for t in np.asarray(time)]
     return np.flatnonzero([arrives_now(step, timing.steps_per_image, timing.latency_steps,
                                        faults) for step in steps])
@@ -331,7 +326,7 @@ def hybrid_errors(run: HybridRun, scenario: PumaHybridScenario) -> dict:
         return min(int(np.searchsorted(t, time)), len(t) - 1)
 
     ray = (t >= task.t_ray) & (t <= task.t_ray + scenario.hybrid.ray_duration_s)
-    depth = true_depth(s["tool_position"], scenario)
+    depth = true_depth(s["tool_position"], resolve(scenario))
     true_image_error = np.linalg.norm(s["feature_true"] - target, axis=1)
     origin, direction = true_ray(scenario.camera, target)
     offset = s["tool_position"] - origin

@@ -24,7 +24,6 @@ sampling, inner loop) are :mod:`vservo.diagrams.servo_loop`'s.
 """
 
 from vservo.diagrams.outer_loop import add_outer_law
-from vservo.diagrams.scene import robot_parameters
 from vservo.diagrams.servo_loop import (
     LoopParts,
     LoopSetting,
@@ -122,7 +121,7 @@ def calibration_loop(setting: LoopSetting, *, plan: DwellPlan, camera: str = "an
     if sigma > 0:
         measured = add_pixel_noise(parts, measured, sigma, "calibration_noise")
     windows = [(start + 0.5 * (end - start), end) for start, end in plan.dwells]
-    parts.add(recorder_element(setting.model, robot_parameters(scenario).tool_frame, windows,
+    parts.add(recorder_element(setting.model, setting.setup.tool_frame, windows,
                                T_c=timing.T_c, steps_per_image=timing.steps_per_image,
                                latency_steps=timing.latency_steps),
               {"feature": measured, "visible": parts.visible, "state": parts.state})

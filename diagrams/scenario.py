@@ -22,6 +22,7 @@ are refused, naming the ``--set``.
 """
 
 import collections.abc
+import copy
 import dataclasses as dc
 import os
 import re
@@ -32,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_dump, yaml_dump_typed, yaml_load, yaml_load_typed
 
+from vservo.diagrams.resolve import Setup, is_resolved, resolve
 from vservo.diagrams.scenario_types import MODEL_OPTIONS, SCENARIO_KINDS, Scenario
 from vservo.diagrams.yaml_input import YamlInputError, read_yaml
 from vservo.models import MODELS_DIR
@@ -254,12 +256,12 @@ def _build(data, overrides, source: str, *, blame_sets: bool) -> Scenario:
         _resolve_camera_preset(data)
         checked = _check(data, schema, "")
         scenario = yaml_load_typed(schema=schema, data=yaml_dump(checked))
-        scenario.validate()
+        # Checked (validate, then what needs a plant); a copy the caller may change.
+        return copy.deepcopy(resolve(scenario).scenario)
     except ScenarioError:  # a camera preset's file
         raise
     except ValueError as e:  # a FieldError names the key
         raise ScenarioError(f"{_blamed(e, given, source)}: {e}") from None
-    return scenario
 
 
 def _clear_model_options(data: dict, set_keys: list) -> None:
@@ -303,15 +305,21 @@ def require_scenario(value, caller: str) -> None:
                             f"{excerpt(value)}")
 
 
-def check_scenario(scenario, kind: type | None = None) -> None:
-    """Check a scenario built or changed in Python, as a YAML file is checked.
+def check_scenario(scenario, kind: type | None = None) -> Setup:
+    """Check a scenario built or changed in Python, as a YAML file is checked; its set-up.
 
     Parameters
     ----------
-    scenario : Scenario
-        The scenario.
+    scenario : Scenario or Setup
+        The scenario (a set-up's is checked already).
     kind : type, optional
         The schema it must be (e.g. ``KellyScenario``).
+
+    Returns
+    -------
+    Setup
+        The scenario resolved (:func:`~vservo.diagrams.resolve.resolve`): checked once,
+        however often it is asked for.
 
     Raises
     ------
@@ -322,13 +330,16 @@ def check_scenario(scenario, kind: type | None = None) -> None:
         multiple of T_c``).
 
     """
+    if isinstance(scenario, Setup):
+        scenario = scenario.scenario
     require_scenario(scenario, "check_scenario")
     if kind is not None and not isinstance(scenario, kind):
         raise ScenarioError(f"expected a {kind.__name__} (kind '{_kind_of(kind)}'), got "
                             f"{type(scenario).__name__}")
     try:
-        _check_instance(scenario, type(scenario), "")
-        scenario.validate()
+        if not is_resolved(scenario):
+            _check_instance(scenario, type(scenario), "")
+        return resolve(scenario)
     except ValueError as e:  # a FieldError names the key
         raise ScenarioError(f"{_source(scenario)}: {e}") from None
 

@@ -589,14 +589,13 @@ class KellyScenario:
     faults: FaultConfig = dc.field(default_factory=FaultConfig)
     """Faults injected into the vision chain and the encoders (off by default)."""
 
-    def marker_depth_range(self) -> tuple[float, float]:
+    def marker_depth_range(self, at_start: float) -> tuple[float, float]:
         """Nearest and farthest distance of the marker along the optical axis (m).
 
-        Its depth at q(0): the planar arm's marker stays in one plane, parallel to the
-        image for the paper's camera.
+        Its depth ``at_start``, at q(0): the planar arm's marker stays in one plane,
+        parallel to the image for the paper's camera.
         """
-        depth = _marker_depth(self, _marker_at_start(self.robot))
-        return depth, depth
+        return at_start, at_start
 
     def validate(self) -> None:
         """Check every number, then every section."""
@@ -611,50 +610,48 @@ class KellyScenario:
             _parameters(self.robot.model, self.controller.model_preset, "robot.model",
                         "controller.model_preset")
         self.camera.validate()
-        _place_camera(self)
         self.inner_loop.validate(params.num_joints)
         self.controller.validate(params.num_joints)
         self.target.validate()
-        self.target.validate_in_image(self.camera)
-        _require_marker_in_view(self)
         self.timing.validate()
         self.simulation.validate()
-        _require_stable_step(self)
         _validate_start_speed(self)
         self.faults.validate("faults", self.timing)
 
-
-def _marker_at_start(robot: RobotConfig) -> np.ndarray:
-    """The marker's world position at the robot's q(0) (m)."""
-    params = robot.description()
-    return RobotModel.build(params).position(np.radians(robot.q0_deg), params.tool_frame)
+    def validate_view(self, camera: CameraConfig) -> None:
+        """Check what needs the placed camera: the target inside its image."""
+        self.target.validate_in_image(camera)
 
 
-def _marker_depth(scenario, point) -> float:
+def marker_depth(camera: CameraConfig, point) -> float:
     """Distance of a point from the camera's optical centre along its axis (m)."""
-    camera = scenario.camera
     return float((np.asarray(point) - camera.C) @ camera.R_WC[:, 2])
 
 
-def _place_camera(scenario) -> None:
-    """Aim the camera at the marker (CH: the tool) at q(0) if ``camera.aim_distance_m`` > 0.
+def aimed_camera(scenario, marker, radius: float) -> CameraConfig:
+    """The scenario's camera, aimed at the marker (CH: the tool) at q(0) if asked.
 
-    Once: the placed camera's ``aim_distance_m`` is 0. A distance within the marker's
-    radius is refused: the camera would be inside the marker.
+    ``camera.aim_distance_m`` > 0 aims it from that distance at ``marker`` (the marker's
+    world position at q(0), m), once: the placed camera's ``aim_distance_m`` is 0. A
+    distance within the marker's ``radius`` is refused: the camera would be inside it.
     """
-    distance = scenario.camera.aim_distance_m
-    if distance > 0:
-        radius = scenario.robot.description().marker_diameter / 2
-        _require(distance > radius, "camera.aim_distance_m", f"{distance:g} m puts the camera "
-                 f"inside the marker (its radius is {radius:g} m): aim it from farther",
-                 also=("robot.marker_diameter_m", "robot.model"))
-        scenario.camera = scenario.camera.aimed_at(_marker_at_start(scenario.robot), distance)
+    camera = scenario.camera
+    distance = camera.aim_distance_m
+    if distance <= 0:
+        return camera
+    _require(distance > radius, "camera.aim_distance_m", f"{distance:g} m puts the camera "
+             f"inside the marker (its radius is {radius:g} m): aim it from farther",
+             also=("robot.marker_diameter_m", "robot.model"))
+    return camera.aimed_at(marker, distance)
 
 
-def _require_marker_in_view(scenario) -> None:
-    """Refuse a camera that does not see the marker at q(0), saying where it projects."""
-    camera, point = scenario.camera, _marker_at_start(scenario.robot)
-    depth = _marker_depth(scenario, point)
+def require_marker_in_view(camera: CameraConfig, marker) -> None:
+    """Refuse a camera that does not see the marker at q(0), saying where it projects.
+
+    ``marker`` is the marker's world position at q(0) (m).
+    """
+    point = np.asarray(marker)
+    depth = marker_depth(camera, point)
     keys = ("camera.position", "camera.look_at", "camera.rpy_deg", "robot.q0_deg",
             "robot.model", "robot.preset")
     _require(depth > 0, "camera", f"the marker at q(0), at {np.round(point, 3).tolist()} m, "
@@ -761,10 +758,11 @@ class PumaCalibrationScenario:
     faults: FaultConfig = dc.field(default_factory=FaultConfig)
     """Faults injected into the vision chain and the encoders (off by default)."""
 
-    def marker_depth_range(self) -> tuple[float, float]:
+    def marker_depth_range(self, at_start: float) -> tuple[float, float]:
         """Nearest and farthest distance of the marker along the optical axis (m).
 
-        The calibration volume, widened by 0.1 m on both sides.
+        The calibration volume, widened by 0.1 m on both sides (whatever the marker's
+        depth ``at_start``).
         """
         motion = self.calibration
         return (motion.distance_m - motion.depth_range_m / 2 - 0.1,
@@ -854,9 +852,9 @@ class PumaHybridScenario(PumaCalibrationScenario):
     hybrid: HybridControl = dc.field(default_factory=HybridControl)
     """The hybrid loop and its task."""
 
-    def marker_depth_range(self) -> tuple[float, float]:
+    def marker_depth_range(self, at_start: float) -> tuple[float, float]:
         """Nearest and farthest marker distance: the calibration volume and the ray motion."""
-        near, far = super().marker_depth_range()
+        near, far = super().marker_depth_range(at_start)
         hybrid = self.hybrid
         return (min(near, hybrid.distance_m - hybrid.ray_travel_m - 0.1),
                 max(far, hybrid.distance_m + hybrid.ray_travel_m + 0.1))
@@ -865,7 +863,10 @@ class PumaHybridScenario(PumaCalibrationScenario):
         """Check every section."""
         _validate_ch(self)
         self.hybrid.validate()
-        self.hybrid.validate_in_image(self.camera)
+
+    def validate_view(self, camera: CameraConfig) -> None:
+        """Check what needs the placed camera: the target pixel inside its image."""
+        self.hybrid.validate_in_image(camera)
 
 
 def _validate_ch(scenario) -> None:
@@ -883,11 +884,9 @@ def _validate_ch(scenario) -> None:
              f"rows I, J, the depth d and 3 of orientation; '{robot.model}' has {n} joints")
     robot.validate()
     scenario.camera.validate()
-    _place_camera(scenario)
     scenario.inner_loop.validate(n)
     scenario.timing.validate()
     scenario.simulation.validate()
-    _require_stable_step(scenario)
     _validate_start_speed(scenario)
     scenario.kinematic_error.validate(n)
     scenario.faults.validate("faults", scenario.timing)
@@ -903,7 +902,7 @@ for RK3's and Bogacki-Shampine's, to z^5/120 + z^6/600 for RK5's (Dormand-Prince
 implicit schemes damp any decay."""
 
 
-def _require_stable_step(scenario) -> None:
+def require_stable_step(scenario, model: RobotModel) -> None:
     """Refuse a fixed step at which the integrator diverges on the robot's stiffest joint.
 
     The rule: the joints' damping D -- viscous (``robot.viscous_friction``), plus the
@@ -914,17 +913,18 @@ def _require_stable_step(scenario) -> None:
     h lambda <= its bound (:data:`STABILITY_BOUNDS`); beyond, the run diverges within
     some hundred steps. A necessary condition, checked only without error control. The
     joint named carries the largest share of that decay's kinetic energy; its damping is
-    given over its inertia about its axis (M's diagonal: the links beyond it).
+    given over its inertia about its axis (M's diagonal: the links beyond it). ``model``
+    is the simulated robot's.
     """
     config, robot = scenario.simulation.simulator, scenario.robot
     bound = STABILITY_BOUNDS.get(config.integration_scheme)
-    params = robot.description()
+    params = model.params
     damping = params.viscous * robot.viscous_friction
     if robot.coulomb_friction:
         damping = damping + params.coulomb / robot.coulomb_velocity
     if config.use_error_control or bound is None or not np.any(damping):
         return
-    M = RobotModel.build(params).mass_matrix(np.radians(robot.q0_deg))
+    M = model.mass_matrix(np.radians(robot.q0_deg))
     L = np.linalg.cholesky(M)
     values, vectors = np.linalg.eigh(np.linalg.solve(L, np.linalg.solve(L, np.diag(damping)).T))
     rate, step = values[-1], min(config.max_step_size, scenario.timing.T_c)

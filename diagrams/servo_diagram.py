@@ -25,8 +25,9 @@ from vservo.diagrams.loop_builder import (
     loop_columns,
     reference_port,
 )
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import AddLoopLoggers
-from vservo.diagrams.scene import AddScene, initial_positions, lens_image, robot_parameters
+from vservo.diagrams.scene import AddScene, lens_image
 from vservo.systems.loop import Loop
 from vservo.systems.noise import AddDraws
 
@@ -65,8 +66,9 @@ def AddLoop(builder, scenario, loop: Loop, *, form: str | None = None, camera: s
     ----------
     builder : DiagramBuilder
         The builder the loop's systems go into.
-    scenario : Scenario
-        The (validated) scenario: its robot, camera and timing.
+    scenario : Scenario or Setup
+        The (checked) scenario, or its set-up (:func:`~vservo.diagrams.resolve.resolve`):
+        its robot, camera and timing.
     loop : Loop
         The loop's elements and wiring (its inputs among ``color_image``,
         ``feature_noise``, ``calibration_noise``, ``encoder_noise``, ``no_feature_age``:
@@ -94,6 +96,8 @@ def AddLoop(builder, scenario, loop: Loop, *, form: str | None = None, camera: s
         Without a diagram until the caller builds one and ``attach`` es it.
 
     """
+    setup = resolve(scenario)
+    scenario = setup.scenario
     if form is not None:
         asked = "asked for"
     elif _REFERENCE_DEFAULT.get():
@@ -107,11 +111,11 @@ def AddLoop(builder, scenario, loop: Loop, *, form: str | None = None, camera: s
         why = loop.fused_refusal()
         form, note = ("fast", "fast form: the loop in one fused block") if why is None else \
             ("reference", f"reference form: {why}")
-    scene = AddScene(builder, scenario, rendered=camera == "rendered", meshcat=meshcat,
+    scene = AddScene(builder, setup, rendered=camera == "rendered", meshcat=meshcat,
                      record_images=record_images, plant=plant, scene_graph=scene_graph,
                      robot=robot)
     plant, robot = scene.plant, scene.robot
-    plant.SetDefaultPositions(robot, initial_positions(scenario))
+    plant.SetDefaultPositions(robot, setup.q0)
     ports = {"state": plant.get_state_output_port(robot),
              "net_actuation": plant.get_net_actuation_output_port(robot)}
     inputs, target_input = _loop_inputs(builder, loop, scenario, scene)
@@ -129,9 +133,9 @@ def AddLoop(builder, scenario, loop: Loop, *, form: str | None = None, camera: s
         logged = {column: reference_port(blocks, source, ports, inputs)
                   for column, source in loop.exports.items()}
     return ServoDiagram(
-        diagram=None, scenario=scenario, camera=camera, sampling=sampling,
+        diagram=None, scenario=scenario, setup=setup, camera=camera, sampling=sampling,
         discretisation=discretisation, plant=plant, scene_graph=scene.scene_graph,
-        params=robot_parameters(scenario), blocks=blocks, loop=loop, sensor=scene.sensor,
+        params=setup.params, blocks=blocks, loop=loop, sensor=scene.sensor,
         form=form, form_note=note, fast_loop=block,
         derive=None if block is None else (
             lambda raw, names=None: loop_columns(loop, raw, names)),
@@ -152,6 +156,7 @@ def MakeLoopDiagram(scenario, loop: Loop, *, name: str, **options) -> ServoDiagr
     """
     builder = DiagramBuilder()
     handle = AddLoop(builder, scenario, loop, **options)
+    scenario = handle.scenario
     for column, port in handle.exported.items():
         builder.ExportOutput(port, column)
     builder.ExportInput(handle.disturbance_input, "disturbance")
@@ -173,7 +178,7 @@ def _loop_inputs(builder, loop: Loop, scenario, scene) -> tuple[dict, object]:
         through.set_name("external_target")
         inputs["target"], target_input = through.get_output_port(), through.get_input_port()
     if "color_image" in loop.inputs:
-        inputs["color_image"] = lens_image(builder, scenario, scene.sensor)
+        inputs["color_image"] = lens_image(builder, scenario.camera, scene.sensor)
     for name, period, source in (("feature_noise", timing.T_v, "pixel_draws"),
                                  ("calibration_noise", timing.T_v, "calibration_draws"),
                                  ("encoder_noise", timing.T_c, "encoder_draws")):

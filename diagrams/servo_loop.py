@@ -32,14 +32,7 @@ really receives.
 
 import dataclasses as dc
 
-from vservo.diagrams.scenario_types import Scenario
-from vservo.diagrams.scene import (
-    fault_plan,
-    marker_search,
-    nominal_parameters,
-    projection_at_start,
-    true_camera_element,
-)
+from vservo.diagrams.resolve import Setup
 from vservo.systems.element import Element
 from vservo.systems.encoders import (
     encoder_element,
@@ -63,12 +56,20 @@ __all__ = ["LoopSetting", "LoopParts", "sensing", "add_inner_loop", "add_pixel_n
 class LoopSetting:
     """What a block factory is told about the loop its block goes into."""
 
-    scenario: Scenario
-    """The scenario (validated)."""
+    setup: Setup
+    """The resolved scenario (:func:`~vservo.diagrams.resolve.resolve`)."""
     discretisation: str
     """``continuous``, ``held-feature`` or ``held-velocity``."""
-    model: RobotModel
-    """The controller's model of the robot (kinematics and dynamics)."""
+
+    @property
+    def scenario(self):
+        """The scenario (checked, its camera placed)."""
+        return self.setup.scenario
+
+    @property
+    def model(self) -> RobotModel:
+        """The controller's model of the robot (kinematics and dynamics)."""
+        return self.setup.controller_model
 
     @property
     def T_c(self) -> float:
@@ -178,14 +179,14 @@ def sensing(setting: LoopSetting, *, sampling: str, camera: str = "analytic",
         raise ValueError(f"camera must be 'rendered' or 'analytic', got '{camera}'")
     if sampling not in ("multirate", "continuous"):
         raise ValueError(f"sampling must be 'multirate' or 'continuous', got '{sampling}'")
-    scenario = setting.scenario
-    timing, faults = scenario.timing, fault_plan(scenario)
+    setup, scenario = setting.setup, setting.scenario
+    timing = scenario.timing
     multirate = sampling == "multirate"
     if camera == "rendered" and not multirate:
         raise ValueError("a rendered camera takes images at the vision period: use "
                          "--sampling multirate, or --camera analytic for the continuous loop")
     parts = LoopParts(setting=setting, multirate=multirate)
-    parts.add(true_camera_element(scenario), {"state": "plant.state"})
+    parts.add(setup.true_camera, {"state": "plant.state"})
     measured, seen = "analytic_camera.feature", "analytic_camera.visible"
     if camera_model is not None:
         parts.add(camera_model, {"state": "plant.state"})
@@ -193,7 +194,7 @@ def sensing(setting: LoopSetting, *, sampling: str, camera: str = "analytic",
         if any(p.name == "visible" for p in camera_model.outputs):
             seen = f"{camera_model.name}.visible"
     if not multirate:
-        _refuse_sampled_only(scenario)
+        _refuse_sampled_only(setup)
         parts.feature, parts.visible, parts.state = measured, seen, "plant.state"
         parts.age, parts.inputs["no_feature_age"] = "input.no_feature_age", 1
         return parts
@@ -202,7 +203,7 @@ def sensing(setting: LoopSetting, *, sampling: str, camera: str = "analytic",
     wires = {"state": "plant.state"}
     if encoder_sd > 0:
         wires["noise"], parts.inputs["encoder_noise"] = "input.encoder_noise", 2 * n
-    counts = encoder_counts(scenario)
+    counts = encoder_counts(setup)
     parts.add(encoder_element(n, counts=counts, noise_sd=encoder_sd), wires)
     parts.state = "encoders.state"
     parts.unheld = (encoder_reading_element(n, counts=counts, noise_sd=encoder_sd), wires)
@@ -211,7 +212,7 @@ def sensing(setting: LoopSetting, *, sampling: str, camera: str = "analytic",
     if timing.latency_steps:
         parts.add(image_arrival_element(
             {"feature": 2}, steps_per_image=timing.steps_per_image,
-            latency_steps=timing.latency_steps, faults=faults, name="vision_latency"),
+            latency_steps=timing.latency_steps, faults=setup.faults, name="vision_latency"),
             {"feature": feature})
         feature = "vision_latency.feature"
     parts.feature = feature
@@ -225,9 +226,9 @@ def _vision(parts: LoopParts, camera: str, extractor, measured: str, seen: str):
     vservo's extractor measures the rendered image with its noise and holds it; a user's
     extractor is followed by the noise.
     """
-    scenario = parts.setting.scenario
-    timing, faults = scenario.timing, fault_plan(scenario)
-    sigma = scenario.camera.feature_noise_px
+    setup = parts.setting.setup
+    timing, faults = setup.timing, setup.faults
+    sigma = setup.camera.feature_noise_px
     if camera == "analytic":
         vision = vision_hold_element(timing.T_c, timing.steps_per_image, faults)
         parts.add(vision, {"visible": seen,
@@ -235,8 +236,8 @@ def _vision(parts: LoopParts, camera: str, extractor, measured: str, seen: str):
                            else measured})
         return vision, "vision_hold.feature"
     if extractor is None:
-        vision = extractor_element(timing.T_c, timing.steps_per_image, marker_search(scenario),
-                                   projection_at_start(scenario), faults, noise_px=sigma)
+        vision = extractor_element(timing.T_c, timing.steps_per_image, setup.marker_search,
+                                   setup.projection_at_start, faults, noise_px=sigma)
         parts.add(vision, {"draws": "input.feature_noise"} if sigma > 0 else {})
         parts.inputs.update({"feature_noise": 2} if sigma > 0 else {})
     else:
@@ -271,22 +272,23 @@ def add_inner_loop(parts: LoopParts, desired: str) -> None:
               {"state": parts.state, "desired": desired})
 
 
-def _refuse_sampled_only(scenario) -> None:
+def _refuse_sampled_only(setup: Setup) -> None:
     """Raise ValueError for a continuous loop asked for what only sampling has."""
+    scenario = setup.scenario
     if scenario.camera.feature_noise_px > 0:
         raise ValueError("camera.feature_noise_px is a draw per image: the continuous loop "
                          "has no images (use the multirate loop, or set it to 0)")
-    if scenario.faults.encoder_noise_rad > 0 or encoder_counts(scenario) is not None:
+    if scenario.faults.encoder_noise_rad > 0 or encoder_counts(setup) is not None:
         raise ValueError("encoder noise and counts are of sampled encoders: the continuous "
                          "loop reads exact angles (use the multirate loop)")
 
 
-def encoder_counts(scenario):
+def encoder_counts(setup: Setup):
     """The size of one encoder count per joint (rad), or None for exact encoders."""
-    error = getattr(scenario, "kinematic_error", None)
+    error = getattr(setup.scenario, "kinematic_error", None)
     if error is None or error.encoder_count_scale <= 0:
         return None
-    return error.encoder_count_scale * puma560_count_sizes(nominal_parameters(scenario))
+    return error.encoder_count_scale * puma560_count_sizes(setup.nominal)
 
 
 def users_vision(setting: LoopSetting, camera_model=None, extractor=None) -> tuple:

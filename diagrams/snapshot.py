@@ -1,7 +1,7 @@
 """One rendered view of a scenario at a configuration, with the feature found in it.
 
 The snapshot diagram is the scenario's scene with the rendered camera; the analytic
-camera (:func:`~vservo.diagrams.scene.marker_image`) gives the projection beside it, so
+camera (:attr:`~vservo.diagrams.resolve.Setup.marker_image`) gives the projection beside it, so
 that the extracted feature and the projection can be compared. With
 ``camera.distortion`` the rendered image goes through the lens, as in the loops.
 """
@@ -12,8 +12,8 @@ import cv2
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
-from vservo.diagrams.scenario_types import Scenario
-from vservo.diagrams.scene import AddScene, lens_image, marker_image, marker_search
+from vservo.diagrams.resolve import resolve
+from vservo.diagrams.scene import AddScene, lens_image
 from vservo.systems.feature_extractor import find_dark_discs
 
 __all__ = ["Snapshot", "MakeSnapshotDiagram", "Snapshotter", "take_snapshot", "annotate"]
@@ -31,29 +31,31 @@ class Snapshot:
     """The marker's analytic projection [u, v] (pixels)."""
 
 
-def MakeSnapshotDiagram(scenario: Scenario):
+def MakeSnapshotDiagram(scenario):
     """Return (diagram, scene, image): the scene with its rendered camera, and the image.
 
-    ``image`` is the output port of the camera's image: the render, through the lens if
-    the camera distorts.
+    ``scenario`` is a checked scenario or its set-up. ``image`` is the output port of the
+    camera's image: the render, through the lens if the camera distorts.
     """
+    setup = resolve(scenario)
     builder = DiagramBuilder()
-    scene = AddScene(builder, scenario, rendered=True)
-    image = lens_image(builder, scenario, scene.sensor)
+    scene = AddScene(builder, setup, rendered=True)
+    image = lens_image(builder, setup.camera, scene.sensor)
     diagram = builder.Build()
-    diagram.set_name(f"{scenario.name}_snapshot")
+    diagram.set_name(f"{setup.scenario.name}_snapshot")
     return diagram, scene, image
 
 
 class Snapshotter:
     """Renders many configurations of one scenario with one diagram (for tests, benchmarks)."""
 
-    def __init__(self, scenario: Scenario):
-        """Build the snapshot diagram of ``scenario`` once."""
-        self.diagram, self.scene, self.image = MakeSnapshotDiagram(scenario)
-        self.projection = marker_image(scenario)
+    def __init__(self, scenario):
+        """Build the snapshot diagram of ``scenario`` (or its set-up) once."""
+        setup = resolve(scenario)
+        self.diagram, self.scene, self.image = MakeSnapshotDiagram(setup)
+        self.projection = setup.marker_image
         self.context = self.diagram.CreateDefaultContext()
-        self.search = marker_search(scenario)
+        self.search = setup.marker_search
         self.plant_context = self.scene.plant.GetMyContextFromRoot(self.context)
         self.sensor_context = self.scene.sensor.GetMyContextFromRoot(self.context)
         self.image_context = self.image.get_system().GetMyContextFromRoot(self.context)
@@ -71,7 +73,7 @@ class Snapshotter:
         return Snapshot(image=image, detected=detected, analytic=np.array(analytic))
 
 
-def take_snapshot(scenario: Scenario, q) -> Snapshot:
+def take_snapshot(scenario, q) -> Snapshot:
     """Render the scenario's camera view at ``q`` and measure the marker in it."""
     return Snapshotter(scenario)(q)
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import vservo
-from vservo.diagrams.puma import puma_controller_model
+from vservo.diagrams.resolve import resolve
 from vservo.systems.ch_projection import ch_parameters_from_camera, ch_project
 
 
@@ -36,7 +36,7 @@ def main(out: Path, fast: bool) -> dict:
           f"reprojection RMS {estimate.reprojection_rms_px:.3f} px")
     (I, J), d = scenario.hybrid.target_px, scenario.hybrid.distance_m
     task = vservo.plan_hybrid_task(scenario, estimate.params)
-    model = puma_controller_model(scenario)
+    model = resolve(scenario).controller_model
     reached = model.position(task.q_target, "tool")
     miss = float(np.linalg.norm(ch_project(reached, truth) - [I, J]))
     print(f"open-loop move to (I, J) = ({I:g}, {J:g}) px at d = {d:g} m: the true camera "

@@ -11,6 +11,7 @@ import numpy as np
 from vservo.analysis.schemes import Scheme, register_scheme
 from vservo.diagrams.handle import Equilibrium
 from vservo.diagrams.outer_loop import add_outer_law
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario_types import (
     FaultConfig,
     InnerLoopGains,
@@ -18,7 +19,6 @@ from vservo.diagrams.scenario_types import (
     SimulationConfig,
     TimingConfig,
 )
-from vservo.diagrams.scene import true_robot_model
 from vservo.diagrams.servo_diagram import MakeLoopDiagram
 from vservo.diagrams.servo_loop import LoopSetting, add_inner_loop, sensing
 from vservo.systems.camera import CameraConfig
@@ -26,7 +26,6 @@ from vservo.systems.ch_projection import ch_parameters_from_camera, ch_project
 from vservo.systems.element import Element, Kernel, Port
 from vservo.systems.fields import ANY, POSITIVE, check_fields, within
 from vservo.systems.loop import Loop
-from vservo.systems.robot_model import RobotModel
 from vservo.systems.target import StaticTarget, target_element
 
 PENDULUM = """<?xml version="1.0"?>
@@ -58,9 +57,9 @@ class PendulumScenario:
     column_px: float = within(ANY, 300.0)
     """The target column u* (px)."""
 
-    def marker_depth_range(self):
-        """The marker's distance along the optical axis (m)."""
-        return 0.6, 0.6
+    def marker_depth_range(self, at_start):
+        """The marker's distance along the optical axis (m): its depth at q(0)."""
+        return at_start, at_start
 
     def validate(self) -> None:
         """Check the sections."""
@@ -92,7 +91,7 @@ class PendulumScheme(Scheme):
     metrics = {"final_feature_error_px": "image error at the end (px)"}
 
     def _slope(self, scenario) -> float:
-        model, camera = true_robot_model(scenario), ch_parameters_from_camera(scenario.camera)
+        model, camera = resolve(scenario).true_model, ch_parameters_from_camera(scenario.camera)
         q0 = np.radians(scenario.robot.q0_deg)
 
         def u(q):
@@ -104,8 +103,7 @@ class PendulumScheme(Scheme):
     def loop(self, scenario, sampling) -> Loop:
         """The loop from vservo's shared parts and the column law."""
         discretisation = "held-feature" if sampling == "multirate" else "continuous"
-        setting = LoopSetting(scenario=scenario, discretisation=discretisation,
-                              model=RobotModel.build(scenario.robot.description()))
+        setting = LoopSetting(setup=resolve(scenario), discretisation=discretisation)
         parts = sensing(setting, sampling=sampling)
         slope = self._slope(scenario)
         law = Element("outer_loop", inputs=(Port("feature", 2), Port("state", 2),
@@ -126,7 +124,7 @@ class PendulumScheme(Scheme):
 
     def _rest(self, scenario):
         """q* with u(q*) = u*, and the image (u*, v*) there."""
-        model, camera = true_robot_model(scenario), ch_parameters_from_camera(scenario.camera)
+        model, camera = resolve(scenario).true_model, ch_parameters_from_camera(scenario.camera)
         q = np.radians(scenario.robot.q0_deg)
         slope = self._slope(scenario)
         for _ in range(50):   # Newton on u(q) = u* (the slope of q(0): linear convergence)
@@ -142,7 +140,7 @@ class PendulumScheme(Scheme):
 
     def equilibrium(self, scenario, task) -> Equilibrium:
         truth, q, _ = self._rest(scenario)   # at rest Kelly eq. 8 gives M_c Kp z + g_c = g
-        controller = RobotModel.build(scenario.robot.description())
+        controller = resolve(scenario).controller_model
         z = np.linalg.solve(controller.mass_matrix(q) * np.asarray(scenario.inner_loop.Kp),
                             truth.gravity(q) - controller.gravity(q))
         return Equilibrium(q=q, z=z)

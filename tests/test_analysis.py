@@ -19,9 +19,9 @@ from vservo.analysis.stability import (
     setup,
 )
 from vservo.diagrams.kelly import MakeKellyDiagram
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import apply_overrides, load_scenario
-from vservo.diagrams.scene import robot_parameters
 
 TOL = 1e-6
 
@@ -93,7 +93,7 @@ def simulate_from_offset(scenario, seconds=2.5):
                                        "simulation.camera=analytic"])
     log = simulate(MakeKellyDiagram(start), seconds)
     e = np.linalg.norm(log.signals["target"][:, :2] - log.signals["feature_true"], axis=1)
-    limits = robot_parameters(scenario).torque_limits
+    limits = resolve(scenario).params.torque_limits
     saturated = np.any(np.abs(log.signals["torque_commanded"]) >= limits, axis=1).any()
     return e[0], e[-1], log, saturated
 

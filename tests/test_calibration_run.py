@@ -13,8 +13,8 @@ from vservo.diagrams.puma import (
     calibration_targets,
 )
 from vservo.diagrams.puma_hybrid import plan_hybrid_task
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scene import true_robot_model
 from vservo.systems.calibration import CENTRE_SD_LIMIT, calibrate
 from vservo.systems.calibration_recorder import recorded_points, recorder_element
 from vservo.systems.ch_projection import ch_depth, ch_parameters_from_camera, ch_project
@@ -94,10 +94,10 @@ def test_open_loop_positioning_lands_with_exact_models():
     s = without_causes(load_scenario("puma-hybrid"))
     truth = ch_parameters_from_camera(s.camera)
     task = plan_hybrid_task(s, truth)
-    P = true_robot_model(s).position(task.q_target, "tool")
+    P = resolve(s).true_model.position(task.q_target, "tool")
     assert np.linalg.norm(ch_project(P, truth) - s.hybrid.target_px) < 0.05
     assert abs(ch_depth(P, truth) - truth.C_a - s.hybrid.distance_m) < 1e-4
-    model = true_robot_model(s)
+    model = resolve(s).true_model
     q = tool_ik(model, "tool", P, model.pose(task.q_target, "tool").rotation(), task.q_target)
     np.testing.assert_allclose(q, task.q_target, atol=1e-9)
 
@@ -226,7 +226,7 @@ def test_calibrate_warns_of_a_marginal_calibration(tmp_path, capsys):
 def test_the_recorder_samples_one_period_after_each_image_arrives_inside_its_windows():
     """It keeps the control clock: at (L + 1 + k T_v / T_c) T_c, in the windows only."""
     s = load_scenario("puma-calibration")
-    model = true_robot_model(s)
+    model = resolve(s).true_model
     windows = [(0.1, 0.2), (0.5, 0.6)]
     kernel = recorder_element(model, "tool", windows, T_c=0.0025, steps_per_image=20,
                               latency_steps=2).kernel(float)

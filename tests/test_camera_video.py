@@ -15,8 +15,9 @@ from vservo.analysis.reporting.camera_video import (
     filtered_stderr,
     write_camera_video,
 )
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scene import AddScene, analytic_camera, initial_positions, marker_search
+from vservo.diagrams.scene import AddScene, analytic_camera
 from vservo.systems.feature_extractor import DiscSearch, find_dark_discs
 from vservo.systems.image_recorder import ImageRecorder
 
@@ -141,7 +142,7 @@ def test_image_recorder_keeps_the_image_of_every_vision_instant():
     scenario = load_scenario("kelly-static")
     builder = DiagramBuilder()
     scene = AddScene(builder, scenario, rendered=True)
-    scene.plant.SetDefaultPositions(initial_positions(scenario))
+    scene.plant.SetDefaultPositions(resolve(scenario).q0)
     truth = builder.AddSystem(analytic_camera(scenario))
     builder.Connect(scene.plant.get_state_output_port(), truth.GetInputPort("state"))
     recorder = builder.AddSystem(ImageRecorder(T_V))
@@ -154,7 +155,7 @@ def test_image_recorder_keeps_the_image_of_every_vision_instant():
     last = diagram.GetSubsystemContext(truth, simulator.get_context())
     image = list(recorder.images())[-1]
     assert image.shape == (scenario.camera.height, scenario.camera.width, 3)
-    disc, = find_dark_discs(image, marker_search(scenario)).discs
+    disc, = find_dark_discs(image, resolve(scenario).marker_search).discs
     assert np.hypot(disc.u - truth.GetOutputPort("feature").Eval(last)[0],
                     disc.v - truth.GetOutputPort("feature").Eval(last)[1]) < 0.5
     first = next(recorder.images())

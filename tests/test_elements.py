@@ -5,8 +5,8 @@ import dataclasses as dc
 import numpy as np
 import pytest
 
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scene import camera_imaging, true_robot_model
 from vservo.systems.analytic_camera import camera_element
 from vservo.systems.ch_projection import ch_parameters_from_camera
 from vservo.systems.element import Element, Instant, Port
@@ -27,11 +27,11 @@ def test_the_planar_camera_is_the_plants(lens):
     overrides = ["camera.distortion=[-0.2, 0.05, 0.001, -0.001, 0]",
                  "camera.centroid_bias=true"] if lens else []
     scenario = load_scenario("kelly-circle", overrides)
-    model = true_robot_model(scenario)
+    model = resolve(scenario).true_model
     assert model.planar is not None
     camera = ch_parameters_from_camera(scenario.camera)
     size = (scenario.camera.width, scenario.camera.height)
-    imaging = camera_imaging(scenario)
+    imaging = resolve(scenario).imaging
     fast = camera_element(model, "marker", camera, size, imaging).kernel(float)
     plant = camera_element(_without_closed_form(model), "marker", camera, size,
                            imaging).kernel(float)
@@ -48,7 +48,7 @@ def test_the_planar_camera_is_the_plants(lens):
 
 def test_the_planar_inner_loop_is_the_plants():
     scenario = load_scenario("kelly-circle")
-    model = true_robot_model(scenario)
+    model = resolve(scenario).true_model
     gains = scenario.inner_loop
     fast = inner_loop_element(model, gains.Kp, gains.Kv, 0.0025).kernel(float)
     plant = inner_loop_element(_without_closed_form(model), gains.Kp, gains.Kv,
@@ -92,7 +92,7 @@ def test_elements_that_read_each_other_directly_in_a_cycle_are_refused():
 
 
 def test_the_fused_form_refuses_a_continuous_element_by_its_one_rule():
-    model = true_robot_model(load_scenario("kelly-circle"))
+    model = resolve(load_scenario("kelly-circle")).true_model
     inner = inner_loop_element(model, [1, 1], [1, 1], 0.01, continuous=True)
     loop = Loop([inner], {"inner_loop.state": "plant.state",
                           "inner_loop.desired": "plant.state"},

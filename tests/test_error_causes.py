@@ -15,8 +15,8 @@ from vservo.analysis.budget import (
 from vservo.analysis.schemes import run
 from vservo.diagrams.puma import MakePumaCalibrationDiagram
 from vservo.diagrams.puma_hybrid import RunHybrid, hybrid_errors
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import apply_overrides, load_scenario
-from vservo.diagrams.scene import marker_image, projection_at_start
 from vservo.diagrams.servo_loop import encoder_counts
 from vservo.systems.imaging import Imaging, imaged_feature
 from vservo.systems.lens_distortion import BrownConrady, distort_pixels
@@ -113,7 +113,7 @@ def test_the_centroid_bias_grows_with_the_marker():
 
 def test_the_encoders_read_whole_counts_and_the_plant_does_not(default):
     scenario = only(default, "encoders", size_overrides(default, "encoders", 16.0))
-    counts = encoder_counts(scenario)
+    counts = encoder_counts(resolve(scenario))
     handle = MakePumaCalibrationDiagram(scenario, camera="analytic", form="reference")
     hold = handle.holds.encoders
     readings, true, velocities = [], [], []
@@ -146,8 +146,8 @@ def test_with_coarse_encoders_the_closed_loop_settles_within_one_count(default):
     s, task = run.log.signals, run.task
     k = int(np.searchsorted(s["time"], task.t_ray)) - 1
     q = s["plant_state"][k, :6]
-    counts = encoder_counts(scenario)
-    image = marker_image(scenario)   # the real camera of the true robot
+    counts = encoder_counts(resolve(scenario))
+    image = resolve(scenario).marker_image   # the real camera of the true robot
     jacobian = []
     for j in range(6):
         for sign in (1, -1):
@@ -199,10 +199,11 @@ def test_kelly_takes_the_same_camera_options():
     assert result.form == "fast", "the fused form runs the lens and the pixel noise too"
     pinhole = apply_overrides(scenario, ["camera.distortion=[]", "camera.feature_noise_px=0"])
     cam = scenario.camera
-    expected = distort_pixels(projection_at_start(pinhole), cam.fx, cam.fy, cam.cx, cam.cy,
+    expected = distort_pixels(resolve(pinhole).projection_at_start, cam.fx, cam.fy, cam.cx, cam.cy,
                               BrownConrady(*lens))
     np.testing.assert_allclose(result.log.signals["feature_true"][0], expected, atol=1e-9)
-    assert np.linalg.norm(expected - projection_at_start(pinhole)) > 0.5, "the lens is seen"
+    seen = np.linalg.norm(expected - resolve(pinhole).projection_at_start)
+    assert seen > 0.5, "the lens is seen"
     clean = run(apply_overrides(scenario, ["camera.feature_noise_px=0"])).log.signals
     noise = result.log.signals["feature"] - clean["feature"]
     assert 0.05 < np.std(noise) < 0.2, "0.1 px of pixel noise (and the loop's reply to it)"

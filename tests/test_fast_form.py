@@ -17,8 +17,8 @@ from vservo.diagrams.kelly import MakeKellyDiagram
 from vservo.diagrams.loop_builder import state_embedding
 from vservo.diagrams.puma import MakePumaCalibrationDiagram, RunCalibration
 from vservo.diagrams.puma_hybrid import MakeHybridDiagram, plan_hybrid_task
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import apply_overrides, load_scenario
-from vservo.diagrams.scene import fault_plan
 from vservo.systems.ch_projection import ch_parameters_from_camera
 from vservo.systems.element import Element, Instant, Kernel, Port
 from vservo.systems.image_arrival import arrives_now
@@ -173,7 +173,7 @@ LOOPS = {"kelly held-feature": (_kelly, []),
 def _instants(scenario, handle) -> list[float]:
     """Times to check the elements at: image instants and others; CH's after the switch
     and at a recording instant."""
-    timing, faults = scenario.timing, fault_plan(scenario)
+    timing, faults = scenario.timing, resolve(scenario).faults
     T_c, T_v, steps = timing.T_c, timing.T_v, timing.steps_per_image
     times = [0.0, T_c, T_v, T_v + 2 * T_c, 3 * T_v + T_c]
     times += [next(k for k in range(steps, 2 * steps)        # an image's arrival

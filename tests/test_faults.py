@@ -1,6 +1,5 @@
 """A run's health and the faults it can be given: nothing wrong is reported as right."""
 
-import copy
 import dataclasses as dc
 import json
 
@@ -9,9 +8,13 @@ import pytest
 
 import vservo
 from vservo.diagrams.health import EXIT_CODES
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import ScenarioError, load_scenario
-from vservo.diagrams.scene import analytic_camera, robot_parameters
+from vservo.diagrams.scene import analytic_camera
 from vservo.support.files import PARTIAL
+from vservo.systems.analytic_camera import camera_element
+from vservo.systems.ch_projection import ch_parameters_from_camera
+from vservo.systems.element_system import ElementSystem
 
 ANALYTIC = ["simulation.camera=analytic"]
 WILD = ["controller.law=linear", "controller.K=[1e4, 1e4]"]
@@ -24,7 +27,7 @@ def run(name, overrides, duration=None):
 
 
 def test_torque_limits_switch_switches_and_the_log_shows_the_applied_torque():
-    limits = robot_parameters(load_scenario("kelly-circle")).torque_limits
+    limits = resolve(load_scenario("kelly-circle")).params.torque_limits
     _, limited = run("kelly-circle", WILD, 0.3)
     _, free = run("kelly-circle", [*WILD, "robot.torque_limits=false"], 0.3)
     s = limited.signals
@@ -70,13 +73,16 @@ def test_the_analytic_camera_sees_only_inside_the_image_and_in_front():
     assert visible == 0.0
     # A scenario whose camera is behind the marker at q(0) is refused at load
     # (tests/test_own_setup.py); the camera itself still says it cannot see it.
-    behind = copy.deepcopy(scenario)
-    behind.camera = dc.replace(scenario.camera, position=[0.56673, -0.64652, -0.5],
-                               look_at=[0.56673, -0.64652, -1.0])
-    camera = analytic_camera(behind)
+    behind = dc.replace(scenario.camera, position=[0.56673, -0.64652, -0.5],
+                        look_at=[0.56673, -0.64652, -1.0])
+    setup = resolve(scenario)
+    camera = ElementSystem(camera_element(setup.true_model, setup.tool_frame,
+                                          ch_parameters_from_camera(behind),
+                                          (behind.width, behind.height), None,
+                                          name="analytic_camera"), scenario.timing.T_c)
     context = camera.CreateDefaultContext()
     camera.GetInputPort("state").FixValue(
-        context, np.concatenate([np.radians(behind.robot.q0_deg), [0.0, 0.0]]))
+        context, np.concatenate([np.radians(scenario.robot.q0_deg), [0.0, 0.0]]))
     assert camera.GetOutputPort("visible").Eval(context)[0] == 0.0
 
 
@@ -131,9 +137,8 @@ def test_dropped_frames_at_a_rate_are_seeded():
 def test_latency_jitter_delays_each_image_by_its_draw():
     scenario, log = run("kelly-circle", ["timing.latency_steps=2", "faults.latency_jitter_steps=4",
                                          "faults.seed=1"], 1.0)
-    from vservo.diagrams.scene import fault_plan
 
-    plan, timing = fault_plan(scenario), scenario.timing
+    plan, timing = resolve(scenario).faults, scenario.timing
     s, t = log.signals, log.signals["time"]
     changes = t[1:][np.any(np.diff(s["feature"], axis=0) != 0, axis=1)]
     period = scenario.simulation.log_period

@@ -9,12 +9,12 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractValue
 from pydrake.systems.primitives import TrajectorySource
 
 from vservo.analysis.budget import CAUSES
-from vservo.diagrams.puma import puma_controller_model
 from vservo.diagrams.puma_hybrid import (
     MakeHybridDiagram,
     hybrid_errors,
     plan_hybrid_task,
 )
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import load_scenario, replace
 from vservo.systems.ch_projection import (
@@ -92,7 +92,7 @@ def test_error_dynamics_are_minus_gain_J_true_J_est_inverse(calibration_error):
 def test_unreachable_targets_fail_before_simulating():
     s = load_scenario("puma-hybrid", ["hybrid.distance_m=3.0"])
     with pytest.raises(ValueError, match="outside the workspace"):
-        plan_hybrid_task(s, ch_parameters_from_camera(s.camera), puma_controller_model(s))
+        plan_hybrid_task(s, ch_parameters_from_camera(s.camera), resolve(s).controller_model)
 
 
 @pytest.mark.parametrize("overrides, message", [
@@ -127,7 +127,7 @@ def test_damped_least_squares_is_exact_away_from_singularities():
 def test_hybrid_loop_converts_to_autodiff():
     s = load_scenario("puma-hybrid")
     truth = ch_parameters_from_camera(s.camera)
-    law = ElementSystem(hybrid_law_element(HybridLaw(puma_controller_model(s), "tool", truth,
+    law = ElementSystem(hybrid_law_element(HybridLaw(resolve(s).controller_model, "tool", truth,
                                                      4.0, 4.0, np.eye(3), 0.02)), 0.0025)
     ad = law.ToAutoDiffXd()
     inputs = {"feature": [300.0, 200.0], "target": [310.0, 190.0, 1.6, *[0.0] * 6],
@@ -202,6 +202,7 @@ def test_the_depth_panel_plots_the_laws_error_at_each_image_and_the_true_depth(t
         save_hybrid_figures,
     )
     from vservo.diagrams.puma_hybrid import RunHybrid, true_depth
+    from vservo.diagrams.resolve import resolve
 
     scenario = load_scenario("puma-hybrid", ["simulation.camera=analytic"])
     run = RunHybrid(scenario)
@@ -217,7 +218,8 @@ def test_the_depth_panel_plots_the_laws_error_at_each_image_and_the_true_depth(t
     assert np.max(np.abs(law[on_ray])) < 0.25 * saw, (np.max(np.abs(law[on_ray])), saw)
     # The true tool's depth through the true camera, at every control instant.
     t, true = series[TRUE_DEPTH]
-    np.testing.assert_allclose(true, true_depth(c["tool_position"], scenario) - c["target"][:, 2])
+    np.testing.assert_allclose(true, true_depth(c["tool_position"], resolve(scenario))
+                               - c["target"][:, 2])
     assert len(t) == len(c["time"])
     names = {p.rsplit("/", 1)[-1] for p in save_hybrid_figures(run, tmp_path, scenario)}
     assert names == {"errors.png", "image_path.png", "path_3d.png"}

@@ -19,9 +19,9 @@ from vservo.diagrams.kelly import (
     MakeKellyDiagram,
     controller_camera,
 )
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import apply_overrides, load_scenario
-from vservo.diagrams.scene import robot_parameters
 from vservo.systems.element_system import ElementSystem
 from vservo.systems.friction import add_coulomb_friction, smooth_coulomb_torque
 from vservo.systems.inner_loop import inner_loop_element
@@ -115,7 +115,7 @@ def test_outer_law_gives_the_commanded_image_velocity():
 
 def test_systems_convert_to_autodiff():
     s = load_scenario("kelly-static")
-    model = RobotModel.build(robot_parameters(s))
+    model = RobotModel.build(resolve(s).params)
     elements = [inner_loop_element(model, [1600, 1600], [100, 100], 0.0025),
                 inner_loop_element(model, [1600, 1600], [100, 100], 0.0025, continuous=True),
                 kelly_law_element(controller_camera(s), [.45, .45], [120, 120], [.04, .04],
@@ -201,7 +201,7 @@ def test_circle_with_rendered_camera_settles_deterministically():
     print(f"rendered kelly-circle: RMS {rms:.3f} px over the last 3 s, worst {worst:.3f} px")
     assert rms <= 2.5 and worst <= 5.0
     assert np.all(s_["visible"] == 1.0)
-    limits = robot_parameters(s).torque_limits
+    limits = resolve(s).params.torque_limits
     assert np.all(np.abs(s_["torque"]) <= limits)
     assert np.all(np.abs(s_["torque_commanded"]) < limits), "no saturation in the nominal run"
 

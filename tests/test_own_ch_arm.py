@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import vservo
-from vservo.diagrams.puma import calibration_plan, puma_controller_model
+from vservo.diagrams.puma import calibration_plan
 from vservo.diagrams.puma_hybrid import hybrid_errors
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import ScenarioError, load_scenario
-from vservo.diagrams.scene import robot_parameters
 
 
 def _link(name, mass, com, inertia):
@@ -108,9 +108,9 @@ def test_chs_scheme_needs_six_joints(tmp_path):
 
 def test_the_calibration_motion_reaches_its_positions_on_the_arm(tmp_path):
     scenario = six_joint(tmp_path)
-    model = puma_controller_model(scenario)
-    frame = robot_parameters(scenario).tool_frame
-    plan, targets = calibration_plan(scenario, model)
+    model = resolve(scenario).controller_model
+    frame = resolve(scenario).params.tool_frame
+    plan, targets = calibration_plan(resolve(scenario))
     assert model.n == 6 and len(targets) == scenario.calibration.points
     start = model.pose(np.radians(scenario.robot.q0_deg), frame).rotation()
     for (begin, end), target in zip(plan.dwells, targets, strict=True):
@@ -131,7 +131,7 @@ def test_the_camera_is_aimed_at_the_tool_and_the_model_takes_origin_errors(tmp_p
                                     "kinematic_error.joint_origin_offsets_m="
                                     "[[0, 0, 0], [0, 0, 0], [0.01, 0, 0], [0, 0, 0], "
                                     "[0, 0, 0], [0, 0, 0]]"])
-    params = robot_parameters(scenario)
+    params = resolve(scenario).params
     q0 = np.radians(scenario.robot.q0_deg)
     tool = RobotModel.build(params).position(q0, params.tool_frame)
     camera = scenario.camera
@@ -141,7 +141,9 @@ def test_the_camera_is_aimed_at_the_tool_and_the_model_takes_origin_errors(tmp_p
                              .joint_origin_offsets_m)
     moved = built.position(q0, params.tool_frame) - tool
     assert 0.009 < np.linalg.norm(moved) < 0.011, moved   # the elbow moved 1 cm
-    puma_controller_model(scenario)                        # builds, with that error
+    controller = resolve(scenario).controller_model            # built, with that error
+    np.testing.assert_allclose(controller.position(q0, params.tool_frame) - tool, moved,
+                               atol=1e-12)
 
 
 def test_exact_models_hold_on_a_six_joint_arm_with_a_controller_file(tmp_path):

@@ -12,6 +12,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 import vservo
 from vservo.analysis.analyze import analyze
 from vservo.analysis.stability import setup
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import ScenarioError, load_scenario
 from vservo.models import MODELS_DIR
 from vservo.systems.robots import PlanarArmParameters, read_preset
@@ -153,14 +154,14 @@ def test_the_general_image_jacobian_of_the_papers_camera_is_kelly_eq_5(errors):
     with the controller's camera turned and scaled as Kelly's is. (A depth error is not
     the same: Kelly's scales o_C3 in his thin-lens model, whose lambda the pinhole lacks;
     at depth_scale 0.9 the two laws differ by 0.14 %.)"""
-    from vservo.diagrams.kelly import controller_pinhole, kelly_controller_model, kelly_law
+    from vservo.diagrams.kelly import controller_pinhole, kelly_law
     from vservo.diagrams.servo_loop import LoopSetting
     from vservo.systems.element import Instant
     from vservo.systems.image_jacobian import general_law_element
 
     scenario = load_scenario("kelly-circle", errors)
-    model = kelly_controller_model(scenario)
-    setting = LoopSetting(scenario=scenario, discretisation="held-feature", model=model)
+    model = resolve(scenario).controller_model
+    setting = LoopSetting(setup=resolve(scenario), discretisation="held-feature")
     paper = kelly_law(setting).kernel(float)
     c = scenario.controller
     general = general_law_element(model, "marker", controller_pinhole(scenario), c.K, c.Gamma,
@@ -180,11 +181,11 @@ def test_the_general_image_jacobian_of_the_papers_camera_is_kelly_eq_5(errors):
 def test_the_general_image_jacobian_rate_is_dj_dt_along_the_motion(tmp_path):
     """On the three-joint arm and its aimed camera, dJ/dt (bias accelerations, by
     polarisation) is the central difference of J(q) along q + t qdot."""
-    from vservo.diagrams.kelly import controller_pinhole, kelly_controller_model
+    from vservo.diagrams.kelly import controller_pinhole
     from vservo.systems.image_jacobian import image_jacobian, image_jacobian_rate
 
     scenario = own_arm(tmp_path, "kelly-circle")
-    model, camera = kelly_controller_model(scenario), controller_pinhole(scenario)
+    model, camera = resolve(scenario).controller_model, controller_pinhole(scenario)
     frame, context = scenario.robot.description().marker_frame, model.context.Clone()
     q0, h = np.radians(scenario.robot.q0_deg), 1e-6
     rng = np.random.default_rng(5)

@@ -45,14 +45,14 @@ print(json.dumps(out))
 
 RENDER_AND_WAIT = """
 import json, os, sys
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scene import initial_positions
 from vservo.diagrams.snapshot import take_snapshot
 from vservo.support.display import x_display
 from vservo.systems.rendered_camera import engine_choice
 
 scenario = load_scenario("kelly-circle")
-snap = take_snapshot(scenario, initial_positions(scenario))
+snap = take_snapshot(scenario, resolve(scenario).q0)
 print(json.dumps({"display": os.environ["DISPLAY"], "engine": engine_choice().engine,
                   "visible": snap.detected is not None, "xvfb": x_display().pid}), flush=True)
 sys.stdin.read()
@@ -61,12 +61,12 @@ sys.stdin.read()
 
 BOTH_ALIVE = """
 import dataclasses as dc, json
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scene import initial_positions
 from vservo.diagrams.snapshot import Snapshotter
 
 scenario = load_scenario("kelly-circle")
-q = initial_positions(scenario)
+q = resolve(scenario).q0
 snaps = [Snapshotter(dc.replace(scenario, simulation=dc.replace(scenario.simulation,
                                                                   renderer=engine)))
          for engine in ("vtk", "gl")]

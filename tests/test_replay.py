@@ -24,8 +24,9 @@ from vservo.diagrams.replay import (
     world_to_meshcat,
     write_replay,
 )
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import load_scenario
-from vservo.diagrams.scene import AddScene, analytic_camera, initial_positions
+from vservo.diagrams.scene import AddScene, analytic_camera
 
 DURATION = 1.0
 PHASES = (Phase("first half", 0.0, 0.5), Phase("second half", 0.5, DURATION))
@@ -82,7 +83,7 @@ def replay(meshcat, tmp_path_factory):
     scenario = load_scenario("kelly-static")
     builder = DiagramBuilder()
     scene = AddScene(builder, scenario, rendered=False)
-    scene.plant.SetDefaultPositions(initial_positions(scenario))
+    scene.plant.SetDefaultPositions(resolve(scenario).q0)
     truth = builder.AddSystem(analytic_camera(scenario))
     builder.Connect(scene.plant.get_state_output_port(), truth.GetInputPort("state"))
     logger = LogVectorOutput(truth.GetOutputPort("position"), builder, 0.01)
@@ -101,7 +102,7 @@ def replay(meshcat, tmp_path_factory):
     animate_point(meshcat, "/replay/desired", times, moving)
     draw_points(meshcat, "/replay/calibration", tool[::25])
     draw_pixel_ray(meshcat, "/replay/ray", camera, (220.0, 220.0), near=0.1, far=0.7)
-    frame_scene(meshcat, [frustum, tool, robot_points(scene.plant, initial_positions(scenario))],
+    frame_scene(meshcat, [frustum, tool, robot_points(scene.plant, resolve(scenario).q0)],
                 gravity=gravity, toward=camera.C)
     path = write_replay(meshcat, tmp_path_factory.mktemp("replay") / "replay.html",
                         phases=PHASES, title="kelly-static replay")

@@ -63,8 +63,8 @@ def test_forms_and_laws_agree():
 
     def stiffer_law(setting):   # K 10 % higher: another run, which the check must see
         K = [1.1 * k for k in setting.scenario.controller.K]
-        return kelly_law(dc.replace(setting, scenario=vservo.replace(
-            setting.scenario, {"controller.K": K})))
+        stiffer = vservo.replace(setting.scenario, {"controller.K": K})
+        return kelly_law(dc.replace(setting, setup=vservo.check_scenario(stiffer)))
 
     with pytest.raises(AssertionError, match="the two laws' runs differ: largest difference"):
         assert_laws_agree(circle, kelly_law, stiffer_law, duration=0.5)

@@ -13,13 +13,11 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.sensors import ImageRgba8U
 from synthetic_images import disc_image, photo_like_discs
 
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import apply_overrides, load_scenario
 from vservo.diagrams.scene import (
     analytic_camera,
     kelly_camera_parameters,
-    marker_image,
-    marker_search,
-    true_robot_model,
 )
 from vservo.diagrams.snapshot import Snapshotter
 from vservo.systems.camera import CameraConfig
@@ -219,7 +217,7 @@ def kelly_configurations(kelly, count, rng, margin=25):
 
 def puma_configurations(puma, count, rng, margin=30):
     """Tool positions spread through the view, orientation of q0 held, solved by IK."""
-    model = true_robot_model(puma)
+    model = resolve(puma).true_model
     q0 = np.radians(puma.robot.q0_deg)
     R = model.pose(q0, "tool").rotation()
     cam = puma.camera
@@ -262,7 +260,7 @@ def test_rendered_feature_matches_the_analytic_projection(scene, engine, kelly, 
     print(f"{scene} {engine}: {len(errors)} views, RMS {rms:.3f} px, worst {worst:.3f} px")
     assert rms <= 0.25 and worst <= 0.75
     if scene == "puma-lens":
-        pinhole = marker_image(puma)
+        pinhole = resolve(puma).marker_image
         moved = [np.linalg.norm(analytic - pinhole(q))
                  for q, analytic in zip(configurations, seen, strict=True)]
         assert math.sqrt(np.mean(np.square(moved))) > 4 * rms, "the lens moved the features"
@@ -284,7 +282,7 @@ def run_extractor(images, search, initial=(100.0, 100.0)):
 
 
 def test_extractor_holds_the_last_good_value(kelly):
-    search = marker_search(kelly)
+    search = resolve(kelly).marker_search
     radius = math.sqrt(0.5 * (search.min_area_px / 0.6 + search.max_area_px / 1.5)
                        / math.pi)
     good = disc_image((300.0, 200.0), radius)
@@ -316,7 +314,7 @@ def test_rendered_marker_half_out_of_the_image_is_not_visible(engine, kelly):
 
 
 def test_tool_ik_holds_the_orientation(puma):
-    model = true_robot_model(puma)
+    model = resolve(puma).true_model
     q0 = np.radians(puma.robot.q0_deg)
     R = RotationMatrix(RollPitchYaw(np.radians([180.0, 0.0, 30.0])))
     target = model.position(q0, "tool") + [0.05, -0.05, 0.1]

@@ -40,8 +40,9 @@ from vservo.analysis.basin.interval import INTERVAL_MATH, Interval, hull
 from vservo.analysis.equilibrium import kelly_equilibrium
 from vservo.analysis.schemes import scheme_for
 from vservo.analysis.stability import setup
-from vservo.diagrams.kelly import kelly_controller_model, paper_setting
-from vservo.diagrams.scene import kelly_camera_parameters, robot_parameters
+from vservo.diagrams.kelly import paper_setting
+from vservo.diagrams.resolve import resolve
+from vservo.diagrams.scene import kelly_camera_parameters
 from vservo.systems.inner_loop import velocity_loop_torque
 from vservo.systems.kelly_camera import kelly_scale_matrix
 from vservo.systems.kelly_outer_loop import kelly_outer_law
@@ -156,7 +157,7 @@ def reduction(scenario) -> KellyReduction:
     if scenario.kind != "kelly":
         raise ValueError("the certified estimate is of Kelly's continuous loop: a kelly "
                          f"scenario, not {scenario.kind}")
-    if not paper_setting(scenario, kelly_controller_model(scenario)):
+    if not paper_setting(resolve(scenario)):
         raise ValueError("the certified estimate is of the paper's loop: the planar two-link "
                          "arm seen along the normal to its plane (Kelly eq. 5)")
     s = setup(scenario).scenario
@@ -169,8 +170,8 @@ def reduction(scenario) -> KellyReduction:
                          "setting of Kelly eq. 13, as kelly-static): the scenario has "
                          "friction, a camera-model or lens error, or another controller "
                          "model")
-    p = kelly_camera_parameters(s)
-    params = robot_parameters(s)
+    resolved = resolve(s)
+    p, params = kelly_camera_parameters(resolved), resolved.params
     return KellyReduction(scenario=s, S=kelly_scale_matrix(p), centre=np.array([p.u0, p.v0]),
                           o_C=np.array(p.o_C[:2]), lengths=tuple(k.length for k in params.links),
                           params=params, target=np.array(s.target.center_px, float),

@@ -21,7 +21,7 @@ from matplotlib.patches import Patch  # noqa: E402
 
 from vservo.analysis.basin.region import OUTCOMES, outcome_grid  # noqa: E402
 from vservo.analysis.basin.starts import UNITS, centre  # noqa: E402
-from vservo.diagrams.scene import marker_image  # noqa: E402
+from vservo.diagrams.resolve import resolve  # noqa: E402
 
 __all__ = ["plot_basin", "COLOURS"]
 
@@ -39,7 +39,7 @@ colours apart from the outcomes' and the black image border."""
 
 def _image_of(scenario):
     """The function (q1, q2) -> the marker's image (px) by the true camera, any arm."""
-    image = marker_image(scenario)
+    image = resolve(scenario).marker_image
     return lambda q1, q2: image([q1, q2])
 
 

@@ -23,10 +23,9 @@ from pydrake.math import RotationMatrix
 from vservo.analysis.basin.outcome import cause, classify
 from vservo.analysis.basin.region import CONVERGED
 from vservo.analysis.stability import setup
-from vservo.diagrams.puma import puma_controller_model
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import apply_overrides, scenario_to_data
-from vservo.diagrams.scene import robot_parameters
 from vservo.systems.open_loop import ch_open_loop_point
 from vservo.systems.tool_ik import UnreachableError, tool_ik
 
@@ -59,8 +58,8 @@ def hybrid_placement(s, offset_px: float, depth_m: float, direction_deg: float) 
     I = hybrid.target_px[0] + offset_px * math.cos(angle)
     J = hybrid.target_px[1] + offset_px * math.sin(angle)
     point = ch_open_loop_point(I, J, hybrid.distance_m + depth_m, s.task.camera)  # CH eq. 15
-    model = puma_controller_model(s.scenario)
-    frame = robot_parameters(s.scenario).tool_frame
+    resolved = resolve(s.scenario)
+    model, frame = resolved.controller_model, resolved.tool_frame
     try:
         return tool_ik(model, frame, point, RotationMatrix(s.task.rotation), s.equilibrium.q)
     except UnreachableError as e:

@@ -8,7 +8,7 @@ within ``tolerance_m``) from ``simulation.basin.settle_s`` to the end.
 
 import numpy as np
 
-from vservo.diagrams.scene import robot_parameters
+from vservo.diagrams.resolve import resolve
 
 __all__ = ["classify", "cause", "CAUSES", "COLUMNS", "NEAR_SINGULAR"]
 
@@ -38,7 +38,7 @@ def classify(log, scenario) -> dict:
         return {"outcome": log.status, "status": log.status, "stop_reason": log.stop_reason,
                 "settled": False, "simulated_s": float(log.duration_s)}
     settled, settle_time, figures = _errors(log, scenario)
-    limits = np.asarray(robot_parameters(scenario).torque_limits, float)
+    limits = np.asarray(resolve(scenario).params.torque_limits, float)
     torque = np.abs(c["torque_commanded"])
     if c["visible"][0, 0] < 0.5:
         outcome = "outside_image"

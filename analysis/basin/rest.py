@@ -23,7 +23,7 @@ import numpy as np
 
 from vservo.analysis.basin.starts import centre, default_spec
 from vservo.analysis.basin.worker import image_placement
-from vservo.diagrams.scene import marker_image
+from vservo.diagrams.resolve import resolve
 
 __all__ = ["RAYS", "RestSlice", "rest_slice"]
 
@@ -64,7 +64,7 @@ def _placement(scenario):
     then from ``q_home``, staying on the start's side of the singular configurations (the
     sign of det J); None when neither converges: out of the arm's reach on that branch.
     """
-    image = marker_image(scenario)
+    image = resolve(scenario).marker_image
 
     def jacobian(q):
         h = 1e-7

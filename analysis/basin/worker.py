@@ -10,7 +10,6 @@ instant (:func:`classify`): the run's health first, then whether the true image 
 stayed within ``simulation.basin.tolerance_px`` from ``simulation.basin.settle_s`` on.
 """
 
-import dataclasses as dc
 import math
 
 import numpy as np
@@ -38,8 +37,7 @@ def image_placement(scenario, u: float, v: float) -> np.ndarray:
         When (u, v) is out of the arm's reach.
 
     """
-    target = dc.replace(scenario.target, kind="static", center_px=[float(u), float(v)])
-    q = kelly_equilibrium(dc.replace(scenario, target=target)).q
+    q = kelly_equilibrium(scenario, target=[float(u), float(v)]).q
     return (q + math.pi) % (2 * math.pi) - math.pi
 
 

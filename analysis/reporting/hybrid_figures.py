@@ -5,6 +5,7 @@ from matplotlib.figure import Figure
 
 from vservo.analysis.reporting.run_figures import mark_status, save_figure
 from vservo.diagrams.puma_hybrid import HybridRun, image_rows, true_depth
+from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario_types import PumaHybridScenario
 
 __all__ = ["save_hybrid_figures", "depth_errors", "TRUE_DEPTH", "LAW_DEPTH"]
@@ -37,12 +38,12 @@ def depth_errors(run: HybridRun, scenario: PumaHybridScenario) -> dict:
     is a saw-tooth of the sampling, not an error of the loop). A law without a ``task``
     output has no measured d_I.
     """
-    c = run.log.control
-    out = {TRUE_DEPTH: (c["time"], true_depth(c["tool_position"], scenario) - c["target"][:, 2])}
+    c, setup = run.log.control, resolve(scenario)
+    out = {TRUE_DEPTH: (c["time"], true_depth(c["tool_position"], setup) - c["target"][:, 2])}
     if "task" in c:
         # A row holds the values before its instant's update: the d_I measured with the
         # image arriving at row r is logged from row r + 1 on, its target at row r.
-        rows = image_rows(c["time"][:-1], scenario)
+        rows = image_rows(c["time"][:-1], setup)
         out[LAW_DEPTH] = (c["time"][rows], c["task"][rows + 1, 2] - c["target"][rows, 2])
     return out
 
