@@ -10,6 +10,8 @@ by central differences of its double evaluation instead, and says so.
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 
+from vservo.systems.errors import NoAutoDiffError, autodiff_copy
+
 __all__ = ["block_jacobians", "update_jacobians", "central_jacobian", "DIFFERENCE_STEP"]
 
 DIFFERENCE_STEP = 1e-6
@@ -30,7 +32,7 @@ def central_jacobian(f, x0, step: float = DIFFERENCE_STEP) -> np.ndarray:
 
 def _seeded_context(system, context, ports, seed_state: bool):
     """An AutoDiff copy of ``system`` and ``context`` with seeds on inputs (and state)."""
-    ad = system.ToAutoDiffXd()
+    ad = autodiff_copy(system)
     ad_context = ad.CreateDefaultContext()
     ad_context.SetTimeStateAndParametersFrom(context)
     values = [system.get_input_port(p.get_index()).Eval(context) for p in ports]
@@ -85,9 +87,7 @@ def block_jacobians(system, context, ports, output_port, *, state: bool = False)
     """
     try:
         ad, ad_context, sizes = _seeded_context(system, context, ports, state)
-    except RuntimeError as e:
-        if "scalar conversion" not in str(e):
-            raise
+    except NoAutoDiffError:
         return _differences(system, context, ports, output_port, state), "central differences"
     value = ad.get_output_port(output_port.get_index()).Eval(ad_context)
     return _split(ExtractGradient(value), sizes), "autodiff"

@@ -21,6 +21,7 @@ from pydrake.systems.analysis import (
 )
 
 from vservo.analysis.blocks import central_jacobian
+from vservo.systems.errors import autodiff_copy
 
 __all__ = [
     "FROM_THIS_STATE",
@@ -126,9 +127,9 @@ def lifted_map_autodiff(diagram, context, period: float, config: SimulatorConfig
     """Phi by simulating the diagram in AutoDiffXd over one period from ``context``.
 
     ``context`` (double, at t0 = 0) is the operating point; the diagram must convert to
-    AutoDiffXd (analytic camera).
+    AutoDiffXd (analytic camera): a NoAutoDiffError says it does not.
     """
-    ad = diagram.ToAutoDiffXd()
+    ad = autodiff_copy(diagram)
     ad_context = ad.CreateDefaultContext()
     ad_context.SetTimeStateAndParametersFrom(context)
     x0 = get_state(context)

@@ -37,6 +37,7 @@ from vservo.diagrams.handle import Equilibrium, ServoDiagram
 from vservo.diagrams.scenario import apply_overrides
 from vservo.diagrams.scenario_types import Scenario
 from vservo.diagrams.servo_diagram import reference_by_default
+from vservo.systems.errors import NoAutoDiffError
 
 __all__ = [
     "AnalysisSetup",
@@ -337,13 +338,10 @@ def _linearise(diagram, context, step: float = 1e-6):
     The differences serve a diagram that does not convert to AutoDiffXd (each state
     component moved by +-step max(1, |x_i|)).
     """
-    try:
+    if diagram.ToAutoDiffXdMaybe() is not None:
         linear = Linearize(diagram, context, input_port_index=InputPortSelection.kNoInput,
                            output_port_index=OutputPortSelection.kNoOutput)
         return linear.A(), "Linearize (AutoDiffXd)"
-    except RuntimeError as e:
-        if "scalar conversion" not in str(e):
-            raise
     x0 = context.get_continuous_state_vector().CopyToVector()
     trial = context.Clone()
 
@@ -392,9 +390,7 @@ def sampled_analysis(s: AnalysisSetup, *, differences: bool = True) -> SampledRe
     try:
         lifted = lifted_map_autodiff(diagram, context, timing.T_v, config)
         method = "autodiff"
-    except RuntimeError as e:
-        if "scalar conversion" not in str(e):
-            raise
+    except NoAutoDiffError:
         lifted = lifted_map_differences(diagram, context, timing.T_v, config)
         method, differences = "central differences", False
     scale = np.max(np.abs(lifted.Phi))

@@ -204,8 +204,22 @@ class ServoDiagram:
         return self
 
     def block(self, role: str):
-        """The block (or :class:`FusedRole`) of a role or element name, or None."""
-        return self.blocks.get(ROLES.get(role, role))
+        """The block (or :class:`FusedRole`) of a role or an element's name.
+
+        None for a role this loop has not (a joint plan has no guard).
+
+        Raises
+        ------
+        KeyError
+            For a name that is neither a role (:data:`ROLES`) nor an element of this
+            loop, naming those there are.
+
+        """
+        name = ROLES.get(role, role)
+        if name not in self.blocks and role not in ROLES:
+            raise KeyError(f"no role or element '{role}' in this loop (roles: "
+                           f"{', '.join(ROLES)}; its elements: {', '.join(self.blocks)})")
+        return self.blocks.get(name)
 
     @property
     def inner_loop(self):

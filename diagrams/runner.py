@@ -35,6 +35,7 @@ from tqdm import tqdm
 from vservo.diagrams.handle import ServoDiagram
 from vservo.diagrams.health import divergence, judge
 from vservo.diagrams.scenario_types import MAX_LOG_SAMPLES
+from vservo.systems.errors import SingularJacobianError
 from vservo.systems.fields import excerpt
 
 __all__ = ["RunLog", "SimulationInterrupted", "simulate", "interrupted_runs_returned",
@@ -227,11 +228,8 @@ def simulate(handle: ServoDiagram, duration: float | None = None, *, finish=None
             bar.update(t - bar.n)
     except KeyboardInterrupt:
         stop_reason, interrupted = f"interrupted at t = {context.get_time():.3f} s", True
-    except ZeroDivisionError as e:
-        # A law dividing by a singular Jacobian (its message says so) stops the run as
-        # singular; another division by zero (a target's expression) has diverged.
-        kind = "singular" if "singular" in str(e) else "diverged"
-        stop_reason = f"{kind} at t = {context.get_time():.3f} s: {_failure_text(e)}"
+    except SingularJacobianError as e:   # a law meeting a configuration it cannot invert
+        stop_reason = f"singular at t = {context.get_time():.3f} s: {_failure_text(e)}"
     except (RuntimeError, SystemExit, ArithmeticError) as e:
         # Drake reports a failed internal check (a non-finite state, say) as SystemExit;
         # an overflow is an ArithmeticError.

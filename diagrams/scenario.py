@@ -76,7 +76,15 @@ PATH_KEYS = ("robot.model", "robot.controller_model", "robot.package_paths",
 
 
 class ScenarioError(ValueError):
-    """A scenario that cannot be loaded; the message names the file and the key."""
+    """A scenario that cannot be loaded; the message names the file and the key.
+
+    ``reason`` is the FieldError it was, when it was one (its type says which fact: a
+    :class:`~vservo.diagrams.scenario_types.MarkerNotInViewError`, ...), else None.
+    """
+
+    def __init__(self, message: str, reason: FieldError | None = None):
+        super().__init__(message)
+        self.reason = reason
 
 
 def list_scenarios() -> list[tuple[str, str]]:
@@ -261,7 +269,8 @@ def _build(data, overrides, source: str, *, blame_sets: bool) -> Scenario:
     except ScenarioError:  # a camera preset's file
         raise
     except ValueError as e:  # a FieldError names the key
-        raise ScenarioError(f"{_blamed(e, given, source)}: {e}") from None
+        raise ScenarioError(f"{_blamed(e, given, source)}: {e}",
+                            e if isinstance(e, FieldError) else None) from None
 
 
 def _clear_model_options(data: dict, set_keys: list) -> None:
@@ -341,7 +350,8 @@ def check_scenario(scenario, kind: type | None = None) -> Setup:
             _check_instance(scenario, type(scenario), "")
         return resolve(scenario)
     except ValueError as e:  # a FieldError names the key
-        raise ScenarioError(f"{_source(scenario)}: {e}") from None
+        raise ScenarioError(f"{_source(scenario)}: {e}",
+                            e if isinstance(e, FieldError) else None) from None
 
 
 def replace(scenario: Scenario, changes: typing.Mapping[str, object]) -> Scenario:

@@ -645,22 +645,35 @@ def aimed_camera(scenario, marker, radius: float) -> CameraConfig:
     return camera.aimed_at(marker, distance)
 
 
+class MarkerNotInViewError(FieldError):
+    """The camera does not see the marker at q(0): behind it, or outside the image."""
+
+
 def require_marker_in_view(camera: CameraConfig, marker) -> None:
     """Refuse a camera that does not see the marker at q(0), saying where it projects.
 
     ``marker`` is the marker's world position at q(0) (m).
+
+    Raises
+    ------
+    MarkerNotInViewError
+        Naming ``camera`` (and the keys that place it or the marker).
+
     """
     point = np.asarray(marker)
     depth = marker_depth(camera, point)
     keys = ("camera.position", "camera.look_at", "camera.rpy_deg", "robot.q0_deg",
             "robot.model", "robot.preset")
-    _require(depth > 0, "camera", f"the marker at q(0), at {np.round(point, 3).tolist()} m, "
-             f"is {-depth:.3f} m behind the camera", also=keys)
+    if not depth > 0:
+        raise MarkerNotInViewError("camera", f"the marker at q(0), at "
+                                   f"{np.round(point, 3).tolist()} m, is {-depth:.3f} m "
+                                   "behind the camera", keys)
     u, v = camera.project(point)
-    _require(-0.5 <= u <= camera.width - 0.5 and -0.5 <= v <= camera.height - 0.5, "camera",
-             f"the marker at q(0) projects to ({u:.1f}, {v:.1f}) px, outside the "
-             f"{camera.width} x {camera.height} image (place the camera with "
-             "camera.aim_distance_m, or change robot.q0_deg)", also=keys)
+    if not (-0.5 <= u <= camera.width - 0.5 and -0.5 <= v <= camera.height - 0.5):
+        raise MarkerNotInViewError("camera", f"the marker at q(0) projects to ({u:.1f}, "
+                                   f"{v:.1f}) px, outside the {camera.width} x "
+                                   f"{camera.height} image (place the camera with "
+                                   "camera.aim_distance_m, or change robot.q0_deg)", keys)
 
 
 @documented_schema

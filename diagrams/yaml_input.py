@@ -55,9 +55,8 @@ def read_yaml(text: str, *, key: str = "", inline: bool = False):
     try:
         try:
             return _load(_FAST_LOADER, text, key, inline)
-        except yaml.YAMLError as e:  # PyYAML's own parser says what and where better
-            if "nesting depth" in str(e):  # libyaml's limit, where PyYAML's would overflow
-                raise too_deep from None
+        except yaml.YAMLError:  # PyYAML's own parser says what and where better
+            # (libyaml's nesting limit is PyYAML's RecursionError there: too deep)
             return _load(yaml.SafeLoader, text, key, inline)
     except yaml.YAMLError as e:
         raise YamlInputError(f"not valid YAML {_yaml_problem(e, text)}") from None

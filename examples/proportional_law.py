@@ -44,7 +44,7 @@ def proportional_command(S, lengths, gain, feature, state, target, m=drake_math)
     w0, w1 = gain * (target[0] - feature[0]), gain * (target[1] - feature[1])
     det = J[0][0] * J[1][1] - J[0][1] * J[1][0]
     if det == 0:
-        raise ZeroDivisionError("the image Jacobian J(q) is singular")
+        raise vservo.SingularJacobianError("the image Jacobian J(q) is singular")
     return [(J[1][1] * w0 - J[0][1] * w1) / det, (J[0][0] * w1 - J[1][0] * w0) / det,
             0.0 * w0, 0.0 * w1]
 

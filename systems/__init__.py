@@ -16,6 +16,7 @@ __all__ = [
     "element",
     "element_system",
     "encoders",
+    "errors",
     "faults",
     "feature_extractor",
     "fields",

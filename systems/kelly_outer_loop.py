@@ -15,6 +15,7 @@ so de/dt = du_d/dt - J(q) qdot. J(q) = S J_A(q) is the controller's camera model
 import pydrake.math as drake_math
 
 from vservo.systems.element import Element, FunctionKernel, Port
+from vservo.systems.errors import SingularJacobianError
 from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
 from vservo.systems.planar_kinematics import jacobian_dot_terms, jacobian_terms
 
@@ -75,8 +76,8 @@ def kelly_outer_law(J, Jdot, target, feature, qdot, K, Gamma, law: str, m=drake_
 
     Raises
     ------
-    ZeroDivisionError
-        Where J(q) is singular.
+    SingularJacobianError
+        Where J(q) is singular (a ZeroDivisionError).
 
     """
     image_rate = (J[0][0] * qdot[0] + J[0][1] * qdot[1],                # Kelly eq. 10
@@ -84,7 +85,7 @@ def kelly_outer_law(J, Jdot, target, feature, qdot, K, Gamma, law: str, m=drake_
     w0, w1, wd0, wd1 = kelly_task(target, feature, image_rate, K, Gamma, law, m)
     det = J[0][0] * J[1][1] - J[0][1] * J[1][0]
     if det == 0:
-        raise ZeroDivisionError("the image Jacobian J(q) is singular: Kelly eq. 11 has no "
+        raise SingularJacobianError("the image Jacobian J(q) is singular: Kelly eq. 11 has no "
                                 "inverse there (the arm stretched out, q2 = 0?)")
     i00, i01, i10, i11 = J[1][1] / det, -J[0][1] / det, -J[1][0] / det, J[0][0] / det
     qd0, qd1 = i00 * w0 + i01 * w1, i10 * w0 + i11 * w1                  # J^-1 w

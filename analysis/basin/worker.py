@@ -20,6 +20,7 @@ from vservo.analysis.batch.worker import run_overrides, sample_row
 from vservo.analysis.equilibrium import kelly_equilibrium
 from vservo.analysis.schemes import scheme_for
 from vservo.diagrams.scenario import ScenarioError, apply_overrides
+from vservo.diagrams.scenario_types import MarkerNotInViewError
 
 __all__ = ["run_start", "kelly_start", "image_placement"]
 
@@ -59,7 +60,7 @@ def kelly_start(scenario, values: dict) -> dict:
                                            f"robot.qdot0_deg=[{float(qdot[0])!r}, "
                                            f"{float(qdot[1])!r}]"])
     except ScenarioError as e:   # the camera does not see the marker there: no run
-        if "the marker at q(0)" not in str(e):
+        if not isinstance(e.reason, MarkerNotInViewError):
             raise
         return {"q1_deg": float(q[0]), "q2_deg": float(q[1]), "outcome": "outside_image",
                 "cause": CAUSES["outside_image"], "stop_reason": str(e)}
