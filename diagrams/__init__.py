@@ -4,6 +4,7 @@ The modules (import them by name, e.g. ``from vservo.diagrams.scenario import ..
 """
 
 __all__ = [
+    "columns",
     "handle",
     "health",
     "kelly",

@@ -4,24 +4,13 @@ A :class:`ServoDiagram` is what a script, the runner, the analysis and the comma
 hold on to. It names every block by what it does in the loop (the inner loop, the
 outer law, the camera, each hold by what it samples), says how the loop is discretised,
 and knows how to put a context of the diagram at the scenario's initial state or at an
-equilibrium. Nothing in vservo looks a block up by its name.
+equilibrium. vservo reaches a block through the handle's role accessors
+(:attr:`ServoDiagram.inner_loop`, :attr:`ServoDiagram.holds`, ...), never through the
+Diagram's names: :data:`ROLES` says which element each role is, and a role the handle
+does not know is an error naming those it does.
 
-Exported output ports (the columns of a run's log, :attr:`RunLog.signals`):
-
-========================  ==========================================================
-``plant_state``           [q, qdot] of the simulated robot (rad, rad/s)
-``feature``               the image feature the controller sees: held, delayed (px)
-``feature_true``          the true image of the marker now, analytic (px)
-``visible``               1 when the last image showed the marker, else 0
-``feature_age``           time since the last image that showed the marker (s)
-``torque_commanded``      the inner loop's torque before the limits (N m)
-``torque``                the torque the robot receives (N m)
-``tool_position``         the marker's true world position (m)
-``target``                Kelly: [u_d, v_d] and two derivatives (px, px/s, px/s^2);
-                          CH: [s*, ds*/dt, d2s*/dt2], s* = [I*, J*, d_I*] (px, m)
-``desired``               [qdot_d, qddot_d] into the inner loop (rad/s, rad/s^2)
-``task``                  CH only: the measured s = [I, J, d_I] (px, m)
-========================  ==========================================================
+Exported output ports: the columns of a run's log (:attr:`RunLog.signals`), each declared
+once with its meaning and unit in :data:`vservo.diagrams.columns.COLUMNS`.
 """
 
 import dataclasses as dc

@@ -22,8 +22,9 @@ import dataclasses as dc
 
 import numpy as np
 
+from vservo.diagrams.columns import KELLY_COLUMNS
 from vservo.diagrams.handle import ServoDiagram
-from vservo.diagrams.kelly_loop import LOG_COLUMNS, kelly_loop
+from vservo.diagrams.kelly_loop import kelly_loop
 from vservo.diagrams.outer_loop import LAW_INPUTS, LAW_OUTPUTS
 from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import check_scenario
@@ -62,8 +63,9 @@ __all__ = [
     "KELLY_OUTPUTS",
 ]
 
-KELLY_OUTPUTS = LOG_COLUMNS
-"""Output ports every Kelly diagram exports (the columns of its log)."""
+KELLY_OUTPUTS = KELLY_COLUMNS
+"""Output ports every Kelly diagram exports (the columns of its log,
+:data:`vservo.diagrams.columns.COLUMNS`)."""
 
 
 def make_target(config: TargetConfig) -> TargetTrajectory:

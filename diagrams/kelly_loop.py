@@ -17,11 +17,7 @@ from vservo.diagrams.outer_loop import add_outer_law
 from vservo.diagrams.servo_loop import add_inner_loop, sensing
 from vservo.systems.loop import Loop
 
-__all__ = ["kelly_loop", "LOG_COLUMNS"]
-
-LOG_COLUMNS = ("plant_state", "feature", "feature_true", "visible", "feature_age",
-               "torque_commanded", "torque", "tool_position", "target", "desired")
-"""The signals a Kelly loop exports (the columns of its log)."""
+__all__ = ["kelly_loop"]
 
 
 def kelly_loop(setting, *, law, target, sampling: str, camera: str = "analytic",

@@ -32,6 +32,7 @@ really receives.
 
 import dataclasses as dc
 
+from vservo.diagrams.columns import SERVO_COLUMNS
 from vservo.diagrams.resolve import Setup
 from vservo.systems.element import Element
 from vservo.systems.encoders import (
@@ -134,11 +135,12 @@ class LoopParts:
         return f"{element.name}.state"
 
     def exports(self) -> dict:
-        """The log columns every servo loop has: name -> source."""
-        return {"plant_state": "plant.state", "feature": self.feature,
-                "feature_true": "analytic_camera.feature", "visible": self.visible,
-                "feature_age": self.age, "torque_commanded": "inner_loop.torque",
-                "torque": "plant.net_actuation", "tool_position": "analytic_camera.position"}
+        """The log columns every servo loop has (:data:`SERVO_COLUMNS`): name -> source."""
+        sources = {"plant_state": "plant.state", "feature": self.feature,
+                   "feature_true": "analytic_camera.feature", "visible": self.visible,
+                   "feature_age": self.age, "torque_commanded": "inner_loop.torque",
+                   "torque": "plant.net_actuation", "tool_position": "analytic_camera.position"}
+        return {name: sources[name] for name in SERVO_COLUMNS}
 
     def loop(self, exports: dict) -> Loop:
         """The loop of these parts, driving the robot with the inner loop's torque."""
