@@ -17,6 +17,17 @@ import numpy as np
 from vservo.analysis.blocks import central_jacobian
 from vservo.analysis.equilibrium import hybrid_equilibrium, kelly_equilibrium
 from vservo.analysis.reporting.hybrid_figures import save_hybrid_figures
+from vservo.analysis.reporting.replay import (
+    RAY_RGBA,
+    Marks,
+    Phase,
+    animate_point,
+    draw_camera,
+    draw_points,
+    draw_polyline,
+    draw_trail,
+    pixel_points,
+)
 from vservo.analysis.reporting.run_figures import save_kelly_figures
 from vservo.analysis.run_summary import TAIL_S, image_summary
 from vservo.diagrams.handle import Equilibrium, ServoDiagram
@@ -34,17 +45,6 @@ from vservo.diagrams.puma_hybrid import (
     RunHybrid,
     hybrid_errors,
     plan_hybrid_task,
-)
-from vservo.diagrams.replay import (
-    RAY_RGBA,
-    Marks,
-    Phase,
-    animate_point,
-    draw_camera,
-    draw_points,
-    draw_polyline,
-    draw_trail,
-    pixel_points,
 )
 from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import RunLog, simulate

@@ -1,8 +1,10 @@
 """vservo: two classic fixed-camera visual-servo schemes as Drake diagrams.
 
 Castaño & Hutchinson's hybrid vision/position control of a PUMA 560 and Kelly, Reyes,
-Moreno & Hutchinson's two-loop direct visual servo of a planar arm, each element a Drake
-system, so that the diagram that is simulated is also the one that is linearised.
+Moreno & Hutchinson's two-loop direct visual servo of a planar arm. Each loop is one list
+of elements built in two forms: the reference diagram (a Drake system per element), which
+the analysis linearises and lifts, and the fused form (the loop in one block), which runs
+use; the two are proved equal, column by column and lifted map by lifted map.
 
 The main entry points (each has a docstring with an example)::
 

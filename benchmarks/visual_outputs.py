@@ -22,12 +22,13 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from vservo.analysis.reporting.camera_video import write_camera_video
+from vservo.analysis.reporting.replay import draw_camera, draw_trail, write_replay
 from vservo.diagrams.kelly import MakeKellyDiagram
-from vservo.diagrams.replay import AddReplayVisualizer, draw_camera, draw_trail, write_replay
 from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import prime_holds, simulate
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import set_initial_velocities
+from vservo.diagrams.visualizer import AddReplayVisualizer
 from vservo.systems.robots import add_robot
 
 RUNS = 5

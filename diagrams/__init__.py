@@ -14,7 +14,6 @@ __all__ = [
     "puma",
     "puma_hybrid",
     "puma_loop",
-    "replay",
     "resolve",
     "runner",
     "scenario",
@@ -24,5 +23,6 @@ __all__ = [
     "servo_diagram",
     "servo_loop",
     "snapshot",
+    "visualizer",
     "yaml_input",
 ]

@@ -13,8 +13,8 @@ import numpy as np
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import JointActuatorIndex
 
-from vservo.diagrams.replay import AddReplayVisualizer
 from vservo.diagrams.resolve import resolve
+from vservo.diagrams.visualizer import AddReplayVisualizer
 from vservo.systems.camera import CameraConfig
 from vservo.systems.element_system import ElementSystem
 from vservo.systems.friction import add_coulomb_friction

@@ -8,9 +8,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from vservo.diagrams.replay import (
+from vservo.analysis.reporting.replay import (
     VIEW_FOV_DEG,
-    AddReplayVisualizer,
     Phase,
     animate_point,
     draw_camera,
@@ -21,12 +20,12 @@ from vservo.diagrams.replay import (
     frame_scene,
     pixel_points,
     robot_points,
-    world_to_meshcat,
     write_replay,
 )
 from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario import load_scenario
 from vservo.diagrams.scene import AddScene, analytic_camera
+from vservo.diagrams.visualizer import AddReplayVisualizer, world_to_meshcat
 
 DURATION = 1.0
 PHASES = (Phase("first half", 0.0, 0.5), Phase("second half", 0.5, DURATION))

@@ -11,6 +11,7 @@ __all__ = [
     "html",
     "hybrid_figures",
     "maps",
+    "replay",
     "report",
     "run_figures",
     "run_media",

@@ -12,7 +12,7 @@ with the measured and desired feature, the error and the trail.
 import numpy as np
 
 from vservo.analysis.reporting.camera_video import VideoInfo, write_camera_video
-from vservo.diagrams.replay import View, frame_scene, robot_points, write_replay
+from vservo.analysis.reporting.replay import View, frame_scene, robot_points, write_replay
 
 __all__ = ["vision_samples", "replay_view", "save_replay", "save_camera_video", "ROBOT_POSES"]
 

@@ -11,10 +11,10 @@ scrubber) under *Open Controls*, *Animations*; from a script,
 
 The scene is shown as the world is: the whole of it (the robot's geometry under
 ``/drake`` and everything drawn here under ``/replay``) is turned so that the plant's
--gravity is Meshcat's up (+z; :func:`show_upright`) -- the CICESE arm's world has gravity
-along -y, the PUMA's along -z -- and the first view (:func:`frame_scene`) looks at the
-robot, the camera with its frustum and the target from the side, the floor's grid under
-them all.
+-gravity is Meshcat's up (+z; :func:`~vservo.diagrams.visualizer.show_upright`) -- the
+CICESE arm's world has gravity along -y, the PUMA's along -z -- and the first view
+(:func:`frame_scene`) looks at the robot, the camera with its frustum and the target from
+the side, the floor's grid under them all.
 
 What the robot's geometry does not show is drawn here: the camera and its view frustum,
 the tool's path, points and lines (the desired circle, a pixel's projection ray, the
@@ -43,29 +43,18 @@ import json
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.eigen_geometry import AngleAxis
-from pydrake.geometry import (
-    Box,
-    MeshcatVisualizer,
-    MeshcatVisualizerParams,
-    Rgba,
-    Role,
-    Sphere,
-)
-from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.geometry import Box, Rgba, Sphere
+from pydrake.math import RigidTransform
 from pydrake.multibody.tree import BodyIndex
 
+from vservo.diagrams.visualizer import ROOT, show_upright
 from vservo.systems.camera import CameraConfig
 
 __all__ = [
-    "REPLAY_FPS",
     "RAY_RGBA",
     "Phase",
     "Marks",
     "View",
-    "AddReplayVisualizer",
-    "world_to_meshcat",
-    "show_upright",
     "robot_points",
     "first_view",
     "frame_scene",
@@ -79,12 +68,6 @@ __all__ = [
     "write_replay",
 ]
 
-REPLAY_FPS = 30.0
-"""Frames per second of the recording."""
-ROOT = "/replay"
-"""Meshcat path under which everything drawn here lives."""
-SCENE_ROOTS = ("/drake", ROOT)
-"""Meshcat paths of the whole world: the visualizer's geometry and what is drawn here."""
 VIEW_FOV_DEG = 75.0
 """Vertical field of view of Meshcat's default camera (deg); a window at least as wide
 as it is tall sees at least as much across."""
@@ -141,52 +124,6 @@ class View:
     target: np.ndarray
 
 
-def AddReplayVisualizer(builder, scene_graph, meshcat, *, fps: float = REPLAY_FPS,
-                        gravity=None):
-    """Add a MeshcatVisualizer of ``scene_graph``'s illustration geometry; return it.
-
-    It publishes (and, once ``StartRecording`` is called on it, records) ``fps`` times
-    per second of simulated time. With the plant's ``gravity`` the scene is shown upright
-    (:func:`show_upright`), live as in a replay.
-    """
-    if not fps > 0:
-        raise ValueError(f"replay frame rate must be positive, got {fps}")
-    params = MeshcatVisualizerParams(publish_period=1.0 / fps, role=Role.kIllustration)
-    visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
-    visualizer.set_name("meshcat_visualizer")
-    if gravity is not None:
-        show_upright(meshcat, gravity)
-    return visualizer
-
-
-def world_to_meshcat(gravity) -> RigidTransform:
-    """The pose of the world in Meshcat that shows it upright: -``gravity`` along +z.
-
-    The smallest rotation that takes the direction of -gravity to Meshcat's up (+z): a
-    rotation of 90 deg about x for a world with gravity along -y (the CICESE arm's), the
-    identity for one with gravity along -z (the PUMA's) or without gravity.
-    """
-    g = np.asarray(gravity, dtype=float).reshape(3)
-    if not np.all(np.isfinite(g)):
-        raise ValueError(f"gravity must be finite, got {g}")
-    size = np.linalg.norm(g)
-    if size == 0:
-        return RigidTransform()
-    up, z = -g / size, np.array([0.0, 0.0, 1.0])
-    axis = np.cross(up, z)
-    sine, cosine = np.linalg.norm(axis), float(up @ z)
-    if sine < 1e-12:  # already up, or upside down: a half turn about x
-        return RigidTransform(RotationMatrix() if cosine > 0 else
-                              RotationMatrix.MakeXRotation(np.pi))
-    return RigidTransform(RotationMatrix(AngleAxis(np.arctan2(sine, cosine), axis / sine)))
-
-
-def show_upright(meshcat, gravity) -> RigidTransform:
-    """Turn the whole scene (:data:`SCENE_ROOTS`) by :func:`world_to_meshcat`; return it."""
-    X = world_to_meshcat(gravity)
-    for root in SCENE_ROOTS:
-        meshcat.SetTransform(root, X)
-    return X
 
 
 def robot_points(plant, positions) -> np.ndarray:
