@@ -14,6 +14,7 @@ same linear gain K Gamma, both held-feature at T_v = 50 ms.
 """
 
 import argparse
+import typing
 from pathlib import Path
 
 import matplotlib
@@ -75,13 +76,24 @@ def ProportionalImageLaw_(T):
     return Impl
 
 
+class LawConstants(typing.NamedTuple):
+    """The law's constants, named (numba takes a NamedTuple as it is)."""
+
+    S: tuple
+    """The controller's camera scale matrix (Kelly eq. 10), 2 x 2 (px/m)."""
+    lengths: tuple
+    """The controller's link lengths (m)."""
+    gain: float
+    """The law's gain k (1/s)."""
+
+
 def _desired(t, step, x, feature, state, target, p, m):
-    """The element's output, the law's command; p = (S, lengths, gain).
+    """The element's output, the law's command; ``p`` its :class:`LawConstants`.
 
     A function of scalars (vservo's ``FunctionKernel``): it runs in Python for every
     scalar type, and compiled in the fused form with ``simulation.compiled``.
     """
-    return (proportional_command(*p, feature, state, target, m),)
+    return (proportional_command(p.S, p.lengths, p.gain, feature, state, target, m),)
 
 
 def _camera_and_lengths(setting):
@@ -110,7 +122,7 @@ def proportional_element(gain: float):
                                   vservo.Port("target", 6)),
             outputs=(vservo.Port("desired", 4),),
             direct=frozenset({"feature", "state", "target"}),
-            kernel=lambda T: vservo.FunctionKernel(T, (S, lengths, float(gain)),
+            kernel=lambda T: vservo.FunctionKernel(T, LawConstants(S, lengths, float(gain)),
                                                    output=_desired),
             doc=f"a proportional image law, k = {gain:g} 1/s")
 

@@ -7,6 +7,8 @@ a pinhole camera; for the planar arm facing the camera this equals Kelly eq. 5. 
 the centroid of the marker's silhouette, through the lens.
 """
 
+import typing
+
 import numpy as np
 
 from vservo.systems.ch_projection import CHParameters, ch_depth, ch_project
@@ -48,18 +50,32 @@ def marker_feature(marker, camera: CHParameters, imaging: Imaging | None):
     return imaged_feature(marker[:3], imaging, marker[3:])
 
 
+class PlanarCameraConstants(typing.NamedTuple):
+    """The constants of the analytic camera of the planar arm's marker (CH eq. 8)."""
+
+    l1: float
+    """The first link's length (m)."""
+    l2: float
+    """The second link's length (m)."""
+    offset: float
+    """The marker's offset from the arm's plane, along z (m)."""
+    camera: tuple
+    """The camera's CH eq. 8 terms (:meth:`CHParameters.terms`)."""
+    image_size: tuple
+    """The image's (width, height) (px)."""
+
+
 def _planar_image(t, step, x, state, p, m):
     """The planar arm's marker imaged by CH eq. 8: feature, visible, depth, position.
 
-    p = (l1, l2, the marker's offset, the camera's CHTerms, the image's size).
+    ``p`` is a :class:`PlanarCameraConstants`.
     """
-    l1, l2, offset, camera, image_size = p
-    px, py = tip_terms(state[0], state[1], l1, l2, m)                      # Kelly eq. 2
-    point = np.array([px, py, offset + 0.0 * px])
-    feature = ch_project(point, camera)                                    # CH eq. 8
-    seen = in_view(point, feature, camera, image_size)
+    px, py = tip_terms(state[0], state[1], p.l1, p.l2, m)                  # Kelly eq. 2
+    point = np.array([px, py, p.offset + 0.0 * px])
+    feature = ch_project(point, p.camera)                                  # CH eq. 8
+    seen = in_view(point, feature, p.camera, p.image_size)
     return ([feature[0], feature[1]], [1.0 if seen else 0.0],
-            [ch_depth(point, camera)], [point[0], point[1], point[2]])
+            [ch_depth(point, p.camera)], [point[0], point[1], point[2]])
 
 
 def _planar_markers(q, l1: float, l2: float, offset: float) -> np.ndarray:
@@ -88,9 +104,8 @@ def _image_rows(markers, camera, imaging: Imaging | None, image_size) -> list:
 
 def _planar_image_rows(times, u_rows, p) -> list:
     """:func:`_planar_image` at many samples at once (rows of [q, qdot])."""
-    l1, l2, offset, camera, image_size = p
     q = np.asarray(u_rows[0], dtype=float)
-    return _image_rows(_planar_markers(q, l1, l2, offset), camera, None, image_size)
+    return _image_rows(_planar_markers(q, p.l1, p.l2, p.offset), p.camera, None, p.image_size)
 
 
 class _CameraKernel(Kernel):
@@ -142,8 +157,9 @@ def _camera_kernel(T, model: RobotModel, frame: str, camera: CHParameters, image
     if planar is None or frame != planar.tool_frame or imaging is not None:
         return _CameraKernel(T, model.ToScalarType(T), frame, camera, image_size, imaging)
     lengths = (float(planar.links[0].length), float(planar.links[1].length))
-    return FunctionKernel(T, (*lengths, float(planar.marker_offset), camera.terms(),
-                              image_size), output=_planar_image, rows=_planar_image_rows)
+    return FunctionKernel(T, PlanarCameraConstants(*lengths, float(planar.marker_offset),
+                                                   camera.terms(), tuple(image_size)),
+                          output=_planar_image, rows=_planar_image_rows)
 
 
 def camera_element(model: RobotModel, frame: str, camera: CHParameters,

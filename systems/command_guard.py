@@ -9,6 +9,8 @@ Two rules, applied to whatever outer law runs the loop:
   stale image, until a feature arrives again.
 """
 
+import typing
+
 from vservo.systems.element import Element, FunctionKernel, Port
 
 __all__ = ["guarded_command", "guard_element"]
@@ -21,9 +23,18 @@ def guarded_command(desired, age, timeout: float, held_velocity: bool) -> list:
             for j in range(2 * n)]
 
 
+class GuardConstants(typing.NamedTuple):
+    """The command guard's constants (:func:`guard_element`)."""
+
+    timeout: float
+    """Time without an image of the marker after which the arm is stopped (s)."""
+    held_velocity: bool
+    """Whether qddot_d is zeroed (the held-velocity discretisation)."""
+
+
 def _guarded(t, step, x, desired, age, p, m):
-    """The guard's output; p = (timeout, held_velocity)."""
-    return (guarded_command(desired, age[0], p[0], p[1]),)
+    """The guard's output; ``p`` a :class:`GuardConstants`."""
+    return (guarded_command(desired, age[0], p.timeout, p.held_velocity),)
 
 
 def guard_element(size: int, timeout: float, held_velocity: bool,
@@ -38,6 +49,6 @@ def guard_element(size: int, timeout: float, held_velocity: bool,
     return Element(name, inputs=(Port("desired", size), Port("feature_age", 1)),
                    outputs=(Port("desired", size),),
                    direct=frozenset({"desired", "feature_age"}),
-                   kernel=lambda T: FunctionKernel(T, (float(timeout), bool(held_velocity)),
-                                                   output=_guarded),
+                   kernel=lambda T: FunctionKernel(
+                       T, GuardConstants(float(timeout), bool(held_velocity)), output=_guarded),
                    doc="qddot_d zeroed in held-velocity; the arm stopped when blind")

@@ -26,8 +26,10 @@ reference diagram, the other runs every element in one block per control instant
 """
 
 import dataclasses as dc
+import functools
 import math
 import typing
+import warnings
 
 import pydrake.math as drake_math
 
@@ -144,7 +146,8 @@ class FunctionKernel(Kernel):
 
     ``t`` is the time, ``step`` the control instant's index, ``x`` the state (for a
     static element, an empty list in Python and None compiled), ``p`` the element's
-    constants (a tuple, :attr:`params`) and ``m`` the math module of the scalar type
+    constants (a ``typing.NamedTuple`` of its own, read by name: ``p.gain``; numba takes
+    it as it is; :attr:`params`) and ``m`` the math module of the scalar type
     (:func:`scalar_math`). The same functions run as the kernel's methods for every
     scalar type, and compiled in the fused form for float, with ``p`` given at run time
     (one compilation for every value of it).
@@ -154,10 +157,14 @@ class FunctionKernel(Kernel):
                  samples=None, derivatives=None, rows=None, uncompiled: str | None = None):
         """The functions (see the class docstring) and the constants ``params``.
 
-        ``uncompiled`` says why these constants cannot be compiled (a Python object among
-        them), if they cannot.
+        ``params`` is a NamedTuple (none: empty); a plain tuple of constants still runs,
+        with a DeprecationWarning (once): name them. ``uncompiled`` says why these
+        constants cannot be compiled (a Python object among them), if they cannot.
         """
-        self.T, self.params, self.m = T, tuple(params), scalar_math(T)
+        if params and not hasattr(params, "_fields"):
+            _warn_positional()
+        self.T, self.m = T, scalar_math(T)
+        self.params = params if hasattr(params, "_fields") else tuple(params)
         self._uncompiled, self._derivatives, self._rows = uncompiled, derivatives, rows
         self._output, self._update, self._start, self._samples = output, update, start, \
             samples
@@ -213,6 +220,14 @@ class FunctionKernel(Kernel):
         if self.T is not float:
             return "only float is compiled"
         return self._uncompiled
+
+
+@functools.cache
+def _warn_positional() -> None:
+    """Warn, once a process, that an element's constants are a plain tuple."""
+    warnings.warn("a FunctionKernel's constants as a plain tuple (p[0], p[1], ...) are "
+                  "deprecated: give a typing.NamedTuple, read by name (p.gain)",
+                  DeprecationWarning, stacklevel=4)
 
 
 def state_output(t, step, x, *rest):

@@ -22,6 +22,7 @@ modelled: each joint is quantised on its own.
 """
 
 import math
+import typing
 
 import numpy as np
 
@@ -99,17 +100,28 @@ def quantise(q, count):
     return np.array(flat, dtype=object).reshape(q.shape)
 
 
+class EncoderConstants(typing.NamedTuple):
+    """The encoders' constants (:func:`encoder_element`)."""
+
+    n: int
+    """Number of joints."""
+    counts: np.ndarray
+    """Count size per joint (rad); empty for exact encoders."""
+    noise_sd: float
+    """Standard deviation of the noise on the positions (rad); 0 for none."""
+
+
 def _read(t, step, x, state, p, m):
-    """The encoders' reading of [q, qdot], in whole counts if counted; p = (n, counts)."""
-    n, counts = p
-    return _whole([state[j] for j in range(n)], counts) + [state[n + j] for j in range(n)]
+    """The encoders' reading of [q, qdot], in whole counts if counted (``p``: constants)."""
+    n = p.n
+    return _whole([state[j] for j in range(n)], p.counts) + [state[n + j] for j in range(n)]
 
 
 def _read_noisy(t, step, x, state, draws, p, m):
-    """The reading with Gaussian noise on the positions; p = (n, counts, noise_sd)."""
-    n, counts, noise_sd = p
-    q = [state[j] + noise_sd * draws[j] for j in range(n)]
-    return _whole(q, counts) + [state[n + j] for j in range(n)]
+    """The reading with Gaussian noise on the positions (``p``: EncoderConstants)."""
+    n = p.n
+    q = [state[j] + p.noise_sd * draws[j] for j in range(n)]
+    return _whole(q, p.counts) + [state[n + j] for j in range(n)]
 
 
 def _whole(q, counts):
@@ -167,7 +179,7 @@ def _encoder_kernel(T, n: int, counts, noise_sd: float, held: bool) -> Kernel:
         return _EncoderKernel(n, counts, noise_sd, held)
     whole = np.array(counts if counts is not None else [], dtype=float)
     noisy = noise_sd > 0
-    params = (n, whole, noise_sd) if noisy else (n, whole)
+    params = EncoderConstants(n, whole, float(noise_sd))
     if not held:
         return FunctionKernel(T, params, output=_reading_noisy if noisy else _reading)
     read = _read_noisy if noisy else _read

@@ -14,6 +14,8 @@ about a third of the images, enough to put the sample before or after the contro
 instant it should share.
 """
 
+import typing
+
 from vservo.systems.element import Element, FunctionKernel, Port, state_output
 from vservo.systems.faults import FaultPlan
 from vservo.systems.vision_sampling import take_signal
@@ -36,9 +38,22 @@ def arrives_now(step: int, steps_per_image: int, latency: int, faults) -> bool:
     return offset == latency + extra
 
 
+class ArrivalConstants(typing.NamedTuple):
+    """The constants of a hold of an image's arrival (:func:`image_arrival_element`)."""
+
+    steps: int
+    """Control periods per image."""
+    latency: int
+    """The latency in control periods."""
+    faults: object
+    """The fault plan when it jitters the latency, else None."""
+    sizes: tuple
+    """The sizes of the held signals, in their order."""
+
+
 def _arrives(step, p) -> bool:
-    """Whether the image arrives at ``step``; p = (steps, latency, faults or None, ...)."""
-    return arrives_now(step, p[0], p[1], p[2])
+    """Whether the image arrives at ``step``; ``p`` an :class:`ArrivalConstants`."""
+    return arrives_now(step, p.steps, p.latency, p.faults)
 
 
 def _take_two(t, step, x, a, b, p, m):
@@ -52,14 +67,15 @@ def _take(t, step, x, *rest):
 
 
 def _held_two(t, step, x, a, b, p, m):
-    """The two held signals; p[3] is the first one's size."""
-    return (x[0:p[3]], x[p[3]:len(x)])
+    """The two held signals, the first of ``p.sizes[0]`` values."""
+    first = p.sizes[0]
+    return (x[0:first], x[first:len(x)])
 
 
 def _held(t, step, x, *rest):
-    """The held signals (any number of them; in Python only); p[3:] are their sizes."""
-    sizes, out, start = rest[-2][3:], [], 0
-    for size in sizes:
+    """The held signals (any number of them; in Python only), of ``p.sizes``."""
+    out, start = [], 0
+    for size in rest[-2].sizes:
         out.append(x[start:start + size])
         start += size
     return tuple(out)
@@ -74,8 +90,9 @@ def _arrival_kernel(T, sizes: dict, steps: int, latency: int, faults: FaultPlan)
     take, held = _FUNCTIONS.get(len(sizes), (_take, _held))
     why = ("its latency's jitter is drawn in Python" if faults.jitter_steps else
            None if len(sizes) in _FUNCTIONS else "it holds more than two signals")
-    return FunctionKernel(T, (steps, latency, faults if faults.jitter_steps else None,
-                              *sizes.values()),
+    return FunctionKernel(T, ArrivalConstants(steps, latency,
+                                              faults if faults.jitter_steps else None,
+                                              tuple(sizes.values())),
                           output=held, update=take, start=take, samples=_arrives,
                           uncompiled=why)
 

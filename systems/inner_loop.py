@@ -9,6 +9,8 @@ d/dt [z, qtilde_dot] = [qtilde_dot, -Kp z - Kv qtilde_dot] (Kelly §3.1, read as
 docs/design.md, errata), whose eigenvalues are those of [[0, I], [-Kp, -Kv]].
 """
 
+import typing
+
 import numpy as np
 
 from vservo.systems.element import Element, FunctionKernel, Kernel, Port
@@ -44,28 +46,43 @@ def inner_loop_matrix(Kp, Kv) -> np.ndarray:
     return np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(Kp), -np.diag(Kv)]])
 
 
+class InnerLoopConstants(typing.NamedTuple):
+    """The inner loop's constants as a loop element (:func:`inner_loop_element`)."""
+
+    n: int
+    """Number of joints."""
+    T_c: float
+    """Control period (s)."""
+    Kp: tuple
+    """Integral gains, diagonal (1/s^2)."""
+    Kv: tuple
+    """Velocity gains, diagonal (1/s)."""
+    arm: tuple
+    """The planar arm's constants of its closed-form M, C, g (Kelly eq. 1), or ()."""
+
+
 def _integral(t, step, x, state, desired, p, m):
-    """Z after a control period (Kelly eq. 9, sampled); p = (n, T_c, ...)."""
-    n, T_c = p[0], p[1]
-    return [x[j] + T_c * (desired[j] - state[n + j]) for j in range(n)]
+    """Z after a control period (Kelly eq. 9, sampled); ``p`` an InnerLoopConstants."""
+    n = p.n
+    return [x[j] + p.T_c * (desired[j] - state[n + j]) for j in range(n)]
 
 
 def _rate(t, step, x, state, desired, p, m):
-    """dz/dt = qtilde_dot (Kelly eq. 9, continuous); p = (n, ...)."""
-    n = p[0]
+    """dz/dt = qtilde_dot (Kelly eq. 9, continuous); ``p`` an InnerLoopConstants."""
+    n = p.n
     return [desired[j] - state[n + j] for j in range(n)]
 
 
 def _planar_torque(t, step, x, state, desired, p, m):
     """The torque of Kelly eq. 8 with the arm's closed-form M, C, g (Kelly eq. 1).
 
-    p = (n, T_c, Kp, Kv, the arm's constants).
+    ``p`` is an :class:`InnerLoopConstants`.
     """
-    n, T_c, Kp, Kv, arm = p
+    n = p.n
     qtilde_dot = [desired[j] - state[n + j] for j in range(n)]
-    M, Cqdot, g = dynamics_terms(state[0], state[1], state[2], state[3], arm, m)
+    M, Cqdot, g = dynamics_terms(state[0], state[1], state[2], state[3], p.arm, m)
     qddot_d = [desired[n + j] for j in range(n)]
-    return (velocity_loop_torque(M, Cqdot, g, qddot_d, qtilde_dot, x, Kp, Kv),)   # eq. 8
+    return (velocity_loop_torque(M, Cqdot, g, qddot_d, qtilde_dot, x, p.Kp, p.Kv),)   # eq. 8
 
 
 class _InnerLoopKernel(Kernel):
@@ -73,13 +90,14 @@ class _InnerLoopKernel(Kernel):
 
     def __init__(self, model: RobotModel, Kp, Kv, T_c: float):
         self.models = (model,)
-        self.Kp, self.Kv, self.T_c, self.n = tuple(Kp), tuple(Kv), T_c, model.n
+        self.Kp, self.Kv, self.n = tuple(Kp), tuple(Kv), model.n
+        self.constants = InnerLoopConstants(model.n, T_c, self.Kp, self.Kv, ())
 
     def update(self, instant, x, u, scratch):
-        return _integral(instant.t, instant.step, x, *u, (self.n, self.T_c), None)
+        return _integral(instant.t, instant.step, x, *u, self.constants, None)
 
     def derivatives(self, t, x, u, scratch):
-        return _rate(t, None, x, *u, (self.n,), None)
+        return _rate(t, None, x, *u, self.constants, None)
 
     def output(self, instant, x, u, scratch):
         n, (state, desired) = self.n, u
@@ -95,8 +113,9 @@ def _inner_kernel(T, model: RobotModel, Kp, Kv, T_c: float) -> Kernel:
     Kp, Kv = tuple(map(float, Kp)), tuple(map(float, Kv))
     if model.planar is None:
         return _InnerLoopKernel(model, Kp, Kv, T_c)
-    return FunctionKernel(T, (model.n, float(T_c), Kp, Kv, arm_constants(model.planar)),
-                          output=_planar_torque, update=_integral, derivatives=_rate)
+    constants = InnerLoopConstants(model.n, float(T_c), Kp, Kv, arm_constants(model.planar))
+    return FunctionKernel(T, constants, output=_planar_torque, update=_integral,
+                          derivatives=_rate)
 
 
 def inner_loop_element(model: RobotModel, Kp, Kv, T_c: float, *, continuous: bool = False,

@@ -12,6 +12,8 @@ so de/dt = du_d/dt - J(q) qdot. J(q) = S J_A(q) is the controller's camera model
 (Kelly eq. 5, possibly wrong on purpose) times its kinematic model J_A (eq. 3).
 """
 
+import typing
+
 import pydrake.math as drake_math
 
 from vservo.systems.element import Element, FunctionKernel, Port
@@ -100,14 +102,31 @@ def _times(S, A):
             (S[1][0] * A[0][0] + S[1][1] * A[1][0], S[1][0] * A[0][1] + S[1][1] * A[1][1]))
 
 
+class KellyLawConstants(typing.NamedTuple):
+    """The constants of Kelly's law as a loop element (:func:`kelly_law_element`)."""
+
+    S: tuple
+    """Kelly eq. 10's scale matrix of the controller's camera, 2 x 2 (px/m)."""
+    l1: float
+    """The controller's first link length (m)."""
+    l2: float
+    """The controller's second link length (m)."""
+    K: tuple
+    """The outer gain, diagonal (px/s for the tanh law, 1/s for the linear law)."""
+    Gamma: tuple
+    """The tanh law's slope, diagonal (1/px)."""
+    tanh: bool
+    """Kelly eq. 14-15 (True) or eq. 11-12 (False)."""
+
+
 def _desired(t, step, x, feature, state, target, p, m):
-    """The law's output [qdot_d, qddot_d]; p = (S, l1, l2, K, Gamma, whether tanh)."""
-    S, l1, l2, K, Gamma, tanh = p
-    law = "tanh" if tanh else "linear"
-    J = _times(S, jacobian_terms(state[0], state[1], l1, l2, m))                  # eq. 10
-    Jdot = _times(S, jacobian_dot_terms(state[0], state[1], state[2], state[3], l1, l2, m))
-    qdot_d, qddot_d = kelly_outer_law(J, Jdot, target, feature, (state[2], state[3]), K,
-                                      Gamma, law, m)
+    """The law's output [qdot_d, qddot_d]; ``p`` a :class:`KellyLawConstants`."""
+    law = "tanh" if p.tanh else "linear"
+    J = _times(p.S, jacobian_terms(state[0], state[1], p.l1, p.l2, m))            # eq. 10
+    Jdot = _times(p.S, jacobian_dot_terms(state[0], state[1], state[2], state[3], p.l1, p.l2,
+                                          m))
+    qdot_d, qddot_d = kelly_outer_law(J, Jdot, target, feature, (state[2], state[3]), p.K,
+                                      p.Gamma, law, m)
     return ((qdot_d[0], qdot_d[1], qddot_d[0], qddot_d[1]),)
 
 
@@ -139,7 +158,7 @@ def kelly_law_element(camera: KellyParameters, link_lengths, K, Gamma, law: str,
     S = tuple(map(tuple, kelly_scale_matrix(camera).tolist()))
     lengths = tuple(float(length) for length in link_lengths)
     Gamma = tuple(map(float, Gamma)) if len(Gamma) else (0.0, 0.0)
-    params = (S, *lengths, tuple(map(float, K)), Gamma, law == "tanh")
+    params = KellyLawConstants(S, *lengths, tuple(map(float, K)), Gamma, law == "tanh")
     return Element(name, inputs=(Port("feature", 2), Port("state", 4), Port("target", 6)),
                    outputs=(Port("desired", 4),),
                    direct=frozenset({"feature", "state", "target"}),

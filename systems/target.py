@@ -15,6 +15,7 @@ at the kink.
 
 import ast
 import math
+import typing
 
 import numpy as np
 from pydrake import symbolic
@@ -147,12 +148,32 @@ class TargetTrajectory:
         return None
 
 
+class CircleConstants(typing.NamedTuple):
+    """Kelly §5's circle: u_d = cu + r sin(w t), v_d = cv + r cos(w t)."""
+
+    cu: float
+    """The centre's u (px)."""
+    cv: float
+    """The centre's v (px)."""
+    r: float
+    """The radius (px)."""
+    w: float
+    """The angular rate (rad/s)."""
+
+
+class PointConstants(typing.NamedTuple):
+    """A target at rest."""
+
+    value: tuple
+    """[u_d, v_d] and their two derivatives, all zero (px, px/s, px/s^2)."""
+
+
 def circle_terms(t, p, m):
-    """Kelly §5's circle and its two derivatives at t; p = (cu, cv, r, w).
+    """Kelly §5's circle and its two derivatives at t; ``p`` a :class:`CircleConstants`.
 
     u_d = cu + r sin(w t), v_d = cv + r cos(w t).
     """
-    cu, cv, r, w = p
+    cu, cv, r, w = p.cu, p.cv, p.r, p.w
     s, c = m.sin(w * t), m.cos(w * t)
     return (cu + r * s, cv + r * c, r * w * c, -r * w * s, -r * w * w * s, -r * w * w * c)
 
@@ -168,13 +189,13 @@ def _circle_rows(times, u_rows, p) -> list:
 
 
 def _point(t, step, x, p, m):
-    """The target's output at a point at rest: p, its six values."""
-    return (p,)
+    """The target's output at a point at rest: its six values (``p`` a PointConstants)."""
+    return (p.value,)
 
 
 def _point_rows(times, u_rows, p) -> list:
     """The point at many times."""
-    return [np.tile(np.asarray(p, dtype=float), (len(times), 1))]
+    return [np.tile(np.asarray(p.value, dtype=float), (len(times), 1))]
 
 
 class ExpressionTarget(TargetTrajectory):
@@ -204,11 +225,15 @@ class CircleTarget(TargetTrajectory):
 
     def __call__(self, t: float) -> tuple:
         """The circle and its two derivatives at t, in closed form (a tuple of six)."""
-        return circle_terms(t, (*self._c, self._r, self._w), math)
+        return circle_terms(t, self._constants, math)
+
+    @property
+    def _constants(self) -> CircleConstants:
+        return CircleConstants(*self._c, self._r, self._w)
 
     def terms(self) -> tuple:
         """The circle's output function (:func:`circle_terms`) and its constants."""
-        return _circle, _circle_rows, (*self._c, self._r, self._w)
+        return _circle, _circle_rows, self._constants
 
     def __repr__(self) -> str:
         return f"CircleTarget(center={self._c}, radius={self._r}, omega={self._w})"
@@ -227,7 +252,7 @@ class StaticTarget(TargetTrajectory):
 
     def terms(self) -> tuple:
         """The point's output function and its six values."""
-        return _point, _point_rows, self._value
+        return _point, _point_rows, PointConstants(self._value)
 
     def __repr__(self) -> str:
         return f"StaticTarget(point={list(self._value[:2])})"

@@ -11,6 +11,7 @@ instants are exactly the controllers' (see :mod:`vservo.systems.image_arrival`).
 """
 
 import math
+import typing
 
 from vservo.systems.element import Element, FunctionKernel, Port
 from vservo.systems.faults import NO_FAULTS, FaultPlan
@@ -53,24 +54,36 @@ def first_hold(feature, seen: bool) -> list:
                        seen)
 
 
+class VisionHoldConstants(typing.NamedTuple):
+    """The vision hold's constants (:func:`vision_hold_element`)."""
+
+    steps: int
+    """Control periods per image."""
+    period: float
+    """The vision period T_v (s)."""
+    faults: object
+    """The fault plan when it loses or spoils images, else None."""
+
+
 def _sampled(step, p) -> bool:
-    """Whether an image arrives at control instant ``step``; p = (steps, period, faults)."""
-    return step % p[0] == 0
+    """Whether an image arrives at control instant ``step`` (``p``: VisionHoldConstants)."""
+    return step % p.steps == 0
 
 
 def _next(t, step, x, feature, visible, p, m):
     """The hold after an image."""
-    return hold_update(x, feature, image_seen(visible[0] > 0.5, feature, p[2], t, p[1]))
+    return hold_update(x, feature, image_seen(visible[0] > 0.5, feature, p.faults, t,
+                                              p.period))
 
 
 def _first(t, step, x, feature, visible, p, m):
     """The hold after the first image."""
-    return first_hold(feature, image_seen(visible[0] > 0.5, feature, p[2], t, p[1]))
+    return first_hold(feature, image_seen(visible[0] > 0.5, feature, p.faults, t, p.period))
 
 
 def _held(t, step, x, feature, visible, p, m):
     """The held feature, whether the last image showed the marker, and its age (s)."""
-    return (x[0:2], x[2:3], [p[1] * x[3]])
+    return (x[0:2], x[2:3], [p.period * x[3]])
 
 
 def vision_hold_element(T_c: float, steps_per_image: int, faults: FaultPlan = NO_FAULTS,
@@ -87,8 +100,8 @@ def vision_hold_element(T_c: float, steps_per_image: int, faults: FaultPlan = NO
                    outputs=(Port("feature", 2), Port("visible", 1), Port("feature_age", 1)),
                    state=("u", "v", "visible", "missed"),
                    kernel=lambda T: FunctionKernel(
-                       T, (steps_per_image, T_c * steps_per_image,
-                           faults if faults.active else None),
+                       T, VisionHoldConstants(steps_per_image, T_c * steps_per_image,
+                                              faults if faults.active else None),
                        output=_held, update=_next, start=_first, samples=_sampled,
                        uncompiled="its image faults are drawn in Python" if faults.active
                        else None),

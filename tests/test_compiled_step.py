@@ -7,6 +7,7 @@ the suite neither reads nor writes the user's cache.
 import importlib
 import sys
 import textwrap
+import typing
 
 import numpy as np
 import pytest
@@ -111,7 +112,18 @@ def test_a_cache_folder_that_cannot_be_written_keeps_the_step_in_python(tmp_path
     assert simulate(handle, 0.1).completed
 
 
-def _toy_loop(module, torque=None, params=(2.0,)) -> Loop:
+class Gain(typing.NamedTuple):
+    """A toy law's constants (its functions read them as p[0] and p.k alike)."""
+
+    k: float
+    extra: object = None
+
+
+TWO = Gain(2.0)
+"""The toy law's gain."""
+
+
+def _toy_loop(module, torque=None, params=TWO) -> Loop:
     """A one-joint loop of one element whose functions are ``module``'s."""
     law = Element("law", inputs=(Port("state", 2),), outputs=(Port("torque", 1),),
                   state=("z",), direct=frozenset({"state"}),
@@ -270,7 +282,7 @@ def test_a_function_whose_code_is_replaced_is_compiled_again(tmp_path, monkeypat
 def test_constants_numba_cannot_type_keep_the_step_in_python(tmp_path, monkeypatch):
     """A FunctionKernel with a dict among its constants: refused with a note, not a crash."""
     module = _module(tmp_path, monkeypatch, "dict_law", TWO_LAWS)
-    program = _toy_loop(module, params=(2.0, {"gain": 2.0})).program(float)
+    program = _toy_loop(module, params=Gain(2.0, {"gain": 2.0})).program(float)
     step, why = compiled_step.compiled_step(program, [1.0], 1)
     assert step is None and why.startswith("numba could not compile it (its constants:")
 
@@ -288,3 +300,16 @@ def test_encoders_read_a_non_finite_angle_as_it_is_compiled_and_in_python():
     for reading in (kernel.functions["update"](0.0, 0, None, state, kernel.params, math),
                     update(0.0, 0, None, (state,), kernel.params)):
         assert np.isnan(reading[0]) and reading[1] == np.inf and list(reading[2:]) == [0.5, 0.25]
+
+
+def test_constants_as_a_plain_tuple_run_and_are_deprecated(tmp_path, monkeypatch):
+    """The old positional constants still run (Python and compiled), with one warning."""
+    from vservo.systems import element
+
+    module = _module(tmp_path, monkeypatch, "positional_law", TWO_LAWS)
+    element._warn_positional.cache_clear()
+    with pytest.warns(DeprecationWarning, match="typing.NamedTuple"):
+        loop = _toy_loop(module, params=(2.0,))
+        program = loop.program(float)
+    step, why = compiled_step.compiled_step(program, [1.0], 1)
+    assert why is None and step is not None
