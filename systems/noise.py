@@ -7,10 +7,12 @@ add their own noise before counting, :mod:`vservo.systems.encoders`):
 diagram's random context (the handle's ``random_seed``), so a noisy run is repeatable.
 """
 
+import typing
+
 from pydrake.common import RandomDistribution
 from pydrake.systems.primitives import RandomSource
 
-from vservo.systems.element import Element, Kernel, Port
+from vservo.systems.element import Element, FunctionKernel, Port
 
 __all__ = ["AddDraws", "noise_element"]
 
@@ -26,13 +28,16 @@ def AddDraws(builder, size: int, period: float, *, name: str):
     return source.get_output_port()
 
 
-class _NoiseKernel(Kernel):
-    def __init__(self, sigma):
-        self.sigma = sigma
+class NoiseConstants(typing.NamedTuple):
+    """A noise element's constants (:func:`noise_element`)."""
 
-    def output(self, instant, x, u, scratch):
-        value, draws = u
-        return [[v + s * d for v, s, d in zip(value, self.sigma, draws, strict=True)]]
+    sigma: tuple
+    """The standard deviation on each component of the signal."""
+
+
+def _noisy(t, step, x, value, draws, p, m):
+    """The signal plus sigma times the draws; ``p`` a :class:`NoiseConstants`."""
+    return ([value[j] + p.sigma[j] * draws[j] for j in range(len(p.sigma))],)
 
 
 def noise_element(signal: str, sigma, *, name: str) -> Element:
@@ -41,5 +46,5 @@ def noise_element(signal: str, sigma, *, name: str) -> Element:
     sigma = tuple(float(s) for s in sigma)
     return Element(name, inputs=(Port(signal, n), Port("draws", n)),
                    outputs=(Port(signal, n),), direct=frozenset({signal, "draws"}),
-                   kernel=lambda T: _NoiseKernel(sigma),
+                   kernel=lambda T: FunctionKernel(T, NoiseConstants(sigma), output=_noisy),
                    doc=f"Gaussian noise on {signal}")

@@ -8,32 +8,44 @@ the command of the period just ended, and the new one takes over after it -- the
 sampling rule of every other signal in the loop. Its output depends on its inputs only.
 """
 
-from vservo.systems.element import Element, Kernel, Port
-from vservo.systems.scalars import to_float
+import typing
+
+import numpy as np
+
+from vservo.systems.element import Element, FunctionKernel, Port
 
 __all__ = ["phase_element", "switch_element"]
 
 
-class _PhaseKernel(Kernel):
-    def __init__(self, switch_time: float):
-        self.switch_time = switch_time
+class PhaseConstants(typing.NamedTuple):
+    """The phase's constants (:func:`phase_element`)."""
 
-    def output(self, instant, x, u, scratch):
-        return [[1.0 if instant.t >= self.switch_time else 0.0]]
+    switch_time: float
+    """When the phase turns 1 (s)."""
+
+
+def _phase(t, step, x, p, m):
+    """0 before the switch time, 1 from it on; ``p`` a :class:`PhaseConstants`."""
+    return ([1.0 if t >= p.switch_time else 0.0],)
+
+
+def _phase_rows(times, u_rows, p) -> list:
+    """The phase at many times at once."""
+    return [(np.asarray(times, dtype=float) >= p.switch_time).astype(float)[:, np.newaxis]]
 
 
 def phase_element(switch_time: float, *, name: str = "phase") -> Element:
     """The phase as a loop element: 0 before ``switch_time`` (s), 1 from it on."""
-    switch_time = float(switch_time)
+    constants = PhaseConstants(float(switch_time))
     return Element(name, outputs=(Port("phase", 1),), timed=True,
-                   kernel=lambda T: _PhaseKernel(switch_time),
+                   kernel=lambda T: FunctionKernel(T, constants, output=_phase,
+                                                   rows=_phase_rows),
                    doc="the task's phase: 0 open loop, 1 closed loop, a step of time")
 
 
-class _SwitchKernel(Kernel):
-    def output(self, instant, x, u, scratch):
-        before, after, phase = u
-        return [after if to_float(phase[0]) > 0.5 else before]
+def _switched(t, step, x, before, after, phase, p, m):
+    """``after`` once the phase is 1, ``before`` until then (no constants)."""
+    return (after if phase[0] > 0.5 else before,)
 
 
 def switch_element(size: int, *, name: str = "phase_switch") -> Element:
@@ -41,5 +53,5 @@ def switch_element(size: int, *, name: str = "phase_switch") -> Element:
     return Element(name, inputs=(Port("before", size), Port("after", size), Port("phase", 1)),
                    outputs=(Port("output", size),),
                    direct=frozenset({"before", "after", "phase"}),
-                   kernel=lambda T: _SwitchKernel(),
+                   kernel=lambda T: FunctionKernel(T, output=_switched),
                    doc="the command of the phase: the plan, then the law")

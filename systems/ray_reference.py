@@ -9,36 +9,60 @@ with zero speed at both ends -- the visual constraint surface motion of CH §4-5
 """
 
 import math
+import typing
 
 import numpy as np
 
-from vservo.systems.element import Element, Kernel, Port
+from vservo.systems.element import Element, FunctionKernel, Port
 
 __all__ = ["ray_reference", "ray_reference_element"]
+
+
+class RayConstants(typing.NamedTuple):
+    """The ray reference's constants (the arguments of :func:`ray_reference`)."""
+
+    I: float
+    """The target pixel's column I* (px)."""
+    J: float
+    """The target pixel's row J* (px)."""
+    d0: float
+    """The distance d_I* before and after the motion (m)."""
+    travel: float
+    """How far out along the ray the motion goes (m)."""
+    t0: float
+    """When the motion starts (s)."""
+    duration: float
+    """How long the motion out and back takes (s)."""
+
+
+def ray_terms(t, p, m):
+    """[s*, ds*/dt, d2s*/dt2] at time t (s* = [I*, J*, d_I*]); ``p`` a RayConstants."""
+    d, d_dot, d_ddot = p.d0 + 0.0 * t, 0.0 * t, 0.0 * t
+    if p.t0 <= t <= p.t0 + p.duration:
+        w = 2 * math.pi / p.duration
+        phase = w * (t - p.t0)
+        d = p.d0 + 0.5 * p.travel * (1 - m.cos(phase))
+        d_dot = 0.5 * p.travel * w * m.sin(phase)
+        d_ddot = 0.5 * p.travel * w * w * m.cos(phase)
+    return (p.I, p.J, d, 0.0, 0.0, d_dot, 0.0, 0.0, d_ddot)
 
 
 def ray_reference(t: float, target_px, d0: float, travel: float, t0: float,
                   duration: float) -> np.ndarray:
     """[s*, ds*/dt, d2s*/dt2] at time t (s* = [I*, J*, d_I*])."""
-    d, d_dot, d_ddot = d0, 0.0, 0.0
-    if t0 <= t <= t0 + duration:
-        w = 2 * math.pi / duration
-        phase = w * (t - t0)
-        d = d0 + 0.5 * travel * (1 - math.cos(phase))
-        d_dot = 0.5 * travel * w * math.sin(phase)
-        d_ddot = 0.5 * travel * w * w * math.cos(phase)
-    return np.array([target_px[0], target_px[1], d, 0.0, 0.0, d_dot, 0.0, 0.0, d_ddot])
+    constants = RayConstants(float(target_px[0]), float(target_px[1]), d0, travel, t0,
+                             duration)
+    return np.array(ray_terms(float(t), constants, math))
 
 
-class _RayKernel(Kernel):
-    def __init__(self, target_px, d0: float, travel: float, t0: float, duration: float):
-        self.args = (target_px, d0, travel, t0, duration)
+def _ray(t, step, x, p, m):
+    """The reference's output at t."""
+    return (ray_terms(t, p, m),)
 
-    def output(self, instant, x, u, scratch):
-        return [ray_reference(instant.t, *self.args).tolist()]
 
-    def output_rows(self, times, u_rows, scratch):
-        return [np.array([ray_reference(t, *self.args) for t in times]).reshape(-1, 9)]
+def _ray_rows(times, u_rows, p) -> list:
+    """The reference at many times."""
+    return [np.array([ray_terms(float(t), p, math) for t in times]).reshape(-1, 9)]
 
 
 def ray_reference_element(target_px, d0: float, travel: float, t0: float, duration: float,
@@ -47,8 +71,8 @@ def ray_reference_element(target_px, d0: float, travel: float, t0: float, durati
 
     The arguments are those of :func:`ray_reference`.
     """
-    args = (tuple(map(float, target_px)), float(d0), float(travel), float(t0),
-            float(duration))
+    constants = RayConstants(float(target_px[0]), float(target_px[1]), float(d0),
+                             float(travel), float(t0), float(duration))
     return Element(name, outputs=(Port("target", 9),), timed=True,
-                   kernel=lambda T: _RayKernel(*args),
+                   kernel=lambda T: FunctionKernel(T, constants, output=_ray, rows=_ray_rows),
                    doc="the pixel held while the distance moves out and back (CH §5)")

@@ -45,8 +45,13 @@ HELD = [*CIRCLE, "controller.outer_loop=held-velocity", "timing.latency_steps=3"
 the feature; of the state and the target)."""
 
 
+NOISY = [*CIRCLE, "camera.feature_noise_px=0.3", "faults.seed=4"]
+"""Pixel noise: the noise element's function compiles with the loop."""
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("overrides", [CIRCLE, VARIANT, HELD], ids=["circle", "variant", "held"])
+@pytest.mark.parametrize("overrides", [CIRCLE, VARIANT, HELD, NOISY],
+                         ids=["circle", "variant", "held", "noisy"])
 def test_the_compiled_step_logs_what_the_python_step_does(overrides):
     """Every logged column within 1e-9 over 2 s (4000 control instants, 40 images)."""
     scenario = load_scenario("kelly-circle", overrides)

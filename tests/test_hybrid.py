@@ -181,7 +181,7 @@ def test_the_phase_switches_at_its_time_and_the_switch_follows_it():
     switch = switch_element(2).kernel(float)
     for value, expected in ((0.0, [1.0, 2.0]), (1.0, [3.0, 4.0])):
         out = switch.output(Instant(t=0.0, step=0), [], [[1.0, 2.0], [3.0, 4.0], [value]], [])
-        assert out == [expected]
+        assert list(out) == [expected]
 
 
 def test_the_ray_reference_element_is_the_reference_at_once_and_row_by_row():
