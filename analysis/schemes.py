@@ -46,9 +46,9 @@ from vservo.diagrams.puma_hybrid import (
     hybrid_errors,
     plan_hybrid_task,
 )
-from vservo.diagrams.resolve import resolve
+from vservo.diagrams.resolve import Setup, resolve
 from vservo.diagrams.runner import RunLog, simulate
-from vservo.diagrams.scenario import apply_overrides, scenario_to_data
+from vservo.diagrams.scenario import apply_overrides, check_scenario, scenario_to_data
 from vservo.diagrams.scenario_types import (
     KellyScenario,
     PumaCalibrationScenario,
@@ -56,6 +56,7 @@ from vservo.diagrams.scenario_types import (
     register_scenario_kind,
 )
 from vservo.diagrams.scene import kelly_camera_parameters
+from vservo.diagrams.servo_diagram import MakeLoopDiagram
 from vservo.diagrams.servo_loop import LoopSetting
 from vservo.systems.ch_projection import (
     ch_hybrid_jacobian,
@@ -65,6 +66,7 @@ from vservo.systems.element import Instant
 from vservo.systems.image_jacobian import image_jacobian
 from vservo.systems.inner_loop import inner_loop_matrix
 from vservo.systems.kelly_camera import KellyParameters, kelly_scale_matrix
+from vservo.systems.loop import Loop
 from vservo.systems.open_loop import ch_open_loop_point
 
 __all__ = ["Scheme", "SchemeRun", "KellyScheme", "CalibrationScheme", "HybridScheme",
@@ -136,10 +138,12 @@ class SchemeRun:
 class Scheme:
     """What a scheme does: the small interface run, analysis, sweeps, reports and the CLI use.
 
-    A scheme of your own subclasses it and fills in, at least, ``kind``, ``schema`` and
-    :meth:`build` (its diagram, either form); :meth:`equilibrium` and ``analysable`` for
-    the analysis. Everything else has a default that works for any loop that logs the
-    handle's columns; :func:`register_scheme` makes it known to vservo.
+    A scheme of your own (:mod:`vservo.schemes` is the kit it is written with) subclasses
+    it and fills in, at least, ``kind``, ``schema`` and :meth:`loop` (its elements and
+    wiring, from which :meth:`build` makes either form); :meth:`equilibrium` and
+    ``analysable`` for the analysis. Everything else has a default that works for any
+    loop that logs the handle's columns; :func:`register_scheme` makes it known to
+    vservo.
     """
 
     kind: str = ""
@@ -162,10 +166,29 @@ class Scheme:
     takes_duration: bool = True
     """Whether ``vservo run --duration`` sets its simulated time (else its phases do)."""
 
+    def loop(self, setup: Setup, sampling: str) -> Loop:
+        """The scheme's loop for a set-up: its elements and wiring.
+
+        ``sampling`` is ``multirate`` or ``continuous``; the parts come from the kit
+        (:mod:`vservo.schemes`).
+        """
+        raise NotImplementedError
+
     def build(self, scenario, *, outer_loop=None, camera=None, sampling=None, form=None,
               **media) -> ServoDiagram:
-        """The scenario's diagram (``form``: ``simulation.form`` by default)."""
-        raise NotImplementedError
+        """The scenario's diagram (``form``: ``simulation.form`` by default).
+
+        By default the scheme's :meth:`loop` in either form, with the analytic camera
+        (a scheme whose loop takes a user's law or a rendered camera builds its own).
+        """
+        setup = check_scenario(scenario, self.schema)
+        sampling = sampling or setup.scenario.simulation.sampling
+        discretisation = "continuous" if sampling == "continuous" else \
+            self.discretisation(setup.scenario)
+        return MakeLoopDiagram(setup, self.loop(setup, sampling), name=self.kind, form=form,
+                               camera="analytic", sampling=sampling,
+                               discretisation=discretisation, random_seed=setup.seed,
+                               **media)
 
     def run(self, scenario, *, progress: bool = False, outer_loop=None, meshcat=None,
             record_images: bool = False, realtime_rate: float = 0.0) -> SchemeRun:

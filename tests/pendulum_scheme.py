@@ -1,32 +1,42 @@
 """The test scheme of tests/test_own_scheme.py: a one-joint pendulum driven to an image column.
 
-A proportional image law on a one-joint arm, defined outside vservo and registered on
-import (``SCHEME``); a sweep's workers import this file to know the scheme too.
+A proportional image law on a one-joint arm, defined outside vservo with its kit alone
+(``vservo.schemes``) and registered on import (``SCHEME``); a sweep's workers import this
+file to know the scheme too. It supplies its loop, its rest point and its gain; vservo's
+shared code builds, runs, analyses, sweeps and reports it.
 """
 
 import dataclasses as dc
 
 import numpy as np
 
-from vservo.analysis.schemes import Scheme, register_scheme
-from vservo.diagrams.handle import Equilibrium
-from vservo.diagrams.outer_loop import add_outer_law
-from vservo.diagrams.resolve import resolve
-from vservo.diagrams.scenario_types import (
+from vservo.schemes import (
+    ANY,
+    POSITIVE,
+    CameraConfig,
+    Element,
+    Equilibrium,
     FaultConfig,
     InnerLoopGains,
+    Kernel,
+    Loop,
+    LoopSetting,
+    Port,
     RobotConfig,
+    Scheme,
     SimulationConfig,
+    StaticTarget,
     TimingConfig,
+    add_inner_loop,
+    add_outer_law,
+    ch_project,
+    check_fields,
+    register_scheme,
+    resolve,
+    sensing,
+    target_element,
+    within,
 )
-from vservo.diagrams.servo_diagram import MakeLoopDiagram
-from vservo.diagrams.servo_loop import LoopSetting, add_inner_loop, sensing
-from vservo.systems.camera import CameraConfig
-from vservo.systems.ch_projection import ch_parameters_from_camera, ch_project
-from vservo.systems.element import Element, Kernel, Port
-from vservo.systems.fields import ANY, POSITIVE, check_fields, within
-from vservo.systems.loop import Loop
-from vservo.systems.target import StaticTarget, target_element
 
 PENDULUM = """<?xml version="1.0"?>
 <robot name="pendulum"><link name="base"/>
@@ -90,9 +100,8 @@ class PendulumScheme(Scheme):
     analysable = True
     metrics = {"final_feature_error_px": "image error at the end (px)"}
 
-    def _slope(self, scenario) -> float:
-        model, camera = resolve(scenario).true_model, ch_parameters_from_camera(scenario.camera)
-        q0 = np.radians(scenario.robot.q0_deg)
+    def _slope(self, setup) -> float:
+        model, camera, q0 = setup.true_model, setup.truth, setup.q0
 
         def u(q):
             P = model.position(q, model.params.tool_frame)
@@ -100,12 +109,12 @@ class PendulumScheme(Scheme):
 
         return float((u(q0 + 1e-6) - u(q0 - 1e-6)) / 2e-6)
 
-    def loop(self, scenario, sampling) -> Loop:
+    def loop(self, setup, sampling) -> Loop:
         """The loop from vservo's shared parts and the column law."""
         discretisation = "held-feature" if sampling == "multirate" else "continuous"
-        setting = LoopSetting(setup=resolve(scenario), discretisation=discretisation)
+        setting = LoopSetting(setup=setup, discretisation=discretisation)
         parts = sensing(setting, sampling=sampling)
-        slope = self._slope(scenario)
+        scenario, slope = setup.scenario, self._slope(setup)
         law = Element("outer_loop", inputs=(Port("feature", 2), Port("state", 2),
                                             Port("target", 6)),
                       outputs=(Port("desired", 2),), direct=frozenset({"feature", "target"}),
@@ -114,19 +123,12 @@ class PendulumScheme(Scheme):
         add_inner_loop(parts, desired)
         return parts.loop({**parts.exports(), "target": parts.goal, "desired": desired})
 
-    def build(self, scenario, *, outer_loop=None, camera=None, sampling=None, form=None,
-              **media):
-        sampling = sampling or scenario.simulation.sampling
-        return MakeLoopDiagram(
-            scenario, self.loop(scenario, sampling), name="pendulum",
-            form=form or scenario.simulation.form, camera="analytic", sampling=sampling,
-            discretisation="held-feature" if sampling == "multirate" else "continuous")
-
     def _rest(self, scenario):
         """q* with u(q*) = u*, and the image (u*, v*) there."""
-        model, camera = resolve(scenario).true_model, ch_parameters_from_camera(scenario.camera)
-        q = np.radians(scenario.robot.q0_deg)
-        slope = self._slope(scenario)
+        setup = resolve(scenario)
+        scenario, model, camera = setup.scenario, setup.true_model, setup.truth
+        q = setup.q0
+        slope = self._slope(setup)
         for _ in range(50):   # Newton on u(q) = u* (the slope of q(0): linear convergence)
             image = ch_project(model.position(q, model.params.tool_frame), camera)
             if abs(scenario.column_px - image[0]) < 1e-10:

@@ -9,6 +9,7 @@ swept and reported like the papers' schemes.
 import html
 import importlib
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -95,3 +96,18 @@ def test_a_scheme_of_ones_own_is_analysed_swept_and_reported(pendulum, tmp_path)
     assert any(name.endswith("report.html") for name in written)
     page = html.unescape((tmp_path / "report" / "report.html").read_text())
     assert "the outer law of the scheme 'pendulum-column'" in page
+
+
+def test_the_test_scheme_is_written_with_the_kit_alone():
+    """A scheme of one's own needs one vservo module: vservo.schemes (and its own code)."""
+    import ast
+
+    source = (Path(__file__).parent / "pendulum_scheme.py").read_text()
+    modules = {node.module for node in ast.walk(ast.parse(source))
+               if isinstance(node, ast.ImportFrom)}
+    modules |= {alias.name for node in ast.walk(ast.parse(source))
+                if isinstance(node, ast.Import) for alias in node.names}
+    assert {m for m in modules if m.split(".")[0] == "vservo"} == {"vservo.schemes"}
+    import vservo.schemes as kit
+
+    assert all(hasattr(kit, name) for name in kit.__all__)
