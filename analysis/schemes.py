@@ -86,7 +86,7 @@ class SchemeRun:
     detail: object = None
     """The scheme's own outcome: a CalibrationRun or a HybridRun (None for Kelly)."""
     form: str = "reference"
-    """The form of the diagram that ran: ``fast`` or ``reference``."""
+    """The form of the diagram that ran: ``fused`` or ``reference``."""
     form_note: str = ""
     """Why the reference form ran when the fast one was asked for (empty otherwise)."""
     handle: object = None

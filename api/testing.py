@@ -19,7 +19,7 @@ largest eigenvalues; the error reached and where). Keeping such tests fast: a fu
 ``vservo.analyze`` costs seconds (maps, margins, a second discretisation);
 :func:`assert_stable` computes only the lifted map (about a second), and the
 ``analysed`` fixture keeps one result per scenario and law for a whole test session.
-Simulate with the analytic camera (``simulation.camera=analytic``) and the fast form
+Simulate with the analytic camera (``simulation.camera=analytic``) and the fused form
 (the default), for a few seconds of simulated time.
 
 The checks need pytest (``pip install pytest``, or ``pip install 'vservo[test]'``); a
@@ -190,11 +190,11 @@ def assert_forms_agree(scenario, *, outer_loop=None, duration: float = 1.0,
     __tracebackhide__ = True
     _require_loop("assert_forms_agree", scenario, outer_loop)
     _require_duration("assert_forms_agree", duration, tolerance)
-    fast = _build(scenario, outer_loop, "fast")
-    if fast.form != "fast":
-        raise AssertionError(f"the loop has no fused form: {fast.form_note}")
+    fused = _build(scenario, outer_loop, "fused")
+    if fused.form != "fused":
+        raise AssertionError(f"the loop has no fused form: {fused.form_note}")
     reference = _build(scenario, outer_loop, "reference")
-    _assert_same(simulate(reference, duration), simulate(fast, duration),
+    _assert_same(simulate(reference, duration), simulate(fused, duration),
                  "the fused and the reference form", tolerance)
 
 
@@ -209,10 +209,10 @@ def assert_compiled_agrees(scenario, *, outer_loop=None, duration: float = 1.0,
     _require_duration("assert_compiled_agrees", duration, tolerance)
     on, off = (apply_overrides(scenario, [f"simulation.compiled={value}"])
                for value in ("true", "false"))
-    compiled = _build(on, outer_loop, "fast")
-    if compiled.fast_loop is None or compiled.fast_loop.compiled_note != COMPILED:
+    compiled = _build(on, outer_loop, "fused")
+    if compiled.fused_block is None or compiled.fused_block.compiled_note != COMPILED:
         raise AssertionError(f"the loop's step is not compiled: {compiled.form_note}")
-    _assert_same(simulate(_build(off, outer_loop, "fast"), duration),
+    _assert_same(simulate(_build(off, outer_loop, "fused"), duration),
                  simulate(compiled, duration), "the compiled and the Python step", tolerance)
 
 

@@ -2,7 +2,7 @@
 
 5 s per start, analytic camera, two local workers (``run_basin``, the path of ``vservo
 basin``): the wall time, the starts per second per worker, and its cost against single
-runs of the fast form in this process (the same starts' configurations, timed on a
+runs of the fused form in this process (the same starts' configurations, timed on a
 tenth of them -- every 10th start that the arm can reach -- and scaled to all 1600).
 A start out of the arm's reach is classified without a run; the counts are printed.
 """
@@ -43,7 +43,7 @@ def main() -> None:
     for row in chosen:   # placed where the basin placed it
         one = vservo.replace(scenario, {"robot.q0_deg": [row["q1_deg"], row["q2_deg"]]})
         began = time.perf_counter()
-        vservo.simulate(vservo.MakeKellyDiagram(one, form="fast"), DURATION)
+        vservo.simulate(vservo.MakeKellyDiagram(one, form="fused"), DURATION)
         single += time.perf_counter() - began
     per_run = single / len(chosen)
     serial = per_run * len(ran)

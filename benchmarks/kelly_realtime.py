@@ -84,7 +84,7 @@ if __name__ == "__main__":
     scenario = load_scenario("kelly-circle")
     alone = plant_alone(scenario)
     print(f"plant alone: {alone[0]:6.1f}x wall, {alone[1]:6.1f}x CPU (median of {RUNS})")
-    for form in ("fast", "reference"):
+    for form in ("fused", "reference"):
         wall, cpu = loop(scenario, "analytic", form)
         print(f"kelly-circle analytic, {form:9s}: {wall:6.1f}x wall ({wall / alone[0]:.2f} of "
               f"the plant alone), {cpu:6.1f}x CPU ({cpu / alone[1]:.2f})")

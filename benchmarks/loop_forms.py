@@ -123,7 +123,7 @@ def loop_time(make, duration: float = DURATION) -> float:
     """Wall time of ``simulate`` over ``duration`` s of the handle ``make()`` builds."""
     handle = make()
     if handle.scenario.simulation.compiled:
-        assert handle.fast_loop.compiled_note == COMPILED, handle.form_note
+        assert handle.fused_block.compiled_note == COMPILED, handle.form_note
     start = time.perf_counter()
     log = simulate(handle, duration)
     wall = time.perf_counter() - start
@@ -155,12 +155,12 @@ def forms(scenario, laws: dict, compiled=()) -> dict:
     out = {}
     on = apply_overrides(scenario, ["simulation.compiled=true"])
     for name, law in laws.items():
-        for form in ("fast", "reference"):
+        for form in ("fused", "reference"):
             out[f"{name}, {form}"] = (lambda law=law, form=form:
                                       MakeServoDiagram(scenario, outer_loop=law, form=form))
         if name in compiled:
             out[f"{name}, fast compiled"] = (lambda law=law:
-                                             MakeServoDiagram(on, outer_loop=law, form="fast"))
+                                             MakeServoDiagram(on, outer_loop=law, form="fused"))
             out[f"{name}, fast compiled{BARE}"] = out[f"{name}, fast compiled"]
     return out
 
@@ -205,7 +205,7 @@ def measure(scenario, loops: dict, duration: float = DURATION, ceilings=None) ->
     entry of ``ceilings`` (name -> (a loop's name, ``work(its handle)``: the calls
     that block makes too)).
     """
-    fused = next(h for h in (make() for make in loops.values()) if h.form == "fast")
+    fused = next(h for h in (make() for make in loops.values()) if h.form == "fused")
     size = len(fused.loop.labels())
     works = {"ceiling": None, **{name: work(loops[loop]()) for name, (loop, work)
                                  in (ceilings or {}).items()}}
@@ -262,7 +262,7 @@ def hybrid_forms(scenario) -> tuple[dict, float]:
     calibration = RunHybrid(scenario).calibration
     task = plan_hybrid_task(scenario, calibration.result.params)
     return ({f"CH's hybrid run, {form}": (lambda form=form: MakeHybridDiagram(
-        scenario, task, form=form)) for form in ("fast", "reference")}, task.t_end)
+        scenario, task, form=form)) for form in ("fused", "reference")}, task.t_end)
 
 
 if __name__ == "__main__":   # ``loop_forms.py puma``: the PUMA's section only

@@ -38,7 +38,7 @@ if __name__ == "__main__":
     default = load_scenario("puma-hybrid", ["simulation.camera=analytic"])
     for name, scenario in (("every cause on", default), ("causes off", without_causes(default))):
         task = plan_hybrid_task(scenario, RunHybrid(scenario).calibration.result.params)
-        for form in ("fast", "reference"):
+        for form in ("fused", "reference"):
             wall, cpu, duration = hybrid(scenario, task, form)
             alone = plant_alone(scenario, duration)
             print(f"puma-hybrid analytic, {name:14s}, {form:9s}: {wall:6.1f}x wall, "

@@ -15,6 +15,7 @@ once with its meaning and unit in :data:`vservo.diagrams.columns.COLUMNS`.
 
 import dataclasses as dc
 import functools
+import warnings
 
 import numpy as np
 from pydrake.common import RandomGenerator
@@ -156,10 +157,10 @@ class ServoDiagram:
     """Whether the outer law and the analytic camera model are the scheme's own (not a
     user's), so that the paper's closed forms describe the loop."""
     form: str = "reference"
-    """``reference`` (one block per element) or ``fast`` (the loop in one fused block)."""
+    """``reference`` (one block per element) or ``fused`` (the whole loop in one block)."""
     form_note: str = ""
     """Which form runs and why."""
-    fast_loop: object = None
+    fused_block: object = None
     """The fused form's block, or None."""
     derive: object = None
     """The fused form: ``derive(logged, names=None)`` turns the logs of its exported ports
@@ -179,6 +180,12 @@ class ServoDiagram:
     ``applied_generalized_force`` port; unconnected, none."""
     target_input: object = None
     """The loop's input of an external target (``target.kind: external``), or None."""
+
+    @property
+    def fast_loop(self):
+        """The fused form's block (:attr:`fused_block`'s old name, deprecated)."""
+        _warn_renamed("fast_loop", "fused_block")
+        return self.fused_block
 
     def attach(self, diagram) -> "ServoDiagram":
         """Use ``diagram``, built from the builder the loop was added to, as the root.
@@ -360,6 +367,13 @@ class ServoDiagram:
             block = self.blocks[self.loop.elements[i].name]
             if self.loop.elements[i].state and not isinstance(block, FusedRole):
                 block.ExecuteInitializationEvents(self.context_of(block, context))
+
+
+@functools.cache
+def _warn_renamed(old: str, new: str) -> None:
+    """Warn, once a process, that a name of the handle's has another name now."""
+    warnings.warn(f"ServoDiagram.{old} is now ServoDiagram.{new}; '{old}' is deprecated",
+                  DeprecationWarning, stacklevel=3)
 
 
 def _subsystems(diagram):

@@ -199,7 +199,7 @@ def AddServoLoop(builder, scenario: KellyScenario, *, plant=None, scene_graph=No
     camera_model, extractor : callable, optional
         Your own analytic camera or feature extractor
         (:mod:`vservo.diagrams.servo_loop`), made by ``factory(setting)``.
-    form : {"reference", "fast"}, optional
+    form : {"reference", "fused"}, optional
         One block per element, or the whole loop in one fused block (its step compiled
         with ``simulation.compiled``); ``simulation.form`` by default. A loop the fused
         form cannot run (the continuous loop, a user's block with a state of its own)
@@ -285,7 +285,7 @@ def MakeKellyDiagram(scenario: KellyScenario, *, camera: str | None = None,
         The scenario (validated here).
     camera, sampling : str, optional
         As for :func:`MakeServoDiagram`; the scenario's by default.
-    form : {"fast", "reference"}, optional
+    form : {"fused", "reference"}, optional
         The fused form or the reference diagram; ``simulation.form`` by default
         (:func:`MakeServoDiagram` says which runs and why in ``form_note``).
     meshcat, record_images :

@@ -188,7 +188,7 @@ def MakeHybridDiagram(scenario: PumaHybridScenario, task: HybridTask, *,
         Your own analytic camera or feature extractor.
     meshcat, record_images :
         Show the scene in Meshcat; keep the rendered images (for the camera's video).
-    form : {"fast", "reference"}, optional
+    form : {"fused", "reference"}, optional
         The fused form (the loop in one block) or the reference diagram (one block per
         element); ``simulation.form`` by default. A loop the fused form cannot run (the
         continuous loop, a user's block with a state of its own) is built as the

@@ -348,7 +348,7 @@ def _every(signals: dict, every: int) -> dict:
 def _derived(handle: ServoDiagram, raw: dict) -> dict:
     """The handle's logged columns from its ports' logs, up to the first row it cannot make.
 
-    A fast form derives some columns (the target, the true image) from its logged
+    A fused form derives some columns (the target, the true image) from its logged
     state; a row whose columns cannot be computed (a target that became singular there)
     or are not finite ends the log, as the simulation ended there.
     """

@@ -9,7 +9,9 @@ fields; every message names the offending key.
 """
 
 import dataclasses as dc
+import functools
 import math
+import warnings
 
 import numpy as np
 from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
@@ -409,11 +411,12 @@ class SimulationConfig:
     ``vtk`` (RenderEngineVtk), or ``auto`` (GL when it can run, else VTK)."""
     log_period: float = within(POSITIVE, 0.005)
     """Period of the logged signals (s)."""
-    form: str = "fast"
-    """``fast``: the loop in one fused block, for runs and sweeps; ``reference``: one
-    block per element (what ``analyze`` uses, and the one drawn). The fused form runs
-    every loop but the continuous idealisation and a user's block with a state of its
-    own (``Loop.fused_refusal``); for those a run uses the reference form and says why."""
+    form: str = "fused"
+    """``fused``: the whole loop in one block, for runs and sweeps (``fast``, its old
+    name, is still read, deprecated); ``reference``: one block per element (what
+    ``analyze`` uses, and the one drawn). The fused form runs every loop but the
+    continuous idealisation and a user's block with a state of its own
+    (``Loop.fused_refusal``); for those a run uses the reference form and says why."""
     compiled: bool = False
     """Run the fused form's step compiled by numba (``pip install 'vservo[compiled]'``):
     faster, after a compilation of a few seconds per loop structure and process. A loop
@@ -443,8 +446,8 @@ class SimulationConfig:
                  f"must be 'multirate' or 'continuous', got {excerpt(self.sampling)}")
         _require(self.renderer in RENDER_ENGINES, f"{key}.renderer",
                  f"must be one of {', '.join(RENDER_ENGINES)}, got {excerpt(self.renderer)}")
-        _require(self.form in ("fast", "reference"), f"{key}.form",
-                 f"must be 'fast' or 'reference', got {excerpt(self.form)}")
+        _require(self.form in (*FORMS, *FORM_ALIASES), f"{key}.form",
+                 f"must be 'fused' or 'reference', got {excerpt(self.form)}")
         _require(self.duration <= MAX_LOG_SAMPLES * self.log_period, f"{key}.log_period",
                  f"{self.log_period:g} s logs {self.duration / self.log_period:.3g} samples "
                  f"in {self.duration:g} s (at most {MAX_LOG_SAMPLES:g})",
@@ -453,6 +456,28 @@ class SimulationConfig:
         _require(self.simulator.integration_scheme in schemes,
                  f"{key}.simulator.integration_scheme", f"must be one of {', '.join(schemes)}; "
                  f"got {excerpt(self.simulator.integration_scheme)}")
+
+
+FORMS = ("reference", "fused")
+"""The forms of a loop: one block per element, or the whole loop in one fused block."""
+
+FORM_ALIASES = {"fast": "fused"}
+"""The old names of the forms, read for one release with a DeprecationWarning."""
+
+
+def form_named(name: str) -> str:
+    """The form ``name`` is (:data:`FORMS`), an old name (:data:`FORM_ALIASES`) warned once."""
+    if name in FORM_ALIASES:
+        _warn_old_form(name)
+        return FORM_ALIASES[name]
+    return name
+
+
+@functools.cache
+def _warn_old_form(name: str) -> None:
+    warnings.warn(f"the form '{name}' is now called '{FORM_ALIASES[name]}' "
+                  f"(simulation.form, form=): '{name}' is deprecated", DeprecationWarning,
+                  stacklevel=4)
 
 
 @documented_schema

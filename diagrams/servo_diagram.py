@@ -27,14 +27,13 @@ from vservo.diagrams.loop_builder import (
 )
 from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import AddLoopLoggers
+from vservo.diagrams.scenario_types import FORMS, form_named
 from vservo.diagrams.scene import AddScene, lens_image
 from vservo.systems.loop import Loop
 from vservo.systems.noise import AddDraws
 
 __all__ = ["AddLoop", "MakeLoopDiagram", "FORMS", "reference_by_default"]
 
-FORMS = ("reference", "fast")
-"""The forms of a loop: one block per element, or the whole loop in one fused block."""
 
 _REFERENCE_DEFAULT = contextvars.ContextVar("vservo_reference_by_default", default=False)
 """Whether a loop built without a form is the reference (:func:`reference_by_default`)."""
@@ -73,7 +72,7 @@ def AddLoop(builder, scenario, loop: Loop, *, form: str | None = None, camera: s
         The loop's elements and wiring (its inputs among ``color_image``,
         ``feature_noise``, ``calibration_noise``, ``encoder_noise``, ``no_feature_age``:
         standard normal draws at T_v, T_v and T_c; and ``target``, a caller's source).
-    form : {"reference", "fast"}, optional
+    form : {"reference", "fused"}, optional
         One block per element, or the fused block (the reference stands in, and says
         why, when the fused form cannot run the loop); ``simulation.form`` by default
         (the reference inside :func:`reference_by_default`), and the fused block's step
@@ -104,12 +103,13 @@ def AddLoop(builder, scenario, loop: Loop, *, form: str | None = None, camera: s
         form, asked = "reference", "the analysis's, one block per element"
     else:
         form, asked = scenario.simulation.form, "simulation.form"
+    form = form_named(form)
     if form not in FORMS:
-        raise ValueError(f"form must be 'reference' or 'fast', got '{form}'")
+        raise ValueError(f"form must be 'reference' or 'fused', got '{form}'")
     note = f"reference form: {asked}"
-    if form == "fast":
+    if form == "fused":
         why = loop.fused_refusal()
-        form, note = ("fast", "fast form: the loop in one fused block") if why is None else \
+        form, note = ("fused", "fused form: the loop in one block") if why is None else \
             ("reference", f"reference form: {why}")
     scene = AddScene(builder, setup, rendered=camera == "rendered", meshcat=meshcat,
                      record_images=record_images, plant=plant, scene_graph=scene_graph,
@@ -120,7 +120,7 @@ def AddLoop(builder, scenario, loop: Loop, *, form: str | None = None, camera: s
              "net_actuation": plant.get_net_actuation_output_port(robot)}
     inputs, target_input = _loop_inputs(builder, loop, scenario, scene)
     actuation = plant.get_actuation_input_port(robot)
-    if form == "fast":
+    if form == "fused":
         block = AddFusedLoop(builder, loop, plant=ports, inputs=inputs, actuation=actuation,
                              compiled=scenario.simulation.compiled)
         note = f"{note}, {block.compiled_note}"
@@ -136,7 +136,7 @@ def AddLoop(builder, scenario, loop: Loop, *, form: str | None = None, camera: s
         diagram=None, scenario=scenario, setup=setup, camera=camera, sampling=sampling,
         discretisation=discretisation, plant=plant, scene_graph=scene.scene_graph,
         params=setup.params, blocks=blocks, loop=loop, sensor=scene.sensor,
-        form=form, form_note=note, fast_loop=block,
+        form=form, form_note=note, fused_block=block,
         derive=None if block is None else (
             lambda raw, names=None: loop_columns(loop, raw, names)),
         visualizer=scene.visualizer, image_recorder=scene.recorder, renderer=scene.renderer,

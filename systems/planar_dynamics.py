@@ -9,7 +9,7 @@
 
 with q1 from the downward vertical and q2 relative to link 1 (the CICESE arm's
 convention). It is the same model as the arm's MultibodyPlant (tested to 1e-9); the
-fast form of Kelly's loop uses it because it costs a few microseconds where the plant's
+fused form of Kelly's loop uses it because it costs a few microseconds where the plant's
 ``CalcMassMatrix`` and bias terms cost tens.
 """
 

@@ -65,8 +65,8 @@ def test_user_law_runs_fused_as_its_reference_form():
     from vservo.testing import assert_forms_agree
 
     circle = load_scenario("kelly-circle", ["simulation.camera=analytic"])
-    fused = vservo.MakeServoDiagram(circle, outer_loop=proportional_law, form="fast")
-    assert fused.form == "fast", fused.form_note
+    fused = vservo.MakeServoDiagram(circle, outer_loop=proportional_law, form="fused")
+    assert fused.form == "fused", fused.form_note
     assert_forms_agree(circle, outer_loop=proportional_law, duration=0.5)
 
 
@@ -78,8 +78,8 @@ def test_a_law_given_as_an_element_runs_as_the_same_law_given_as_a_system(static
 
     element = LAW.proportional_element(GAIN)
     circle = load_scenario("kelly-circle", ["simulation.camera=analytic"])
-    fused = vservo.MakeServoDiagram(circle, outer_loop=element, form="fast")
-    assert fused.form == "fast" and fused.outer_loop.element.system is None
+    fused = vservo.MakeServoDiagram(circle, outer_loop=element, form="fused")
+    assert fused.form == "fused" and fused.outer_loop.element.system is None
     assert_laws_agree(circle, proportional_law, element, duration=0.5)
     assert_forms_agree(circle, outer_loop=element, duration=0.5)
     Phi = [sampled_analysis(setup(static, outer_loop=law), differences=False).lifted.Phi

@@ -7,7 +7,7 @@ from vservo.diagrams.health import EXIT_CODES, STATUSES
 from vservo.diagrams.scenario import load_scenario
 
 
-@pytest.mark.parametrize("form", ["fast", "reference"])
+@pytest.mark.parametrize("form", ["fused", "reference"])
 @pytest.mark.parametrize("q0", [[29.0, 0.0], [41.0, 0.0], [56.0, 0.0]])   # in the image
 def test_a_start_stretched_out_is_singular_not_diverged(form, q0):
     scenario = load_scenario("kelly-static", [f"simulation.form={form}",

@@ -31,7 +31,7 @@ def composed(scenario, *, sampling=None, form="reference"):
     return loop.attach(builder.Build()), mine
 
 
-@pytest.mark.parametrize("form", ["fast", "reference"])
+@pytest.mark.parametrize("form", ["fused", "reference"])
 def test_a_constant_disturbance_is_rejected_by_the_integral(form):
     scenario = static()
     loop, mine = composed(scenario, form=form)
@@ -73,7 +73,7 @@ def test_an_unattached_loop_says_what_to_do():
         loop.attach(other.Build())
 
 
-@pytest.mark.parametrize("form", ["fast", "reference"])
+@pytest.mark.parametrize("form", ["fused", "reference"])
 def test_an_external_target_of_the_callers_own(form):
     scenario = static(["target.kind=external", "simulation.duration=3"])
     builder = DiagramBuilder()
@@ -182,8 +182,8 @@ def test_a_moving_external_target_is_refused_saying_it_moves():
 
 
 def test_the_analysis_builds_a_users_loop_as_the_reference_unless_it_names_a_form():
-    fast = static(["target.kind=external", "simulation.form=fast"])
+    fast = static(["target.kind=external", "simulation.form=fused"])
     result = analyze(_targeted(fast, _constant), differences=False)
     handle = result.setup.build("multirate")
     assert handle.form == "reference" and "analysis" in handle.form_note
-    assert _targeted(fast, _constant)("multirate").form == "fast", "simulated as the scenario says"
+    assert _targeted(fast, _constant)("multirate").form == "fused", "simulated as asked"

@@ -196,7 +196,7 @@ def test_kelly_takes_the_same_camera_options():
         "simulation.duration=0.5", "simulation.camera=analytic"])
     result = run(scenario)
     assert result.status == "ok"
-    assert result.form == "fast", "the fused form runs the lens and the pixel noise too"
+    assert result.form == "fused", "the fused form runs the lens and the pixel noise too"
     pinhole = apply_overrides(scenario, ["camera.distortion=[]", "camera.feature_noise_px=0"])
     cam = scenario.camera
     expected = distort_pixels(resolve(pinhole).projection_at_start, cam.fx, cam.fy, cam.cx, cam.cy,

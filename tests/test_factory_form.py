@@ -25,16 +25,16 @@ def _law():
     return example("proportional_law").proportional_element(4.0)
 
 
-@pytest.mark.parametrize("form", ["fast", "reference"])
+@pytest.mark.parametrize("form", ["fused", "reference"])
 def test_make_servo_diagram_follows_the_scenarios_form(form):
     scenario = load_scenario("kelly-static", [*ANALYTIC, f"simulation.form={form}"])
     handle = vservo.MakeServoDiagram(scenario, outer_loop=_law())
     assert handle.form == scenario.simulation.form
-    assert "simulation.form" in handle.form_note or form == "fast"
+    assert "simulation.form" in handle.form_note or form == "fused"
     assert "asked for" not in handle.form_note
 
 
-@pytest.mark.parametrize("form", ["fast", "reference"])
+@pytest.mark.parametrize("form", ["fused", "reference"])
 def test_add_servo_loop_follows_the_scenarios_form(form):
     scenario = load_scenario("kelly-static", [*ANALYTIC, f"simulation.form={form}"])
     builder = DiagramBuilder()
@@ -45,7 +45,7 @@ def test_add_servo_loop_follows_the_scenarios_form(form):
 
 
 def test_a_form_given_to_the_factory_overrides_the_scenarios():
-    scenario = load_scenario("kelly-static", [*ANALYTIC, "simulation.form=fast"])
+    scenario = load_scenario("kelly-static", [*ANALYTIC, "simulation.form=fused"])
     handle = vservo.MakeServoDiagram(scenario, outer_loop=_law(), form="reference")
     assert handle.form == "reference"
     assert handle.form_note == "reference form: asked for"
@@ -55,10 +55,25 @@ def test_a_form_given_to_the_factory_overrides_the_scenarios():
 def test_make_servo_diagram_runs_a_users_law_fused_and_compiled():
     pytest.importorskip("numba", reason="the compiled step needs numba (pip install "
                         "'vservo[compiled]'; `make test` installs it)")
-    scenario = load_scenario("kelly-static", [*ANALYTIC, "simulation.form=fast",
+    scenario = load_scenario("kelly-static", [*ANALYTIC, "simulation.form=fused",
                                               "simulation.compiled=true"])
     handle = vservo.MakeServoDiagram(scenario, outer_loop=_law())
-    assert handle.form == "fast"
+    assert handle.form == "fused"
     assert handle.form_note.endswith(COMPILED), handle.form_note
     log = vservo.simulate(handle, 0.5)
     assert log.completed
+
+
+def test_the_old_name_of_the_fused_form_is_read_and_deprecated():
+    from vservo.diagrams import scenario_types
+
+    scenario_types._warn_old_form.cache_clear()
+    with pytest.warns(DeprecationWarning, match="now called 'fused'"):
+        old = load_scenario("kelly-static", [*ANALYTIC, "simulation.form=fast"])
+        handle = vservo.MakeServoDiagram(old, outer_loop=_law())
+    assert handle.form == "fused"
+    from vservo.diagrams import handle as handle_module
+
+    handle_module._warn_renamed.cache_clear()
+    with pytest.warns(DeprecationWarning, match="fused_block"):
+        assert handle.fast_loop is handle.fused_block is not None

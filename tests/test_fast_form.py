@@ -36,7 +36,7 @@ EXACT_CH = ["kinematic_error.encoder_count_scale=0", "camera.feature_noise_px=0"
 def both(overrides, duration):
     scenario = load_scenario("kelly-circle", ["simulation.camera=analytic", *overrides])
     reference = vservo.simulate(MakeKellyDiagram(scenario, form="reference"), duration)
-    fast = vservo.simulate(MakeKellyDiagram(scenario, form="fast"), duration)
+    fast = vservo.simulate(MakeKellyDiagram(scenario, form="fused"), duration)
     assert reference.completed and fast.completed, (reference.stop_reason, fast.stop_reason)
     return reference, fast
 
@@ -248,9 +248,9 @@ def test_the_fused_step_is_every_element_stepped_at_random_states(loop):
     """The fused block's update at a state = every reference element's update at it."""
     make, overrides = LOOPS[loop]
     scenario, build = make(overrides)
-    reference, fused = build("reference"), build("fast")
-    assert fused.form == "fast" and isinstance(fused.inner_loop, FusedRole)
-    loop, block = fused.loop, fused.fast_loop
+    reference, fused = build("reference"), build("fused")
+    assert fused.form == "fused" and isinstance(fused.inner_loop, FusedRole)
+    loop, block = fused.loop, fused.fused_block
     layout = loop.layout()
     rng = np.random.default_rng(11)
     for t in _instants(scenario, reference):
@@ -288,11 +288,11 @@ def test_fast_form_has_the_reference_lifted_map(overrides):
     config = analysis_integrator(timing.T_c)
     reference = lifted_map_autodiff(reference_handle.diagram, reference_context, timing.T_v,
                                     config)
-    fast = MakeKellyDiagram(s.scenario, form="fast")
+    fast = MakeKellyDiagram(s.scenario, form="fused")
     context = fast.diagram.CreateDefaultContext()
     fast.set_equilibrium(context, s.equilibrium)
     lifted = lifted_map_autodiff(fast.diagram, context, timing.T_v, config)
-    block = fast.fast_loop
+    block = fast.fused_block
     x = block.GetMyContextFromRoot(context).get_discrete_state(0).CopyToVector()
     F, R = state_embedding(fast.loop, reference.labels, lifted.labels, block.get_name(),
                            x[:sum(len(e.state) for e in fast.loop.elements)])
@@ -316,8 +316,8 @@ def advance_in_autodiff(handle, duration: float = 0.01) -> float:
 
 
 def test_fast_form_converts_to_autodiff():
-    fast = MakeKellyDiagram(load_scenario("kelly-static"), form="fast")
-    assert fast.form == "fast" and advance_in_autodiff(fast) == pytest.approx(0.01)
+    fast = MakeKellyDiagram(load_scenario("kelly-static"), form="fused")
+    assert fast.form == "fused" and advance_in_autodiff(fast) == pytest.approx(0.01)
 
 
 def test_the_reference_form_stands_in_and_says_why():
@@ -325,13 +325,13 @@ def test_the_reference_form_stands_in_and_says_why():
         "simulation.camera=analytic", "simulation.sampling=continuous"]))
     assert handle.form == "reference" and "continuous" in handle.form_note
     fused = MakeKellyDiagram(load_scenario("kelly-circle", ["simulation.camera=analytic"]))
-    assert fused.form == "fast" and "fused" in fused.form_note
+    assert fused.form == "fused" and "fused" in fused.form_note
 
 
 def test_both_forms_have_the_same_roles_and_columns():
     scenario = load_scenario("kelly-circle", ["simulation.camera=analytic"])
     reference = MakeKellyDiagram(scenario, form="reference")
-    fused = MakeKellyDiagram(scenario, form="fast")
+    fused = MakeKellyDiagram(scenario, form="fused")
     assert set(reference.blocks) == set(fused.blocks)
     assert reference.outputs == fused.outputs
     for role in ("inner_loop", "outer_loop", "truth", "target_source", "guard"):
@@ -345,7 +345,7 @@ def test_both_forms_have_the_same_roles_and_columns():
 def test_runs_use_the_fast_form_and_say_so(vservo_json, tmp_path):
     summary = vservo_json("run", "kelly-circle", "--camera", "analytic", "--duration", "0.5",
                           "--quiet", "--out", tmp_path / "run")
-    assert summary["form"] == "fast" and summary["status"] == "ok"
+    assert summary["form"] == "fused" and summary["status"] == "ok"
     summary = vservo_json("run", "kelly-circle", "--camera", "analytic", "--duration", "0.5",
                           "--set", "simulation.form=reference", "--out", tmp_path / "ref")
     assert summary["form"] == "reference"
@@ -356,7 +356,7 @@ def test_fast_and_reference_agree_with_the_rendered_camera():
     scenario = load_scenario("kelly-circle", ["simulation.camera=rendered",
                                               "faults.garbage_frames=[{time_s: 0.5, kind: dark}]"])
     reference = vservo.simulate(MakeKellyDiagram(scenario, form="reference"), 1.5)
-    fast = vservo.simulate(MakeKellyDiagram(scenario, form="fast"), 1.5)
+    fast = vservo.simulate(MakeKellyDiagram(scenario, form="fused"), 1.5)
     assert fast.signals["visible"].min() == 0.0, "the dark frame is lost in both"
     assert_same_log(reference, fast)
 
@@ -364,8 +364,8 @@ def test_fast_and_reference_agree_with_the_rendered_camera():
 def assert_same_hybrid_run(overrides, camera="analytic", duration=None):
     """The hybrid run's two forms: every logged signal within 1e-9 over the whole run."""
     scenario, build = _hybrid(overrides, camera)
-    reference, fast = build("reference"), build("fast")
-    assert fast.form == "fast" and reference.form == "reference", fast.form_note
+    reference, fast = build("reference"), build("fused")
+    assert fast.form == "fused" and reference.form == "reference", fast.form_note
     duration = duration or fast.task.t_end
     a, b = vservo.simulate(reference, duration), vservo.simulate(fast, duration)
     assert a.completed and b.completed, (a.stop_reason, b.stop_reason)
@@ -398,10 +398,10 @@ def test_fast_and_reference_calibration_runs_agree():
                                                   "calibration.noise_px=0.3",
                                                   "timing.latency_steps=1"])
     runs = {form: RunCalibration(apply_overrides(scenario, [f"simulation.form={form}"]))
-            for form in ("reference", "fast")}
-    assert runs["fast"].handle.form == "fast"
-    assert_same_log(runs["reference"].log, runs["fast"].log)
-    for got, want in zip(runs["fast"].points, runs["reference"].points, strict=True):
+            for form in ("reference", "fused")}
+    assert runs["fused"].handle.form == "fused"
+    assert_same_log(runs["reference"].log, runs["fused"].log)
+    for got, want in zip(runs["fused"].points, runs["reference"].points, strict=True):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
 
 
@@ -409,15 +409,15 @@ def test_the_hybrid_loop_runs_fused_but_for_its_one_rule():
     """Faults, latency, the rendered camera, the loop alone run fused; the continuous
     loop and a user's block with a state of its own run as the reference, saying why."""
     scenario, build = _hybrid(HYBRID_FAULTS)
-    assert build("fast").form == "fast"
+    assert build("fused").form == "fused"
     rendered = load_scenario("puma-hybrid", ["simulation.camera=rendered"])
     task = _true_camera_task(rendered)
-    for handle in (MakeHybridDiagram(rendered, task, form="fast"),
-                   MakeHybridDiagram(scenario, task, phases=False, form="fast")):
-        assert handle.form == "fast", handle.form_note
+    for handle in (MakeHybridDiagram(rendered, task, form="fused"),
+                   MakeHybridDiagram(scenario, task, phases=False, form="fused")):
+        assert handle.form == "fused", handle.form_note
     exact = load_scenario("puma-hybrid", [*EXACT_CH, "simulation.camera=analytic"])
     continuous = MakeHybridDiagram(exact, _true_camera_task(exact), sampling="continuous",
-                                   form="fast")
+                                   form="fused")
     assert continuous.form == "reference" and "continuous" in continuous.form_note
     assert continuous.form_note == "reference form: " + continuous.loop.fused_refusal()
 
@@ -425,13 +425,13 @@ def test_the_hybrid_loop_runs_fused_but_for_its_one_rule():
 def test_hybrid_fast_form_converts_to_autodiff():
     quiet = load_scenario("puma-hybrid", ["simulation.camera=analytic",  # Drake's
                                           "camera.feature_noise_px=0"])   # RandomSource:
-    fast = MakeHybridDiagram(quiet, _true_camera_task(quiet), form="fast")  # double only
-    assert fast.form == "fast" and advance_in_autodiff(fast) == pytest.approx(0.01)
+    fast = MakeHybridDiagram(quiet, _true_camera_task(quiet), form="fused")  # double only
+    assert fast.form == "fused" and advance_in_autodiff(fast) == pytest.approx(0.01)
 
 
 def test_both_hybrid_forms_have_the_same_roles_and_columns():
     _, build = _hybrid([])
-    reference, fused = build("reference"), build("fast")
+    reference, fused = build("reference"), build("fused")
     assert set(reference.blocks) == set(fused.blocks)
     assert reference.outputs == fused.outputs
     for role in ("inner_loop", "outer_loop", "truth", "target_source", "guard",

@@ -150,7 +150,7 @@ def test_latency_jitter_delays_each_image_by_its_draw():
     assert len({plan.extra_latency(k) for k in range(20)}) > 1
 
 
-@pytest.mark.parametrize("form", ["fast", "reference"])
+@pytest.mark.parametrize("form", ["fused", "reference"])
 def test_encoder_noise_is_on_the_encoders_not_the_plant(form):
     sigma = 1e-3
     scenario = load_scenario("kelly-circle", [*ANALYTIC, f"faults.encoder_noise_rad={sigma}"])

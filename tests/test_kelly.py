@@ -155,8 +155,8 @@ def test_diagram_is_named_and_exports_its_ports(camera, sampling):
 @pytest.mark.parametrize("camera", ["analytic", "rendered"])
 def test_the_fast_form_logs_the_reference_columns(camera):
     s = load_scenario("kelly-circle")
-    loop = MakeKellyDiagram(s, camera=camera, form="fast")
-    assert loop.form == "fast" and loop.diagram.get_name() == s.name
+    loop = MakeKellyDiagram(s, camera=camera, form="fused")
+    assert loop.form == "fused" and loop.diagram.get_name() == s.name
     assert set(loop.outputs) == set(KELLY_OUTPUTS)
 
 

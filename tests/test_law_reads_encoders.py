@@ -36,7 +36,7 @@ def _after_arrivals(handle, scenario, images=6):
     return rows
 
 
-@pytest.mark.parametrize("form", ["reference", "fast"])
+@pytest.mark.parametrize("form", ["reference", "fused"])
 @pytest.mark.parametrize("latency", [0, 2])
 def test_kelly_held_velocity_law_state_is_the_noisy_encoders(form, latency):
     sigma = 1e-3
@@ -51,7 +51,7 @@ def test_kelly_held_velocity_law_state_is_the_noisy_encoders(form, latency):
         assert np.max(np.abs(held[:n] - plant[:n])) > 0.05 * sigma
 
 
-@pytest.mark.parametrize("form", ["reference", "fast"])
+@pytest.mark.parametrize("form", ["reference", "fused"])
 def test_ch_hybrid_law_state_is_the_counted_encoders(form):
     scenario = load_scenario("puma-hybrid", [*PUMA, "kinematic_error.encoder_count_scale=50"])
     task = plan_hybrid_task(scenario, ch_parameters_from_camera(scenario.camera))

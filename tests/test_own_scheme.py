@@ -59,7 +59,7 @@ def test_a_scheme_of_ones_own_runs(pendulum):
     scheme, path = pendulum
     scenario = load_scenario(str(path))
     assert vservo.scheme_for(scenario) is scheme
-    for form in ("fast", "reference"):
+    for form in ("fused", "reference"):
         run = vservo.run(vservo.replace(scenario, {"simulation.form": form}))
         summary = scheme.summarise(run)
         assert run.status == "ok" and run.form == form

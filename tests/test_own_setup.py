@@ -52,7 +52,7 @@ def test_the_arm_is_read_from_its_file(tmp_path):
 def test_a_three_joint_arm_tracks_kellys_circle(tmp_path):
     scenario = own_arm(tmp_path, "kelly-circle", ["simulation.duration=6"])
     loop = vservo.MakeKellyDiagram(scenario)
-    assert loop.form == "fast"
+    assert loop.form == "fused"
     log = vservo.simulate(loop)
     assert log.status == "ok", log.stop_reason
     s = log.control

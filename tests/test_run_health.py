@@ -25,7 +25,7 @@ def _summary(overrides, form):
     return scenario, scheme.summarise(scheme.run(scenario))
 
 
-@pytest.mark.parametrize("form", ["fast", "reference"])
+@pytest.mark.parametrize("form", ["fused", "reference"])
 def test_health_and_figures_do_not_depend_on_the_log_period(form):
     """A log period longer than the run still judges every control instant."""
     scenario, fine = _summary(OCCLUDED, form)
@@ -44,7 +44,7 @@ def test_health_and_figures_do_not_depend_on_the_log_period(form):
                                rtol=1e-12)
 
 
-@pytest.mark.parametrize("form", ["fast", "reference"])
+@pytest.mark.parametrize("form", ["fused", "reference"])
 def test_a_target_singular_mid_run_keeps_the_run_up_to_it(form):
     scenario = load_scenario("kelly-circle", [*SINGULAR, f"simulation.form={form}"])
     log = vservo.simulate(vservo.MakeKellyDiagram(scenario))
