@@ -273,7 +273,7 @@ class LoopProgram:
                            if any(s.kind == "plant" and s.name == name
                                   for row in loop.sources for s in row)]
         """The robot's ports the elements read (an exported one is logged, not read)."""
-        self.update = self._compile()
+        self.update = self._written_step()
 
     @property
     def models(self) -> list:
@@ -342,8 +342,8 @@ class LoopProgram:
         value = self.evaluator(Instant(t=0.0, step=0), self.states(x), {}, {}, scratch)
         return [v for s in self.kept for v in value(s)], value(self.loop.actuation)
 
-    # -- the update at a control instant, compiled ------------------------------------
-    def _compile(self):
+    # -- the update at a control instant, written out as one Python function ----------
+    def _written_step(self):
         """``update(instant, x, plant, inputs, scratch) -> (x_next, actuation)``.
 
         What Drake's events do at a control instant (every discrete element updated from
