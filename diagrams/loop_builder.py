@@ -1,6 +1,6 @@
 """Both forms of a loop from its element list: the reference diagram and the fused block.
 
-:func:`AddReferenceLoop` adds one :class:`~vservo.systems.element_system.ElementSystem`
+:func:`AddReferenceLoop` adds one :class:`~vservo.systems.element_block.ElementSystem`
 per element to a builder and wires them as the loop says (the diagram that is drawn,
 linearised and lifted); :func:`AddFusedLoop` adds one
 :class:`~vservo.systems.fused_loop.FusedLoop` running them all. Both close the loop on
@@ -14,7 +14,7 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 
 from vservo.systems.element import Instant
-from vservo.systems.element_system import ElementSystem
+from vservo.systems.element_block import ElementSystem
 from vservo.systems.fused_loop import FusedLoop
 from vservo.systems.image_arrival import control_step
 from vservo.systems.loop import Loop, LoopProgram

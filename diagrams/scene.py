@@ -16,7 +16,7 @@ from pydrake.multibody.tree import JointActuatorIndex
 from vservo.diagrams.resolve import resolve
 from vservo.diagrams.visualizer import AddReplayVisualizer
 from vservo.systems.camera import CameraConfig
-from vservo.systems.element_system import ElementSystem
+from vservo.systems.element_block import ElementSystem
 from vservo.systems.friction import add_coulomb_friction
 from vservo.systems.image_recorder import ImageRecorder
 from vservo.systems.kelly_camera import KellyParameters, kelly_parameters_from_camera

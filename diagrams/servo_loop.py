@@ -34,6 +34,7 @@ import dataclasses as dc
 
 from vservo.diagrams.columns import SERVO_COLUMNS
 from vservo.diagrams.resolve import Setup
+from vservo.systems.drake_element import system_element
 from vservo.systems.element import Element
 from vservo.systems.encoders import (
     encoder_element,
@@ -46,7 +47,6 @@ from vservo.systems.inner_loop import inner_loop_element
 from vservo.systems.loop import Loop
 from vservo.systems.noise import noise_element
 from vservo.systems.robot_model import RobotModel
-from vservo.systems.system_element import system_element
 from vservo.systems.vision_hold import vision_hold_element
 
 __all__ = ["LoopSetting", "LoopParts", "sensing", "add_inner_loop", "add_pixel_noise",

@@ -20,7 +20,7 @@ port; an abstract input (an image) is a function that evaluates it, so that it i
 (``vservo.systems``) in their scalar form.
 
 Two builders read a loop of elements (:mod:`vservo.systems.loop`): one wraps each element
-in a thin LeafSystem (:class:`~vservo.systems.element_system.ElementSystem`) for the
+in a thin LeafSystem (:class:`~vservo.systems.element_block.ElementSystem`) for the
 reference diagram, the other runs every element in one block per control instant
 (:class:`~vservo.systems.fused_loop.FusedLoop`), in the order Drake's events would.
 """
@@ -263,7 +263,7 @@ class Element:
     """Whether it runs in double only (it reads an image)."""
     system: object = None
     """A Drake system that is this element in the reference diagram (a user's block), or
-    None for an :class:`~vservo.systems.element_system.ElementSystem` of the kernel."""
+    None for an :class:`~vservo.systems.element_block.ElementSystem` of the kernel."""
 
     def __post_init__(self):
         names = [p.name for p in self.inputs]

@@ -21,8 +21,8 @@ then the kept signals are computed from the fresh state.
 import dataclasses as dc
 import functools
 
+from vservo.systems.drake_element import has_state
 from vservo.systems.element import Element, Instant, Port
-from vservo.systems.system_element import has_state
 
 __all__ = ["Source", "Loop", "LoopProgram", "FUSED_REFUSAL"]
 

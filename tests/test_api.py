@@ -317,7 +317,7 @@ def test_public_api_is_documented():
 def test_elements_and_template_systems_show_their_signature():
     import inspect
 
-    from vservo.systems.element_system import ElementSystem
+    from vservo.systems.element_block import ElementSystem
     from vservo.systems.inner_loop import inner_loop_element
     from vservo.systems.kelly_outer_loop import kelly_law_element
 

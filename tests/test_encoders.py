@@ -7,7 +7,7 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from vservo.systems.element import Instant
-from vservo.systems.element_system import ElementSystem
+from vservo.systems.element_block import ElementSystem
 from vservo.systems.encoders import (
     PUMA560_COUNTS_PER_DEGREE,
     count_size,

@@ -77,3 +77,17 @@ def test_the_old_name_of_the_fused_form_is_read_and_deprecated():
     handle_module._warn_renamed.cache_clear()
     with pytest.warns(DeprecationWarning, match="fused_block"):
         assert handle.fast_loop is handle.fused_block is not None
+
+
+@pytest.mark.parametrize("old, new, name", [
+    ("element_system", "element_block", "ElementSystem"),
+    ("system_element", "drake_element", "system_element")])
+def test_a_renamed_module_is_still_importable_and_deprecated(old, new, name, monkeypatch):
+    import importlib
+    import sys
+
+    monkeypatch.delitem(sys.modules, f"vservo.systems.{old}", raising=False)
+    with pytest.warns(DeprecationWarning, match=f"now vservo.systems.{new}"):
+        module = importlib.import_module(f"vservo.systems.{old}")
+    assert getattr(module, name) is getattr(importlib.import_module(f"vservo.systems.{new}"),
+                                            name)

@@ -14,7 +14,7 @@ from vservo.diagrams.scene import analytic_camera
 from vservo.support.files import PARTIAL
 from vservo.systems.analytic_camera import camera_element
 from vservo.systems.ch_projection import ch_parameters_from_camera
-from vservo.systems.element_system import ElementSystem
+from vservo.systems.element_block import ElementSystem
 
 ANALYTIC = ["simulation.camera=analytic"]
 WILD = ["controller.law=linear", "controller.K=[1e4, 1e4]"]

@@ -23,7 +23,7 @@ from vservo.systems.ch_projection import (
     perturb_ch_parameters,
 )
 from vservo.systems.element import Instant
-from vservo.systems.element_system import ElementSystem
+from vservo.systems.element_block import ElementSystem
 from vservo.systems.hybrid_control import HybridLaw, damped_least_squares, hybrid_law_element
 from vservo.systems.motion_plan import plan_element
 from vservo.systems.phase_switch import phase_element, switch_element

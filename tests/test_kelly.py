@@ -22,7 +22,7 @@ from vservo.diagrams.kelly import (
 from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import apply_overrides, load_scenario
-from vservo.systems.element_system import ElementSystem
+from vservo.systems.element_block import ElementSystem
 from vservo.systems.friction import add_coulomb_friction, smooth_coulomb_torque
 from vservo.systems.inner_loop import inner_loop_element
 from vservo.systems.kelly_outer_loop import kelly_law_element, kelly_outer_law

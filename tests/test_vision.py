@@ -28,7 +28,7 @@ from vservo.systems.ch_projection import (
     ch_parameters_from_camera,
     ch_project,
 )
-from vservo.systems.element_system import ElementSystem
+from vservo.systems.element_block import ElementSystem
 from vservo.systems.feature_extractor import extractor_element
 from vservo.systems.kelly_camera import kelly_image_jacobian, kelly_project
 from vservo.systems.lens_distortion import CCD_16MM
