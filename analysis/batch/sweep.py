@@ -164,6 +164,11 @@ def _spawned_since(before: set[int]) -> int:
 def _local_cluster(workers: int) -> LocalCluster:
     """A local cluster whose worker processes ignore SIGINT and SIGTERM from birth.
 
+    Its processes log only what is critical: a stopped sweep shuts the cluster down while
+    a worker may be heartbeating, which Dask logs as an error with a traceback on the
+    terminal; a sample's own failure is in its row, and a lost worker reaches the client
+    as the task's error.
+
     An ignored signal stays ignored across exec, so both are ignored while the cluster
     spawns its worker processes, which takes milliseconds (a signal then is dropped); the
     cluster is started in a thread so that the handlers come back as soon as the
@@ -176,7 +181,7 @@ def _local_cluster(workers: int) -> LocalCluster:
             started = pool.submit(LocalCluster, n_workers=workers, threads_per_worker=1,
                                   processes=True, dashboard_address=None,
                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                                  silence_logs=logging.ERROR)
+                                  silence_logs=logging.CRITICAL)
             deadline = time.monotonic() + _SPAWN_WAIT_S
             while (not started.done() and _spawned_since(before) < workers
                    and time.monotonic() < deadline):
