@@ -278,10 +278,6 @@ class Scheme:
         """
         raise NotImplementedError
 
-    def closed_form(self, scenario, camera, truth) -> np.ndarray:
-        """Every eigenvalue of :meth:`closed_form_modes`, in one array."""
-        return np.concatenate(list(self.closed_form_modes(scenario, camera, truth).values()))
-
     def exact_models(self, scenario):
         """The scenario with every model exact and no friction: the closed forms' setting."""
         return scenario

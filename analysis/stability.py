@@ -138,7 +138,6 @@ class AnalysisSetup:
         return setup(self.scheme.with_discretisation(self.scenario, discretisation),
                      outer_loop=self.outer_loop)
 
-
     def _require_rebuildable(self) -> None:
         if not self.rebuildable:
             raise ValueError("a diagram of your own is analysed as its factory builds it: "

@@ -81,6 +81,8 @@ class Setup:
     seed: int | None
     """Seed of the diagram's random sources (``faults.seed`` when encoders or camera are
     noisy), or None."""
+    marker_at_start: np.ndarray
+    """The marker's world position at q(0), on the true robot (m)."""
 
     @property
     def camera(self) -> CameraConfig:
@@ -130,11 +132,6 @@ class Setup:
     def projection_at_start(self) -> np.ndarray:
         """The marker's image at the initial configuration, at rest (px)."""
         return self.marker_image(self.q0)
-
-    @functools.cached_property
-    def marker_at_start(self) -> np.ndarray:
-        """The marker's world position at q(0) (m)."""
-        return self.true_model.position(self.q0, self.tool_frame)
 
     def marker_depth_range(self) -> tuple[float, float]:
         """Nearest and farthest distance of the marker along the optical axis (m)."""
@@ -240,7 +237,7 @@ def _resolved(scenario) -> Setup:
     return Setup(scenario=scenario, params=params, nominal=nominal, true_model=true_model,
                  controller_model=controller, truth=ch_parameters_from_camera(camera),
                  imaging=_imaging(camera, params), faults=_fault_plan(scenario.faults),
-                 seed=_noise_seed(scenario))
+                 seed=_noise_seed(scenario), marker_at_start=marker)
 
 
 def _as_built(scenario, nominal: RobotParameters) -> RobotParameters:
