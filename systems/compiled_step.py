@@ -31,7 +31,8 @@ import numpy as np
 from vservo.support.files import atomic_output
 from vservo.systems.loop import guarded
 
-__all__ = ["compile_refusal", "CompileRefusedError", "CompiledStep", "compiled_step"]
+__all__ = ["compile_refusal", "CompileRefusedError", "CompiledStep", "compiled_step",
+           "kept_function", "compile_kept", "code_digest"]
 
 _NUMBA = "numba is not installed (pip install 'vservo[compiled]')"
 
@@ -73,7 +74,7 @@ def _jit(function):
     Its globals are rebound to their compiled forms; each is compiled once per process.
     """
     reached = _reached([function])
-    key = (function, _digest(reached))   # its code and its callees' as they are now
+    key = (function, code_digest(reached))   # its code and its callees' as they are now
     if key in _JITTED:
         return _JITTED[key]
     import numba
@@ -133,14 +134,13 @@ class CompiledStep:
             signature = tuple(numba.typeof(a) for a in args)
         except ValueError as error:   # a constant of a type numba has not (an object)
             raise numba.core.errors.TypingError(f"its constants: {error}") from None
-        try:
-            function.compile(signature)
-        except Exception as error:
-            if not _from_numba_cache(error):
-                raise
-            self.function = function = _uncached(function, error)
-            function.compile(signature)
+        self.function = function = compile_kept(function, signature)
         self._entry = function.overloads[signature].entry_point   # called without dispatch
+
+    @property
+    def kept_as(self) -> str:
+        """The name of the file it is compiled from (:func:`kept_function`): its identity."""
+        return Path(self.function.py_func.__code__.co_filename).stem
 
     def __call__(self, t: float, X: np.ndarray, A: np.ndarray, arrays: list) -> None:
         """Run the control instant at time ``t`` (see the class docstring)."""
@@ -172,17 +172,16 @@ def compiled_step(program, state, actuation: int) -> tuple:
 
 
 _STEPS: dict = {}
+"""The compiled functions this process has made, by the name and key of their file."""
 
 
 def _compiled(source: str, names: dict):
     """The step written in ``source`` over the functions ``names``, compiled once.
 
-    Compiled once per process and kept on disk (:func:`cache_folder`), both under a
-    digest of the source, numba's version, which function each name is, and the code of
-    every function it compiles (as it is in memory): an edited or another function is
-    never served from an old compilation. What runs is always the text written here for
-    that key, never the file as it is: the file (numba keeps its compilation beside it,
-    by the file's content) is rewritten when it is not that text (:func:`_kept_entry`).
+    Compiled once per process and kept on disk (:func:`kept_function`) under a digest
+    of the source, numba's version, which function each name is, and the code of every
+    function it compiles (as it is in memory): an edited or another function is never
+    served from an old compilation.
     """
     import numba
 
@@ -190,23 +189,58 @@ def _compiled(source: str, names: dict):
     digest = hashlib.sha256("\0".join([numba.__version__, source]).encode())
     for name in sorted(names):
         digest.update(f"{name}={_qualified(names[name])}\0".encode())
-    digest.update(_digest(reached).encode())
-    key = digest.hexdigest()[:24]
-    if key in _STEPS:
-        return _STEPS[key]
-    path = cache_folder() / f"step_{key}.py"
+    digest.update(code_digest(reached).encode())
     files = sorted({Path(f.__code__.co_filename).name for f in reached})
-    text = (f"# A fused loop's step, written by vservo.systems.compiled_step under the key "
-            f"{key},\n# over functions of {', '.join(files)}.\n{source}")
+    return kept_function("step", source, {**{n: _jit(f) for n, f in names.items()},
+                                          "math": math, "_store": _jit(_store)},
+                         digest.hexdigest()[:24], "A fused loop's step",
+                         f"over functions of {', '.join(files)}")
+
+
+def kept_function(name: str, source: str, namespace: dict, key: str, title: str, about: str):
+    """The function ``name`` that ``source`` defines, compiled by numba and kept on disk.
+
+    ``source`` runs in a module of its own whose globals are ``namespace`` (compiled
+    functions, modules); numba keeps its compilation beside the module's file,
+    ``<name>_<key>.py`` in :func:`cache_folder`, so a later process loads it instead of
+    compiling. ``key`` must change whenever what the function compiles to may (its
+    source, numba's version, the code of every function it calls): numba serves a
+    compilation by the file's content alone. What runs is always ``source`` as given,
+    never the file as it is: the file is rewritten when it is not that text
+    (:func:`_kept_entry`). ``title`` and ``about`` head the file (what it is, what it
+    calls). Compiled once per process (the same dispatcher for the same name and key).
+    """
+    import numba
+
+    if (name, key) in _STEPS:
+        return _STEPS[name, key]
+    path = cache_folder() / f"{name}_{key}.py"
+    text = (f"# {title}, written by vservo.systems.compiled_step under the key {key},\n"
+            f"# {about}.\n{source}")
     kept = _kept_entry(path, text)
     module = sys.modules[f"vservo_step_{path.stem}"] = types.ModuleType(  # numba finds it
         f"vservo_step_{path.stem}")
     module.__file__ = str(path)
-    module.__dict__.update({n: _jit(f) for n, f in names.items()}, math=math,
-                           _store=_jit(_store))
+    module.__dict__.update(namespace)
     exec(compile(text, str(path), "exec"), module.__dict__)   # this text, not the file
-    _STEPS[key] = numba.njit(cache=kept)(module.step)
-    return _STEPS[key]
+    _STEPS[name, key] = numba.njit(cache=kept)(getattr(module, name))
+    return _STEPS[name, key]
+
+
+def compile_kept(function, signature):
+    """``function`` (a :func:`kept_function`) compiled for ``signature``; the dispatcher.
+
+    Where numba's cache of it cannot be read, it is compiled anew for this process only
+    (:func:`_uncached`), and that dispatcher is returned.
+    """
+    try:
+        function.compile(signature)
+    except Exception as error:
+        if not _from_numba_cache(error):
+            raise
+        function = _uncached(function, error)
+        function.compile(signature)
+    return function
 
 
 def _from_numba_cache(error: Exception) -> bool:
@@ -287,7 +321,7 @@ def _qualified(function) -> str:
     return f"{function.__module__}.{function.__qualname__}"
 
 
-def _digest(functions: list) -> str:
+def code_digest(functions: list) -> str:
     """A digest of what these functions compile to: their names, code and defaults."""
     digest = hashlib.sha256()
     for function in sorted(functions, key=_qualified):

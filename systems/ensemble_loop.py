@@ -25,6 +25,7 @@ actuation in the plant's order, and per run its stop (time, :class:`Stop`).
 """
 
 import enum
+import hashlib
 import math
 
 import numpy as np
@@ -36,7 +37,13 @@ from pydrake.systems.framework import (
     ValueProducer,
 )
 
-from vservo.systems.compiled_step import compile_refusal, compiled_step
+from vservo.systems.compiled_step import (
+    code_digest,
+    compile_kept,
+    compile_refusal,
+    compiled_step,
+    kept_function,
+)
 from vservo.systems.element import Instant
 from vservo.systems.image_arrival import control_step
 
@@ -387,9 +394,6 @@ class _CompiledEnsemble:
     scenario's starts and gains.
     """
 
-    _WRAPPERS: dict = {}
-    """The compiled ensemble steps, by (fused step, source): compiled once per process."""
-
     @classmethod
     def make(cls, block: EnsembleLoop) -> tuple:
         """(the compiled step of ``block``'s runs, None), or (None, why it is not compiled)."""
@@ -420,13 +424,12 @@ class _CompiledEnsemble:
         self.runs, self._T_c = block.runs, float(block.T_c)
         schedule = block.loops[0].schedule
         source = ensemble_source(schedule)
-        key = (step.function, source)
-        if key not in self._WRAPPERS:
-            namespace = {"step": step.function, "np": np, "math": math,
-                         "halt": numba.njit(_halt)}
-            exec(compile(source, "<ensemble step>", "exec"), namespace)
-            self._WRAPPERS[key] = numba.njit(namespace["ensemble"])
-        self._wrapper = self._WRAPPERS[key]
+        digest = hashlib.sha256("\0".join([numba.__version__, source, step.kept_as,
+                                           code_digest([_halt])]).encode())
+        self._wrapper = kept_function(
+            "ensemble", source, {"step": step.function, "np": np, "math": math,
+                                 "halt": numba.njit(_halt)},
+            digest.hexdigest()[:24], "An ensemble's step", f"calling {step.kept_as}")
         self._U = block._actuation_index
         self._plant = [(block._plant[name], block._plant_index[name])
                        for name in schedule.plant]
@@ -470,7 +473,7 @@ class _CompiledEnsemble:
         for runs, params in out:
             args = (0.0, self._T_c, self._X, self._A, self._U, np.zeros(2 * self.runs), runs,
                     params, *self._arrays)
-            self._wrapper.compile(tuple(numba.typeof(a) for a in args))
+            self._wrapper = compile_kept(self._wrapper, tuple(numba.typeof(a) for a in args))
         return out
 
     def __call__(self, context, groups: list, X, A, R) -> None:

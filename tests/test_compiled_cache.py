@@ -165,3 +165,23 @@ def test_an_index_numba_cannot_read_is_compiled_again_for_the_process_and_said(
     torque, said = again(toy, monkeypatch)
     assert torque == EXPECTED
     assert len(said) == 1 and "cannot be read" in said[0] and str(cache) in said[0], said
+
+
+def test_an_ensembles_step_is_kept_on_disk_and_loaded_by_a_later_process(cache, monkeypatch):
+    from vservo.diagrams.ensemble import MakeEnsembleDiagram
+    from vservo.diagrams.scenario import load_scenario
+
+    def ensemble_step():
+        starts = [load_scenario("kelly-static", [f"robot.q0_deg=[{q1}, 70.0]",
+                                                 "simulation.compiled=true"])
+                  for q1 in (10.0, 12.0)]
+        return MakeEnsembleDiagram(starts, compiled=True).block._step._wrapper
+
+    first = ensemble_step()
+    (kept,) = cache.glob("ensemble_*.py")
+    assert first.stats.cache_misses and not first.stats.cache_hits, "compiled, then kept"
+    assert any((cache / "__pycache__").glob(f"{kept.stem}*.nbi"))
+    monkeypatch.setattr(compiled_step, "_STEPS", {})   # as a new process
+    later = ensemble_step()
+    assert later is not first
+    assert later.stats.cache_hits and not later.stats.cache_misses, "loaded, not compiled"
