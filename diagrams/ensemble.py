@@ -9,9 +9,10 @@ integrator being explicit with a fixed step), each run's own noise sources, and 
 fused step compiled, looped over the runs, when numba is there). :func:`simulate_ensemble`
 runs it as :func:`~vservo.diagrams.runner.simulate` runs one: after every chunk of
 simulated time each run still going is checked by the runner's own rule
-(:func:`~vservo.diagrams.health.divergence`), and a run that diverged, or whose law
-raised (a singular Jacobian) or gave a NaN command, stops being stepped
--- its torque held at zero from then on, its log ended there -- while the others go on.
+(:func:`~vservo.diagrams.health.divergence`) and asked the caller's rule, as the runner
+asks its ``stop_when``; a run that diverged, or whose law raised (a singular Jacobian) or
+gave a NaN command, or whose outcome its rule decided, stops being stepped -- its torque
+held at zero from then on, its log ended there -- while the others go on.
 Each run's log is the :class:`~vservo.diagrams.runner.RunLog` the same run simulated
 alone gives: the same columns, rows, status, health and stop reason.
 
@@ -601,16 +602,32 @@ def _run_handle(ensemble: "EnsembleDiagram", r: int, run: EnsembleRun) -> ServoD
 
 
 def simulate_ensemble(ensemble: EnsembleDiagram, duration: float | None = None, *,
-                      chunk: float = 0.1) -> EnsembleLog:
+                      chunk: float = 0.1, stop_when: list | None = None) -> EnsembleLog:
     """Simulate every run of ``ensemble`` for ``duration`` s; each run's log.
 
     As :func:`~vservo.diagrams.runner.simulate` simulates one run: from every run's
     start, in chunks of ``chunk`` s of simulated time, after each of which every run
-    still going is checked for divergence (:func:`~vservo.diagrams.health.divergence`).
-    A run that diverged, or whose start or step raised, or whose command was NaN,
-    stops there (its torque zero from then on); the simulation ends when every
-    run has stopped or at ``duration`` (the runs' time alone by default,
-    :attr:`EnsembleDiagram.duration`: ``simulation.duration``, CH's task's end).
+    still going is checked for divergence (:func:`~vservo.diagrams.health.divergence`),
+    and then, but after the last chunk, each run still going is asked its rule
+    (``stop_when``). A run that diverged, or whose start or step raised, or whose
+    command was NaN, or that its rule decided, stops there (its torque zero from then
+    on); the simulation ends when every run has stopped or at ``duration`` (the runs'
+    time alone by default, :attr:`EnsembleDiagram.duration`: ``simulation.duration``,
+    CH's task's end).
+
+    Parameters
+    ----------
+    ensemble : EnsembleDiagram
+        The runs (:meth:`EnsembleDiagram.set_runs`).
+    duration : float, optional
+        Simulated time to reach (s).
+    chunk : float
+        Simulated time between two checks (s).
+    stop_when : list, optional
+        Per run, the runner's ``stop_when`` rule or None: ``stop_when(handle, context,
+        control)``, asked as :func:`~vservo.diagrams.runner.simulate` asks it, with run
+        r's handle, the root context and ``control()``, run r's control log so far (made
+        only when asked); the name of a rule stops the run there (``RunLog.stop_rule``).
 
     Returns
     -------
@@ -623,15 +640,19 @@ def simulate_ensemble(ensemble: EnsembleDiagram, duration: float | None = None, 
     EnsembleInterrupted
         Ctrl-C stopped it (a KeyboardInterrupt): its ``log`` is every run up to there.
     ValueError
-        An option without meaning (as :func:`~vservo.diagrams.runner.simulate`).
+        An option without meaning (as :func:`~vservo.diagrams.runner.simulate`), or
+        ``stop_when`` not one entry per run.
 
     """
     simulation = ensemble.scenario.simulation
     duration = ensemble.duration if duration is None else duration
     check_options(duration, chunk, 0.0, simulation.log_period)
+    if stop_when is not None and len(stop_when) != len(ensemble.runs):
+        raise ValueError(f"simulate_ensemble: stop_when has {len(stop_when)} entries for "
+                         f"{len(ensemble.runs)} runs (one rule or None per run)")
     simulator = prepared_simulator(ensemble)
     context = simulator.get_mutable_context()
-    verdicts, interrupted = {}, False
+    verdicts, decided, interrupted = {}, {}, False
     start = time.perf_counter()
     try:
         start_simulator(ensemble, simulator)
@@ -644,6 +665,8 @@ def simulate_ensemble(ensemble: EnsembleDiagram, duration: float | None = None, 
                 if why is not None:
                     verdicts[r] = f"diverged at t = {t:.3f} s: {why}"
                     ensemble.block.stop(ensemble.block_context(context), r)
+            if stop_when is not None and k < steps:
+                decided.update(_decided(ensemble, context, stop_when))
             if not ensemble.running(context):
                 break
     except KeyboardInterrupt:
@@ -652,16 +675,43 @@ def simulate_ensemble(ensemble: EnsembleDiagram, duration: float | None = None, 
             verdicts[r] = f"interrupted at t = {context.get_time():.3f} s"
             ensemble.block.stop(ensemble.block_context(context), r)
     wall = time.perf_counter() - start
-    log = EnsembleLog(runs=_run_logs(ensemble, context, verdicts, duration, wall),
+    log = EnsembleLog(runs=_run_logs(ensemble, context, verdicts, decided, duration, wall),
                       wall_time_s=wall)
     if interrupted:
         raise EnsembleInterrupted(log) from None
     return log
 
 
-def _run_logs(ensemble: EnsembleDiagram, context, verdicts: dict, duration: float,
-              wall: float) -> list[RunLog]:
-    """Every run's log from the ensemble's loggers at the end (``context``)."""
+def _decided(ensemble: EnsembleDiagram, context, rules: list) -> dict:
+    """The runs still going that their rule decides now, stopped there: run -> rule's name.
+
+    Run r's rule is ``rules[r]`` (None: none); its ``control()`` is its control log so
+    far, every run's made from the loggers once, when a rule first asks.
+    """
+    raw, decided = {}, {}
+
+    def control(r: int) -> dict:
+        if not raw:
+            raw.update(collected_signals(ensemble.loggers.control, context))
+        return with_derived(ensemble.runs[r], ensemble.run_signals(raw, r))
+
+    for r in ensemble.running(context):
+        rule = rules[r]
+        name = None if rule is None else rule(ensemble.runs[r], context,
+                                              lambda r=r: control(r))
+        if name is not None:
+            ensemble.block.stop(ensemble.block_context(context), r)
+            decided[r] = name
+    return decided
+
+
+def _run_logs(ensemble: EnsembleDiagram, context, verdicts: dict, decided: dict,
+              duration: float, wall: float) -> list[RunLog]:
+    """Every run's log from the ensemble's loggers at the end (``context``).
+
+    ``verdicts``: run -> why it stopped (diverged, interrupted); ``decided``: run -> the
+    rule that stopped it, its outcome decided.
+    """
     loggers = ensemble.loggers
     control = collected_signals(loggers.control, context)
     period = None if loggers.log is None else collected_signals(loggers.log, context)
@@ -670,7 +720,7 @@ def _run_logs(ensemble: EnsembleDiagram, context, verdicts: dict, duration: floa
     for r, (cause, stopped_at) in enumerate(stops):
         run = ensemble.runs[r]
         raw = ensemble.run_signals(control, r)
-        reason = verdicts.get(r) or (None if cause == Stop.RUNNING else
+        reason = verdicts.get(r) or (None if cause == Stop.RUNNING or r in decided else
                                      _explained(run, ensemble.robot_names[r], cause,
                                                 stopped_at, raw))
         until = None if cause == Stop.RUNNING else stopped_at
@@ -681,7 +731,7 @@ def _run_logs(ensemble: EnsembleDiagram, context, verdicts: dict, duration: floa
         logs.append(RunLog(
             signals=shown, duration_s=float(context.get_time() if until is None else until),
             requested_s=duration, wall_time_s=wall / len(stops), stop_reason=reason,
-            status=status, health=health, control=signals))
+            stop_rule=decided.get(r), status=status, health=health, control=signals))
     return logs
 
 

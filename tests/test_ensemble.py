@@ -156,3 +156,52 @@ def test_robots_of_a_file_with_collision_geometry_do_not_touch_each_other(tmp_pa
     ensemble = MakeEnsembleDiagram(scenarios)
     assert ensemble.plant.num_collision_geometries() == 2
     assert _runs_as_alone(scenarios, simulate_ensemble(ensemble)) == ["ok", "ok"]
+
+
+class _Rule:
+    """A ``stop_when`` rule deciding its run once the log reaches ``at_s``; what it was asked."""
+
+    def __init__(self, at_s: float):
+        self.at_s = at_s
+        self.asked = []
+        """Per ask, (time, the control log's rows so far, its last feature)."""
+
+    def __call__(self, handle, context, control):
+        log = control()
+        self.asked.append((context.get_time(), len(log["time"]), log["feature"][-1].copy()))
+        return "reached" if log["time"][-1] >= self.at_s - 1e-9 else None
+
+
+RULED = [   # (start, seed, the time its rule decides at, or None for no rule)
+    (["robot.q0_deg=[10.0, 70.0]"], 1, 0.35),
+    (["robot.q0_deg=[20.0, 60.0]"], 2, math.inf),   # asked, never decides
+    (["robot.q0_deg=[-10.0, 80.0]"], 3, None),
+    (["robot.q0_deg=[10.0, 70.0]", "controller.K=[100000.0, 100000.0]"], 4, 0.8),  # diverges
+    (["robot.q0_deg=[15.0, 55.0]"], 5, 0.95),   # after the last ask: never decides
+]
+
+
+def test_runs_stopped_by_their_rules_in_an_ensemble_are_each_run_stopped_so_alone():
+    scenarios = _scenarios("compiled", [(o, seed) for o, seed, _ in RULED],
+                           extra=["simulation.duration=1.0", "camera.feature_noise_px=0.5"])
+    rules = [None if at is None else _Rule(at) for _, _, at in RULED]
+    logs = simulate_ensemble(MakeEnsembleDiagram(scenarios), stop_when=rules)
+    for scenario, rule, at, together in zip(scenarios, rules, [a for *_, a in RULED], logs.runs,
+                                            strict=True):
+        alone_rule = None if at is None else _Rule(at)
+        alone = simulate(MakeKellyDiagram(scenario), stop_when=alone_rule)
+        same_run(alone, together)
+        assert together.stop_rule == alone.stop_rule
+        if rule is not None:
+            assert [a[:2] for a in rule.asked] == [a[:2] for a in alone_rule.asked]
+            same_values([a[2] for a in alone_rule.asked], [a[2] for a in rule.asked])
+    assert [log.stop_rule for log in logs.runs] == ["reached", None, None, None, None]
+    assert logs.runs[0].duration_s == pytest.approx(0.4) and logs.runs[0].stop_reason is None
+    assert logs.runs[3].status == "diverged" and rules[3].asked[-1][0] < 0.8
+    assert rules[4].asked[-1][0] == pytest.approx(0.9)
+
+
+def test_a_rule_per_run_or_none_nothing_else():
+    ensemble = MakeEnsembleDiagram(_scenarios("python", [([], 1), ([], 2)]))
+    with pytest.raises(ValueError, match="stop_when has 1 entries for 2 runs"):
+        simulate_ensemble(ensemble, stop_when=[None])

@@ -20,13 +20,10 @@ of at most 32, 20.9 s of 64 and 21.8 s of 128; so a chunk is a share of the samp
 :data:`TASKS_PER_WORKER` chunks per worker at least, and at most :data:`CHUNK_MAX`.
 """
 
-import dataclasses as dc
 import math
 
 from vservo.diagrams.ensemble import EnsembleDiagram, MakeEnsembleDiagram, simulate_ensemble
-from vservo.diagrams.health import divergence, judge
 from vservo.diagrams.loop_diagram import compiled_choice
-from vservo.diagrams.runner import collected_signals, with_derived
 
 __all__ = ["CHUNK_MAX", "TASKS_PER_WORKER", "KEPT_ENSEMBLES", "IDLE_PLACES", "chunk_size",
            "chunked", "simulated_together"]
@@ -47,51 +44,6 @@ def chunk_size(samples: int, workers: int) -> int:
 def chunked(items: list, size: int) -> list[list]:
     """``items`` in consecutive chunks of ``size`` (the last one shorter)."""
     return [items[i:i + size] for i in range(0, len(items), size)]
-
-
-@dc.dataclass
-class _StoppedByRules(EnsembleDiagram):
-    """An ensemble whose runs also stop when their own rule decides them.
-
-    :func:`~vservo.diagrams.ensemble.simulate_ensemble` asks for the runs still going
-    after every chunk of simulated time and checks those for divergence; here each of
-    them is first asked its rule (``stop_when(handle, context, control)``, as
-    :func:`~vservo.diagrams.runner.simulate` asks it: not at the end, and only of a run
-    that has not diverged -- which is checked only when the rule decides, the rule
-    being the cheaper), and one decided is stopped there, its rule kept in
-    :attr:`decided`.
-    """
-
-    rules: list = dc.field(default_factory=list)
-    """Run r's rule, or None."""
-    rules_until: float = 0.0
-    """The simulated time at which no rule is asked (the runs' end)."""
-    decided: dict = dc.field(default_factory=dict)
-    """Run -> the name of the rule that stopped it."""
-    asked_at: float | None = None
-    """The time the rules were last asked (once per chunk)."""
-
-    def running(self, context) -> list[int]:
-        """The runs still going, after asking each run's rule (once per chunk)."""
-        going = super().running(context)
-        t = context.get_time()
-        if t == self.asked_at or t >= self.rules_until - 1e-9:
-            return going
-        self.asked_at = t
-        block, logged = self.block_context(context), {}
-
-        def control(r: int) -> dict:   # run r's control log so far, made when asked
-            if "raw" not in logged:
-                logged["raw"] = collected_signals(self.loggers.control, context)
-            return with_derived(self.runs[r], self.run_signals(logged["raw"], r))
-
-        for r in going:
-            rule = self.rules[r]
-            name = None if rule is None else rule(self.runs[r], context, lambda r=r: control(r))
-            if name is not None and divergence(self.runs[r], context) is None:
-                self.block.stop(block, r)   # a diverged run is stopped as diverged
-                self.decided[r] = name
-        return [r for r in going if r not in self.decided]
 
 
 _BUILT: dict = {}
@@ -158,20 +110,10 @@ def simulated_together(starts: list, stop_when: list | None = None) -> tuple[lis
         ensemble = _ensemble_of(starts, compiled)
     except ValueError as error:
         return None, " ".join(str(error).split())
-    rules = list(stop_when or [None] * len(starts))
-    stopping = _StoppedByRules(**{f.name: getattr(ensemble, f.name)
-                                  for f in dc.fields(EnsembleDiagram)},
-                               rules=rules, rules_until=ensemble.duration)
     try:
-        logs = simulate_ensemble(stopping)
+        logs = simulate_ensemble(ensemble, stop_when=stop_when)
     except RuntimeError as error:   # the whole ensemble failed: each run alone says why
         return None, f"the ensemble failed ({' '.join(str(error).split())})"
-    out = []
-    for r, (handle, log) in enumerate(zip(ensemble.runs, logs.runs, strict=True)):
-        if r in stopping.decided:   # stopped by its rule, not by a failure
-            status, health = judge(handle, log.control, None)
-            log = dc.replace(log, stop_reason=None, stop_rule=stopping.decided[r],
-                             status=status, health=health)
-        out.append((handle, log))
+    out = list(zip(ensemble.runs, logs.runs, strict=True))
     used = f"{len(starts)} of its {ensemble.places} places"
     return out, f"{ensemble.form_note} ({used}" + (f"; {why})" if why else ")")
