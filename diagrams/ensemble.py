@@ -81,7 +81,8 @@ from vservo.systems.noise import AddDraws
 
 __all__ = ["EnsembleDiagram", "EnsembleLog", "EnsembleInterrupted", "EnsembleRun",
            "MakeEnsembleDiagram", "simulate_ensemble", "ensemble_run", "register_ensemble_kind",
-           "ENSEMBLE_KINDS", "DIAGRAMS_ENSEMBLES", "kelly_ensemble_run", "hybrid_ensemble_run"]
+           "ENSEMBLE_KINDS", "DIAGRAMS_ENSEMBLES", "kelly_ensemble_run", "hybrid_ensemble_run",
+           "loop_structure"]
 
 _ROBOT_PORTS = ("state", "net_actuation")
 """The robot's ports an ensemble's loops may read."""
@@ -453,6 +454,16 @@ def _numba_installed() -> bool:
     import importlib.util
 
     return importlib.util.find_spec("numba") is not None
+
+
+def loop_structure(scenario, outer_loop=None) -> tuple:
+    """What the run of ``scenario`` shares with every run of its ensemble, hashable.
+
+    Scenarios of one value are of one loop structure (:attr:`EnsembleDiagram.structure`):
+    one ensemble can run them. Raises :func:`ensemble_run`'s ValueError for a scenario
+    no ensemble runs.
+    """
+    return tuple(_structure(ensemble_run(scenario, outer_loop)).items())
 
 
 def _structure(run: EnsembleRun) -> dict:

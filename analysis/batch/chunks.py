@@ -5,9 +5,11 @@ A worker of a sweep, a Monte-Carlo or a basin is handed a chunk of samples at a 
 one ensemble (:func:`simulated_together`: the ensemble form of
 :mod:`vservo.diagrams.ensemble`, each run's log the one it gives alone), and a run whose
 outcome a rule decides (a basin's early stop, the runner's ``stop_when``) stops being
-stepped while the others go on. Runs that cannot be one ensemble -- a rendered camera, a
-user's Drake law, a scheme the ensemble does not run yet, samples of different loop
-structures -- are simulated one at a time, and the reason is returned for their rows.
+stepped while the others go on. A chunk whose samples are of several loop structures (a
+sweep over the law, the sampling, the camera) is split by structure, each group of two or
+more runs one ensemble. Runs that cannot be one ensemble -- a rendered camera, a user's
+Drake law, a scheme the ensemble does not run yet, the only one of its structure in its
+chunk -- are simulated one at a time, and the reason is returned for their rows.
 
 The chunk size is a trade (``benchmarks/sweep_chunks.py``, ``benchmarks/basin_ensemble.py``):
 larger ensembles simulate more starts per CPU second -- measured on 128 starts of the
@@ -22,11 +24,16 @@ of at most 32, 20.9 s of 64 and 21.8 s of 128; so a chunk is a share of the samp
 
 import math
 
-from vservo.diagrams.ensemble import EnsembleDiagram, MakeEnsembleDiagram, simulate_ensemble
+from vservo.diagrams.ensemble import (
+    EnsembleDiagram,
+    MakeEnsembleDiagram,
+    loop_structure,
+    simulate_ensemble,
+)
 from vservo.diagrams.loop_diagram import compiled_choice
 
-__all__ = ["CHUNK_MAX", "TASKS_PER_WORKER", "KEPT_ENSEMBLES", "IDLE_PLACES", "chunk_size",
-           "chunked", "simulated_together"]
+__all__ = ["CHUNK_MAX", "TASKS_PER_WORKER", "KEPT_ENSEMBLES", "IDLE_PLACES", "ONLY_ONE",
+           "chunk_size", "chunked", "simulated_together"]
 
 CHUNK_MAX = 64
 """The most samples in one chunk: past it, a larger ensemble gains little and an
@@ -83,37 +90,82 @@ def _ensemble_of(starts: list, compiled: bool) -> EnsembleDiagram:
     return ensemble
 
 
-def simulated_together(starts: list, stop_when: list | None = None) -> tuple[list | None, str]:
-    """Simulate the scenarios ``starts`` as one ensemble: (per start (handle, log), note).
+ONLY_ONE = "no other start of its chunk has its loop structure"
+"""Why a start of a chunk split by loop structure runs by itself."""
 
-    The ensemble is one this process built before for their loop structure, given these
-    runs, or one built for them (kept for the next chunks).
+
+def simulated_together(starts: list, stop_when: list | None = None) -> list[tuple]:
+    """Simulate the scenarios ``starts`` as ensembles: per start (handle, log, note).
+
+    The starts run as one ensemble where they can; a chunk of several loop structures
+    is split by structure, each group of two or more one ensemble and a group of one by
+    itself. An ensemble is one this process built before for its loop structure, given
+    these runs, or one built for them (kept for the next chunks). The chunk is grouped
+    only when it is refused as one: each start's loop is made once more then.
 
     Parameters
     ----------
     starts : list of Scenario
-        Runs of one loop structure (other starts, constants, seeds).
+        The chunk's runs (other starts, constants, seeds; loop structures).
     stop_when : list, optional
         Per start, the runner's ``stop_when`` rule (or None): a run it decides stops
         there, its log the one :func:`~vservo.diagrams.runner.simulate` gives with it.
 
     Returns
     -------
-    (list or None, str)
-        Each start's handle (on the ensemble's diagram) and :class:`RunLog`, and the
-        form note (the ensemble's, and whether and why it is compiled); None and why
-        they cannot run as one ensemble (they then run one at a time).
+    list of (handle, RunLog, str)
+        Per start, its handle (on its ensemble's diagram), its :class:`RunLog` and its
+        form note (the ensemble's, and whether and why it is compiled); (None, None, why)
+        for a start that runs by itself, saying why it is not in an ensemble.
+
+    """
+    rules = list(stop_when or [None] * len(starts))
+    try:
+        return _together(starts, rules)
+    except ValueError:   # not one ensemble: of several structures, or refused
+        pass
+    out, groups = [None] * len(starts), {}
+    for k, start in enumerate(starts):
+        try:
+            groups.setdefault(loop_structure(start), []).append(k)
+        except ValueError as error:   # no ensemble runs it
+            out[k] = (None, None, _text(error))
+    for members in groups.values():
+        try:
+            ran = ([(None, None, ONLY_ONE)] if len(members) == 1 else
+                   _together([starts[k] for k in members], [rules[k] for k in members],
+                             structures=len(groups)))
+        except ValueError as error:
+            ran = [(None, None, _text(error))] * len(members)
+        for k, result in zip(members, ran, strict=True):
+            out[k] = result
+    return out
+
+
+def _together(starts: list, rules: list, structures: int = 1) -> list[tuple]:
+    """Per start (handle, log, note) of ``starts`` simulated as one ensemble.
+
+    ``structures``: how many loop structures their chunk has. A failed ensemble gives
+    every start (None, None, why): each run alone says why.
+
+    Raises
+    ------
+    ValueError
+        When they cannot be one ensemble (:func:`MakeEnsembleDiagram`'s refusal).
 
     """
     compiled, why = compiled_choice(starts[0].simulation.compiled)
+    ensemble = _ensemble_of(starts, compiled)
     try:
-        ensemble = _ensemble_of(starts, compiled)
-    except ValueError as error:
-        return None, " ".join(str(error).split())
-    try:
-        logs = simulate_ensemble(ensemble, stop_when=stop_when)
+        logs = simulate_ensemble(ensemble, stop_when=rules)
     except RuntimeError as error:   # the whole ensemble failed: each run alone says why
-        return None, f"the ensemble failed ({' '.join(str(error).split())})"
-    out = list(zip(ensemble.runs, logs.runs, strict=True))
-    used = f"{len(starts)} of its {ensemble.places} places"
-    return out, f"{ensemble.form_note} ({used}" + (f"; {why})" if why else ")")
+        return [(None, None, f"the ensemble failed ({_text(error)})")] * len(starts)
+    used = f"{len(starts)} of its {ensemble.places} places" + (
+        f", its chunk split into its {structures} loop structures" if structures > 1 else "")
+    note = f"{ensemble.form_note} ({used}" + (f"; {why})" if why else ")")
+    return [(handle, log, note) for handle, log in zip(ensemble.runs, logs.runs, strict=True)]
+
+
+def _text(error: Exception) -> str:
+    """An error's message on one line."""
+    return " ".join(str(error).split())

@@ -114,7 +114,7 @@ def chunk_rows(scenario_data: dict, samples: list[dict], options: dict, override
     The modules of the schemes a user registered (``options["plugins"]``) are imported
     first. Each sample's scenario (the data with ``overrides(sample)``) is made ready by
     ``prepare(scenario, sample)`` (a :class:`Staged`); with ``together``, the chunk's
-    starts are simulated as one ensemble
+    starts are simulated as ensembles, one per loop structure
     (:func:`~vservo.analysis.batch.chunks.simulated_together`), and else -- or where
     they cannot be, the row's ``form_note`` then saying why -- one at a time. A scenario
     or a run refused with ValueError or RuntimeError gives ``failed(message)``'s columns
@@ -137,24 +137,26 @@ def chunk_rows(scenario_data: dict, samples: list[dict], options: dict, override
         staged.append(stage if stage is not None and stage.start is not None else None)
         times.append(time.perf_counter() - began)
     runs = [k for k, stage in enumerate(staged) if stage is not None]
-    why = None
+    whys = {}
     if together and len(runs) > 1:
         began = time.perf_counter()
-        ran, note = simulated_together([staged[k].start for k in runs],
-                                       [staged[k].stop_when for k in runs])
-        if ran is None:
-            why = note
-        else:
-            for k, (handle, log) in zip(runs, ran, strict=True):
-                _measured(rows[k], failed, lambda k=k, h=handle, g=log:
-                          staged[k].finish(h, g, note))
-            share = (time.perf_counter() - began) / len(runs)
-            for k in runs:
-                times[k] += share
-            runs = []
+        ran = dict(zip(runs, simulated_together([staged[k].start for k in runs],
+                                                [staged[k].stop_when for k in runs]),
+                       strict=True))
+        whys = {k: note for k, (handle, _, note) in ran.items() if handle is None}
+        done = [k for k in runs if k not in whys]
+        for k in done:
+            handle, log, note = ran[k]
+            _measured(rows[k], failed, lambda k=k, h=handle, g=log, n=note:
+                      staged[k].finish(h, g, n))
+        share = (time.perf_counter() - began) / max(1, len(done))
+        for k in done:
+            times[k] += share
+        runs = list(whys)
     for k in runs:   # one at a time
         began = time.perf_counter()
         _measured(rows[k], failed, staged[k].alone)
+        why = whys.get(k)
         if why is not None and rows[k].get("form_note"):
             rows[k]["form_note"] = f"{ALONE}: {why} -- {rows[k]['form_note']}"
         times[k] += time.perf_counter() - began
