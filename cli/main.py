@@ -13,7 +13,8 @@ import signal
 import sys
 import warnings
 
-__all__ = ["main", "entry", "build_parser", "error_line", "COMMANDS", "MAX_ERROR_LENGTH"]
+__all__ = ["main", "entry", "build_parser", "error_line", "COMMANDS", "CLUSTER_COMMANDS",
+           "MAX_ERROR_LENGTH"]
 
 COMMANDS = {
     "scenarios": ("scenario_cmds", "list the built-in scenarios"),
@@ -35,6 +36,11 @@ COMMANDS = {
                            "with its proved and sampled estimates"),
 }
 """Each command: the module of ``vservo.cli`` that registers it, and its one-line help."""
+
+CLUSTER_COMMANDS = ("sweep", "budget", "basin")
+"""The commands that run a local Dask cluster unless given ``--scheduler``: the server its
+workers are forked from starts before their modules are imported
+(:func:`~vservo.analysis.batch.processes.start_worker_server`)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -80,6 +86,12 @@ def _command(argv) -> str | None:
     return next((word for word in argv if not word.startswith("-")), None)
 
 
+def _runs_local_workers(argv) -> bool:
+    """Whether ``argv`` runs a command of :data:`CLUSTER_COMMANDS` on a local cluster."""
+    return (_command(argv) in CLUSTER_COMMANDS and not any(
+        word in ("-h", "--help") or word.split("=")[0] == "--scheduler" for word in argv))
+
+
 class _Stop:
     """SIGINT (Ctrl-C) or SIGTERM as Python's KeyboardInterrupt, remembering which came.
 
@@ -120,6 +132,10 @@ def _run(argv) -> tuple[int, bool]:
         signal.signal(signum, stop)
     interrupted = False
     try:
+        if _runs_local_workers(argv):
+            from vservo.analysis.batch.processes import start_worker_server
+
+            start_worker_server()
         with warnings.catch_warnings():
             warnings.showwarning = _warning_line
             args = build_parser(_command(argv), lazy=True).parse_args(argv)

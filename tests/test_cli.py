@@ -68,3 +68,25 @@ def test_help_imports_no_command_module():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert "run" in result.stdout and "sweep-plot" in result.stdout
     assert result.stdout.strip().splitlines()[-1] == "['vservo.cli.main']"
+
+
+@pytest.mark.parametrize("argv, starts", [
+    (["basin", "no-such-scenario", "--over", "image"], True),
+    (["sweep", "no-such-scenario", "--param", "controller.K=80:240:2"], True),
+    (["basin", "no-such-scenario", "--over", "image", "--scheduler", "tcp://127.0.0.1:1"], False),
+    (["basin", "no-such-scenario", "--scheduler=tcp://127.0.0.1:1"], False),
+    (["basin", "--help"], False),
+    (["run", "no-such-scenario"], False),
+])
+def test_a_command_on_a_local_cluster_starts_its_worker_server_before_drake(argv, starts):
+    """The server the local workers are forked from starts first, importing while it does."""
+    import subprocess
+    import sys
+
+    code = ("import sys, multiprocessing.forkserver as f\nseen = []\n"
+            "f.ensure_running = lambda: seen.append('pydrake' in sys.modules)\n"
+            "from vservo.cli.main import main\ntry:\n"
+            f"    main({argv!r})\nexcept SystemExit:\n    pass\nprint(seen)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.stdout.strip().splitlines()[-1] == ("[False]" if starts else "[]"), \
+        result.stderr

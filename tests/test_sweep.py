@@ -19,6 +19,7 @@ import pytest
 from dask.distributed import Client, LocalCluster
 from tqdm import tqdm
 
+from vservo.analysis.batch import processes
 from vservo.analysis.batch import spec as sweep_spec
 from vservo.analysis.batch import sweep
 from vservo.analysis.batch.spec import (
@@ -135,6 +136,20 @@ def test_a_signal_writes_every_finished_row_and_exits_quietly(tmp_path, signum, 
     assert seen <= len(rows) < 12
     assert len({r["sample_id"] for r in rows}) == len(rows)
     assert all(r["error"] is None and r["status"] == "ok" for r in rows)
+
+
+def test_local_workers_start_with_the_workers_imports_done():
+    # Forked from the worker server, which imported them once: a worker spawned afresh
+    # would import Drake and vservo's workers itself, seconds each, before its first chunk.
+    def imported():
+        return [name for name in processes.WORKER_IMPORTS if name in sys.modules]
+
+    client, cluster = sweep._client(1, None)
+    try:
+        assert list(client.run(imported).values()) == [list(processes.WORKER_IMPORTS)]
+    finally:
+        client.close()
+        cluster.close()
 
 
 @pytest.mark.slow

@@ -7,6 +7,7 @@ __all__ = [
     "chunks",
     "inputs",
     "plot",
+    "processes",
     "spec",
     "sweep",
     "worker",

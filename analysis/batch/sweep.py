@@ -22,7 +22,6 @@ that a terminal's Ctrl-C, which reaches the whole process group, stops only the 
 """
 
 import asyncio
-import contextlib
 import dataclasses as dc
 import hashlib
 import json
@@ -33,11 +32,9 @@ import signal
 import threading
 import time
 import warnings
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import dask
-import psutil
 import pyarrow as pa
 import pyarrow.parquet as pq
 from dask.distributed import Client, LocalCluster, WorkerPlugin, as_completed
@@ -48,6 +45,12 @@ from tqdm import tqdm
 
 from vservo.analysis.batch.chunks import chunk_size, chunked
 from vservo.analysis.batch.inputs import changed_inputs, input_digests
+from vservo.analysis.batch.processes import (
+    METHOD,
+    STOP_SIGNALS,
+    start_worker_server,
+    stop_signals_handled_by,
+)
 from vservo.analysis.batch.spec import SweepSpec, check_keys, overrides_between, overrides_for
 from vservo.analysis.batch.worker import ALONE, run_overrides, run_samples
 from vservo.analysis.schemes import SCHEMES, plugin_files
@@ -126,14 +129,8 @@ def _write(path: Path, rows: list[dict], info: dict) -> None:
         pq.write_table(table, handle)
 
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-"""The signals that stop a sweep cleanly."""
-
 _POLL_S = 0.1
 """How often the client looks for finished samples and signals (s)."""
-
-_SPAWN_WAIT_S = 30.0
-"""Longest time the stop signals are ignored while local workers are spawned (s)."""
 
 
 class _Stop:
@@ -147,59 +144,25 @@ class _Stop:
             self.signum = signum
 
 
-@contextlib.contextmanager
-def _stop_signals_handled_by(handler):
-    """Handle SIGINT and SIGTERM with ``handler`` inside the block (main thread only)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = {signum: signal.signal(signum, handler) for signum in STOP_SIGNALS}
-    try:
-        yield
-    finally:
-        for signum, previous in old.items():
-            signal.signal(signum, signal.SIG_DFL if previous is None else previous)
-
-
-def _spawned_since(before: set[int]) -> int:
-    """How many multiprocessing-spawned children this process has that are not in ``before``.
-
-    Counted from the operating system (psutil): distributed learns a worker's pid only
-    once the worker has imported its modules, seconds after the spawn.
-    """
-    count = 0
-    for child in psutil.Process().children():
-        with contextlib.suppress(psutil.Error):
-            count += child.pid not in before and "--multiprocessing-fork" in child.cmdline()
-    return count
-
-
 def _local_cluster(workers: int) -> LocalCluster:
     """A local cluster whose worker processes ignore SIGINT and SIGTERM from birth.
+
+    Its workers are forked from the worker server (:mod:`~vservo.analysis.batch.processes`:
+    started here unless the command line started it first), which has their imports done
+    and ignores both signals, as what it forks does. A worker restarted after a loss is
+    spawned as Dask spawns one (:class:`_WorkersIgnoreStopSignals` makes it deaf too).
 
     Its processes log only what is critical: a stopped sweep shuts the cluster down while
     a worker may be heartbeating, which Dask logs as an error with a traceback on the
     terminal; a sample's own failure is in its row, and a lost worker reaches the client
     as the task's error.
-
-    An ignored signal stays ignored across exec, so both are ignored while the cluster
-    spawns its worker processes, which takes milliseconds (a signal then is dropped); the
-    cluster is started in a thread so that the handlers come back as soon as the
-    processes exist, before their slow start-up, during which a Ctrl-C would kill them
-    with a traceback.
     """
-    before = {child.pid for child in psutil.Process().children()}
-    with ThreadPoolExecutor(1) as pool:
-        with _stop_signals_handled_by(signal.SIG_IGN):
-            started = pool.submit(LocalCluster, n_workers=workers, threads_per_worker=1,
-                                  processes=True, dashboard_address=None,
-                                  scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                                  silence_logs=logging.CRITICAL)
-            deadline = time.monotonic() + _SPAWN_WAIT_S
-            while (not started.done() and _spawned_since(before) < workers
-                   and time.monotonic() < deadline):
-                time.sleep(0.005)
-        return started.result()
+    start_worker_server()
+    with dask.config.set({"distributed.worker.multiprocessing-method": METHOD}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None,
+                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                            silence_logs=logging.CRITICAL)
 
 
 class _WorkersIgnoreStopSignals(WorkerPlugin):
@@ -439,7 +402,7 @@ def run_sweep(scenario: Scenario, spec: SweepSpec, out, *, options: dict,
     signum = None
     if samples:
         stop = _Stop()
-        with _stop_signals_handled_by(stop):
+        with stop_signals_handled_by(stop):
             _run(scenario, samples, {**options, "ensemble": ensemble}, fingerprint, rows,
                  lambda: _write(out, rows, info), stop, workers=workers, scheduler=scheduler,
                  progress=progress, write_every_s=write_every_s, total=total,
