@@ -23,7 +23,6 @@ import collections
 import copy
 import dataclasses as dc
 import functools
-import json
 import math
 from pathlib import Path
 
@@ -54,8 +53,10 @@ RENDER_THRESHOLD = 40.0
 """Grey level below which a rendered pixel is dark: the marker renders below 10, the
 lit robot above 80."""
 
-KEPT_SETUPS = 32
-"""How many set-ups :func:`resolve` keeps (the most recently used)."""
+KEPT_SETUPS = 160
+"""How many set-ups :func:`resolve` keeps (the most recently used): more than twice the
+starts a sweep's worker runs together (``analysis.batch.chunks.CHUNK_MAX``), each of
+which is resolved when it is staged, built, run and classified."""
 
 
 @dc.dataclass(frozen=True, eq=False)
@@ -224,8 +225,7 @@ def _key(scenario) -> str:
             versions.append((name, status.st_mtime_ns, status.st_size))
         except OSError:   # a package:// URI, or a file gone: its text is its version
             versions.append((name, None, None))
-    return json.dumps([type(scenario).__qualname__, dc.asdict(scenario), versions],
-                      sort_keys=True, default=repr)
+    return repr((type(scenario).__qualname__, scenario, versions))   # its fields' reprs
 
 
 def _resolved(scenario) -> Setup:

@@ -8,6 +8,7 @@ take what it made instead of deriving it again, and ``validate`` changes nothing
 import collections
 import copy
 import dataclasses as dc
+import typing
 
 import pytest
 
@@ -17,8 +18,13 @@ import vservo.systems.robot_file as robot_file
 import vservo.systems.robots as robots
 from vservo.diagrams.puma_hybrid import MakeHybridDiagram, plan_hybrid_task
 from vservo.diagrams.resolve import resolve
-from vservo.diagrams.scenario import check_scenario, dump_scenario, load_scenario
-from vservo.diagrams.scenario_types import KellyScenario, PumaHybridScenario
+from vservo.diagrams.scenario import (
+    check_scenario,
+    dump_scenario,
+    load_scenario,
+    scenario_to_data,
+)
+from vservo.diagrams.scenario_types import SCENARIO_KINDS, KellyScenario, PumaHybridScenario
 from vservo.models import MODELS_DIR
 
 
@@ -132,3 +138,44 @@ def test_the_marker_image_refuses_joint_positions_of_another_arm():
     assert len(image(setup.q0)) == 2
     with pytest.raises(ValueError, match=f"of 3 joint positions: the arm has {len(setup.q0)}"):
         image([*setup.q0, 0.0])
+
+
+@pytest.mark.parametrize("kind", sorted(SCENARIO_KINDS))
+def test_every_field_of_a_scenario_is_in_the_value_resolve_keeps_it_by(kind):
+    """A set-up is kept by its scenario's repr: a field left out of it could serve a stale one."""
+    def fields(schema, path):
+        for field in dc.fields(schema):
+            yield f"{path}.{field.name}", field
+            hint = typing.get_type_hints(schema)[field.name]
+            for inner in (hint, *typing.get_args(hint)):
+                if dc.is_dataclass(inner):
+                    yield from fields(inner, f"{path}.{field.name}")
+
+    assert [name for name, field in fields(SCENARIO_KINDS[kind], kind) if not field.repr] == []
+
+
+def test_a_chunk_of_a_basins_starts_is_resolved_once_each(monkeypatch):
+    """Staged, built, run and classified: each start is resolved (checked, placed) once."""
+    import dataclasses
+
+    from vservo.analysis.basin.starts import BasinSpec, default_spec
+    from vservo.analysis.basin.worker import run_starts
+    from vservo.analysis.batch.chunks import CHUNK_MAX
+    from vservo.diagrams import resolve as resolving
+
+    scenario = load_scenario("kelly-static", ["simulation.duration=0.05",
+                                              "simulation.camera=analytic"])
+    spec = BasinSpec(over="image", ranges=default_spec(scenario, "image").ranges, n=(16, 16))
+    samples = [dataclasses.asdict(s) for s in spec.sweep_spec().samples_list()]
+    chunk = samples[(len(samples) - CHUNK_MAX) // 2:][:CHUNK_MAX]   # the middle: most run
+    options = {**spec.options(camera="analytic", sampling=None, duration=0.05,
+                              early_stop=True), "ensemble": True, "plugins": []}
+    resolving._KEPT.clear()
+    made = collections.Counter()
+    real = resolving._resolved
+    monkeypatch.setattr(resolving, "_resolved",
+                        lambda s: made.update([repr(s)]) or real(s))
+    rows = run_starts(scenario_to_data(scenario), chunk, options)
+    ran = [r for r in rows if r["status"] is not None]
+    assert len(ran) > CHUNK_MAX // 2
+    assert max(made.values()) == 1, "a scenario resolved twice"
