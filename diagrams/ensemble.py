@@ -158,19 +158,30 @@ def register_ensemble_kind(kind: str, run_of) -> None:
 def ensemble_run(scenario, outer_loop=None) -> EnsembleRun:
     """The run of ``scenario`` an ensemble runs (its kind's, :data:`ENSEMBLE_KINDS`).
 
+    ``scenario`` may be a run made already (an :class:`EnsembleRun`: a loop made
+    otherwise than its kind's maker makes it, as the basin of CH's hybrid loop alone,
+    simulated for ``simulation.duration``), taken as it is.
+
     Raises
     ------
     ValueError
         For a kind without one, a loop the ensemble cannot run (a rendered camera's
         image, an external target, a user's Drake system as law: what the fused form
-        refuses), saying why: it runs one start at a time.
+        refuses), saying why: it runs one start at a time; an outer law for a run made
+        already.
 
     """
-    kind = getattr(scenario, "kind", type(scenario).__name__)
-    if kind not in ENSEMBLE_KINDS:
-        raise ValueError(f"an ensemble has no form of a '{kind}' scenario (it has of "
-                         f"{', '.join(ENSEMBLE_KINDS)}): {ONE_AT_A_TIME}")
-    run = ENSEMBLE_KINDS[kind](scenario, outer_loop)
+    if isinstance(scenario, EnsembleRun):
+        if outer_loop is not None:
+            raise ValueError("an ensemble run made already has its law: give its scenario "
+                             "to have it made with outer_loop")
+        run = scenario
+    else:
+        kind = getattr(scenario, "kind", type(scenario).__name__)
+        if kind not in ENSEMBLE_KINDS:
+            raise ValueError(f"an ensemble has no form of a '{kind}' scenario (it has of "
+                             f"{', '.join(ENSEMBLE_KINDS)}): {ONE_AT_A_TIME}")
+        run = ENSEMBLE_KINDS[kind](scenario, outer_loop)
     loop = run.loop
     why = loop.fused_refusal()
     if why is not None:
@@ -242,7 +253,8 @@ class EnsembleDiagram:
         Parameters
         ----------
         scenarios : sequence of scenarios
-            1 to :attr:`places` scenarios of this ensemble's structure (:attr:`structure`),
+            1 to :attr:`places` scenarios (or runs made already, :func:`ensemble_run`) of
+            this ensemble's structure (:attr:`structure`),
             run r's robot the one built in place r (the same parameters, friction and
             limits).
         outer_loop : callable, optional
@@ -353,7 +365,8 @@ def MakeEnsembleDiagram(scenarios, *, outer_loop=None,
         N scenarios of one loop structure (the same kind, robot file, elements,
         wiring, timing and simulation settings), each with its own start, constants
         and seed: of any kind that has an ensemble form (:data:`ENSEMBLE_KINDS`: Kelly's
-        loop, CH's hybrid loop, a scheme's own loop).
+        loop, CH's hybrid loop, a scheme's own loop); or their runs made already
+        (:func:`ensemble_run`).
     outer_loop : callable, optional
         ``outer_loop(setting)``: every run's outer law, an
         :class:`~vservo.systems.element.Element` (as :func:`MakeKellyDiagram

@@ -35,3 +35,25 @@ def same_run(alone, together) -> None:
     assert together.health == alone.health
     same_columns(alone.control, together.control)
     same_columns(alone.signals, together.signals)
+
+
+HOW_IT_RAN = {"form", "form_note", "sample_wall_time_s", "wall_time_s", "realtime_factor"}
+"""The columns that say how and how fast a row's run ran, not what it gave."""
+
+ENSEMBLE = "ensemble form: "
+"""How the ``form_note`` of a run in an ensemble begins."""
+
+
+def what(rows) -> list[dict]:
+    """The rows by sample, without the columns that say how they ran."""
+    return sorted(({k: v for k, v in r.items() if k not in HOW_IT_RAN} for r in rows),
+                  key=lambda r: r["sample_id"])
+
+
+def same_rows(alone, together) -> None:
+    """The same rows but for how they ran, numbers to 1e-9 (an ensemble's arithmetic is
+    not a single run's operation for operation: the compiled steps may differ in rounding)."""
+    alone, together = what(alone), what(together)
+    assert [r["sample_id"] for r in together] == [r["sample_id"] for r in alone]
+    for a, t in zip(alone, together, strict=True):
+        same_values(a, t)

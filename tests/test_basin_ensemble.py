@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 import pytest
-from ensemble_checks import same_values
+from ensemble_checks import ENSEMBLE, same_rows, what
 from test_basin_early_stop import TURNED, TURNED_RANGES
 
 from vservo.analysis.basin.starts import BasinSpec, run_basin
@@ -25,26 +25,6 @@ from vservo.analysis.batch.sweep import read_rows, run_sweep
 from vservo.diagrams.scenario import load_scenario, scenario_to_data
 
 pytest.importorskip("numba", reason="the ensemble's step is compiled (numba)")
-
-HOW_IT_RAN = {"form", "form_note", "sample_wall_time_s", "wall_time_s", "realtime_factor"}
-"""The columns that say how and how fast a row's run ran, not what it gave."""
-
-ENSEMBLE = "ensemble form: "
-
-
-def _what(rows) -> list[dict]:
-    return sorted(({k: v for k, v in r.items() if k not in HOW_IT_RAN} for r in rows),
-                  key=lambda r: r["sample_id"])
-
-
-def _same_rows(alone, together) -> None:
-    """The same rows but for how they ran, numbers to 1e-9 (an ensemble's arithmetic is
-    not a single run's operation for operation: the compiled steps may differ in rounding)."""
-    alone, together = _what(alone), _what(together)
-    assert [r["sample_id"] for r in together] == [r["sample_id"] for r in alone]
-    for a, t in zip(alone, together, strict=True):
-        same_values(a, t)
-
 
 def _basin_samples(spec: BasinSpec) -> list[dict]:
     return [dc.asdict(s) for s in spec.sweep_spec().samples_list()]
@@ -62,7 +42,7 @@ def test_an_ensemble_chunk_stopped_early_gives_the_rows_of_single_runs():
     scenario = load_scenario("kelly-static", TURNED)
     spec = BasinSpec(over="image", ranges=TURNED_RANGES, n=(6, 6))
     together, alone = _chunk(scenario, spec, True), _chunk(scenario, spec, False)
-    _same_rows(alone, together)
+    same_rows(alone, together)
     ran = [row for row in together if row["status"] is not None]
     assert ran and all(row["form_note"].startswith(ENSEMBLE) for row in ran)
     assert all(not row["form_note"] for row in together if row["status"] is None)
@@ -78,7 +58,7 @@ def test_starts_the_ensemble_cannot_run_run_one_at_a_time_saying_why():
                                               "simulation.duration=0.3"])
     spec = BasinSpec(over="image", ranges=((200.0, 300.0), (150.0, 250.0)), n=(2, 2))
     together, alone = _chunk(scenario, spec, True), _chunk(scenario, spec, False)
-    _same_rows(alone, together)
+    same_rows(alone, together)
     for row in together:
         assert row["form_note"].startswith("one start at a time: an ensemble runs the fused "
                                            "form's loop"), row["form_note"]
@@ -102,7 +82,7 @@ def test_a_sweep_in_ensemble_chunks_gives_the_rows_of_single_runs(tmp_path):
     together = _sweep_rows(tmp_path / "together.parquet", True)
     alone = _sweep_rows(tmp_path / "alone.parquet", False)
     assert len(together) == 12
-    _same_rows(alone, together)
+    same_rows(alone, together)
     assert all(row["form"] == "ensemble" and row["form_note"].startswith(ENSEMBLE)
                for row in together)
     assert all(row["form"] == "fused" for row in alone)
@@ -145,10 +125,10 @@ def test_a_basin_resumed_after_an_interruption_in_an_ensemble_chunk_loses_and_re
     assert not resumed.interrupted and resumed.skipped == len(kept)
     ids = [row["sample_id"] for row in resumed.rows]
     assert ids == list(range(spec.sweep_spec().size)), "every start once"
-    by_id = {row["sample_id"]: row for row in _what(resumed.rows)}
-    assert all(by_id[row["sample_id"]] == row for row in _what(kept)), "no row lost or changed"
+    by_id = {row["sample_id"]: row for row in what(resumed.rows)}
+    assert all(by_id[row["sample_id"]] == row for row in what(kept)), "no row lost or changed"
     whole = run_basin(scenario, spec, tmp_path / "whole.parquet", **options, ensemble=False)
-    _same_rows(whole.rows, resumed.rows)
+    same_rows(whole.rows, resumed.rows)
     assert any(row["form_note"].startswith(ENSEMBLE) for row in resumed.rows)
     assert np.all([row["form_note"] is None or not row["form_note"].startswith(ENSEMBLE)
                    for row in whole.rows])

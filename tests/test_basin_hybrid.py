@@ -1,9 +1,14 @@
 """CH's hybrid loop from an open-loop miss, and the miss set beside the error budget's."""
 
+import dataclasses as dc
+
 import pytest
+from ensemble_checks import ENSEMBLE, same_rows
 
 from vservo.analysis.basin.hybrid import budget_margin, hybrid_start
-from vservo.diagrams.scenario import load_scenario
+from vservo.analysis.basin.starts import BasinSpec
+from vservo.analysis.basin.worker import run_starts
+from vservo.diagrams.scenario import load_scenario, scenario_to_data
 
 SHORT = ["simulation.duration=4.0", "simulation.basin.settle_s=3.0"]
 
@@ -25,3 +30,28 @@ def test_the_margin_is_the_basin_over_the_budgets_largest_miss():
     margin = budget_margin(rows, budget)
     assert margin["basin_offset_px"] == 150.0 and margin["largest_open_loop_miss_px"] == 0.25
     assert margin["margin"] == pytest.approx(600.0)
+
+
+@pytest.mark.slow
+def test_a_chunk_of_offset_starts_runs_as_one_ensemble_each_row_as_alone():
+    """A 3 x 2 grid of misses, one chunk: the rows of the starts run one at a time.
+
+    The largest offset puts the marker outside the image at q(0): those two starts are
+    refused before any run, the four others run together for ``simulation.duration``.
+    """
+    scenario = load_scenario("puma-hybrid", ["simulation.duration=3.0",
+                                             "simulation.basin.settle_s=1.25"])
+    spec = BasinSpec(over="offset", ranges=((0.0, 360.0), (-0.1, 0.1)), n=(3, 2),
+                     direction_deg=30.0)
+    samples = [dc.asdict(s) for s in spec.sweep_spec().samples_list()]
+    options = spec.options(camera="analytic", sampling=None, duration=None)
+    together, alone = (run_starts(scenario_to_data(scenario), samples,
+                                  {**options, "ensemble": ensemble}) for ensemble in (True, False))
+    same_rows(alone, together)
+    ran = [row for row in together if row["status"] is not None]
+    assert [row["outcome"] for row in ran] == ["converged"] * 4
+    assert all(row["simulated_s"] == pytest.approx(scenario.simulation.duration) for row in ran)
+    assert all(row["form_note"].startswith(f"{ENSEMBLE}4 runs") for row in ran)
+    assert not any((row["form_note"] or "").startswith(ENSEMBLE) for row in alone)
+    refused = [row for row in together if row["status"] is None]
+    assert len(refused) == 2 and all("outside the" in row["error"] for row in refused)

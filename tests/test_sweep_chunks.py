@@ -6,7 +6,7 @@ its structure runs by itself; every row is the one the sample gives run by itsel
 """
 
 import pytest
-from test_basin_ensemble import ENSEMBLE, _same_rows
+from ensemble_checks import ENSEMBLE, same_rows
 
 from vservo.analysis.batch.chunks import ONLY_ONE
 from vservo.analysis.batch.worker import ALONE, run_samples
@@ -29,7 +29,7 @@ def _rows(ensemble: bool) -> list[dict]:
 
 def test_a_chunk_of_two_loop_structures_runs_as_two_ensembles_each_row_as_alone():
     together, alone = _rows(True), _rows(False)
-    _same_rows(alone, together)
+    same_rows(alone, together)
     assert all(row["error"] is None and row["status"] == "ok" for row in together)
     notes = [row["form_note"] for row in together]
     for note in notes[:4]:

@@ -7,8 +7,11 @@ calibration and kinematic model place at the image offset ``offset_px`` from (I*
 (along ``direction_deg`` from the I axis) and ``depth_m`` beyond d_I*: the open-loop
 move with that miss. The hybrid loop alone (the diagram ``vservo analyze`` linearises,
 without noise or encoder counts: a miss is what they cause) runs from there, holding the
-target; the start converges when the true image error and the measured depth error are
-within ``simulation.basin.tolerance_px`` and ``tolerance_m`` from ``settle_s`` on.
+target, for ``simulation.duration``; the start converges when the true image error and the
+measured depth error are within ``simulation.basin.tolerance_px`` and ``tolerance_m`` from
+``settle_s`` on. A chunk of starts runs as one ensemble (:func:`hybrid_staged`: each
+start's run is its loop alone, in the ensemble form), each start's row the one it gives
+by itself.
 
 :func:`budget_margin` sets the basin beside ``vservo budget``'s open-loop miss: how many
 times the largest miss the budget predicts fits inside the basin.
@@ -22,26 +25,40 @@ from pydrake.math import RotationMatrix
 
 from vservo.analysis.basin.outcome import cause, classify
 from vservo.analysis.basin.region import CONVERGED
+from vservo.analysis.batch.worker import Staged
 from vservo.analysis.stability import setup
+from vservo.diagrams.ensemble import EnsembleRun
+from vservo.diagrams.puma_hybrid import hybrid_loop_of
 from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import simulate
 from vservo.diagrams.scenario import apply_overrides, scenario_to_data
 from vservo.systems.open_loop import ch_open_loop_point
 from vservo.systems.tool_ik import UnreachableError, tool_ik
 
-__all__ = ["hybrid_start", "hybrid_placement", "budget_margin"]
+__all__ = ["hybrid_start", "hybrid_staged", "hybrid_placement", "budget_margin"]
+
+SAMPLING = "multirate"
+"""The sampling of the basin's loop (the analytic camera's), whatever the scenario's."""
 
 _LOOPS: dict = {}
-"""Per worker process: the analysed loop (setup, diagram) of each scenario, built once."""
+"""Per worker process: the analysed loop of the last scenario, its setup and (once a
+start ran by itself) its diagram, built once."""
 
 
-def _loop(scenario):
+def _loop(scenario) -> dict:
+    """The analysed loop of ``scenario``: ``setup``, and ``handle`` (None until built)."""
     key = json.dumps(scenario_to_data(scenario), sort_keys=True)
     if key not in _LOOPS:
-        s = setup(scenario)
         _LOOPS.clear()
-        _LOOPS[key] = (s, s.build("multirate"))
+        _LOOPS[key] = {"setup": setup(scenario), "handle": None}
     return _LOOPS[key]
+
+
+def _handle(loop: dict):
+    """The loop's diagram (the one ``vservo analyze`` linearises), built once."""
+    if loop["handle"] is None:
+        loop["handle"] = loop["setup"].build(SAMPLING)
+    return loop["handle"]
 
 
 def hybrid_placement(s, offset_px: float, depth_m: float, direction_deg: float) -> np.ndarray:
@@ -67,19 +84,42 @@ def hybrid_placement(s, offset_px: float, depth_m: float, direction_deg: float) 
 
 
 def hybrid_start(scenario, values: dict, direction_deg: float = 0.0) -> dict:
-    """Run one start of CH's hybrid loop; its row."""
-    s, handle = _loop(scenario)
+    """Run one start of CH's hybrid loop by itself; its row (outcome, cause, how it ran)."""
+    staged = hybrid_staged(scenario, values, direction_deg)
+    return staged.row if staged.start is None else staged.alone()
+
+
+def hybrid_staged(scenario, values: dict, direction_deg: float = 0.0) -> Staged:
+    """A start of CH's hybrid loop ready to run, or its row without a run (out of reach).
+
+    Its run (the :class:`Staged`'s ``start``) is the start's loop alone as an ensemble
+    runs it (an :class:`~vservo.diagrams.ensemble.EnsembleRun`, the analytic camera,
+    simulated for ``simulation.duration``); by itself, it runs on the loop's diagram
+    (built once per process).
+    """
+    loop = _loop(scenario)
+    s = loop["setup"]
     try:
         q = hybrid_placement(s, values["offset_px"], values["depth_m"], direction_deg)
     except ValueError as e:
-        return {"outcome": "unreachable", "cause": "workspace", "stop_reason": str(e)}
+        return Staged(row={"outcome": "unreachable", "cause": "workspace", "stop_reason": str(e)})
     degrees = ", ".join(repr(float(x)) for x in np.degrees(q))
     start = apply_overrides(s.scenario, [f"robot.q0_deg=[{degrees}]", "robot.qdot0_deg=[]"])
-    handle.scenario = start       # the cached diagram, started from this start's q(0)
-    log = simulate(handle, scenario.simulation.duration)
-    row = classify(log, start)
-    row["cause"] = cause(row, start)
-    return row
+    duration = scenario.simulation.duration
+    run = EnsembleRun(*hybrid_loop_of(start, s.task, camera="analytic", sampling=SAMPLING,
+                                      phases=False), duration)
+
+    def finish(handle, log, note) -> dict:
+        row = {**classify(log, start), "form_note": note}
+        row["cause"] = cause(row, start)
+        return row
+
+    def alone() -> dict:
+        handle = _handle(loop)
+        handle.scenario = start       # the cached diagram, started from this start's q(0)
+        return finish(handle, simulate(handle, duration), handle.form_note)
+
+    return Staged(row={}, start=run, finish=finish, alone=alone)
 
 
 def budget_margin(rows: list[dict], budget: dict) -> dict:

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from vservo.analysis.basin.hybrid import hybrid_start
+from vservo.analysis.basin.hybrid import hybrid_staged
 from vservo.analysis.basin.outcome import CAUSES, cause, classify, padded, stop_rules
 from vservo.analysis.batch.worker import Staged, chunk_rows, run_overrides
 from vservo.analysis.equilibrium import kelly_equilibrium
@@ -35,7 +35,7 @@ from vservo.diagrams.scenario import ScenarioError, check_scenario
 from vservo.diagrams.scenario_types import MarkerNotInViewError
 
 __all__ = ["run_start", "run_starts", "kelly_start", "start_state", "start_scenario",
-           "image_placement", "HYBRID_ALONE"]
+           "image_placement"]
 
 
 def image_placement(scenario, u: float, v: float, near=None) -> np.ndarray:
@@ -194,10 +194,6 @@ def _kelly_staged(scenario, over: str, values: dict, *, early_stop: bool) -> Sta
     return Staged(row=state, start=start, finish=finish, alone=alone, stop_when=rule)
 
 
-HYBRID_ALONE = "one start at a time: CH's hybrid loop does not run as an ensemble yet"
-"""The ``form_note`` of a start of CH's hybrid loop."""
-
-
 def run_starts(scenario_data: dict, samples: list[dict], options: dict) -> list[dict]:
     """Run a chunk of a basin's starts; their rows (as :func:`run_start`'s).
 
@@ -212,9 +208,7 @@ def run_starts(scenario_data: dict, samples: list[dict], options: dict) -> list[
 
     def prepare(scenario, sample) -> Staged:
         if over == "offset":
-            return Staged(row={**hybrid_start(scenario, sample["values"],
-                                              basin["direction_deg"]),
-                               "form_note": HYBRID_ALONE})
+            return hybrid_staged(scenario, sample["values"], basin["direction_deg"])
         return _kelly_staged(scenario, over, sample["values"], early_stop=basin["early_stop"])
 
     with many_runs("a basin's worker"):

@@ -26,6 +26,7 @@ import math
 
 from vservo.diagrams.ensemble import (
     EnsembleDiagram,
+    EnsembleRun,
     MakeEnsembleDiagram,
     loop_structure,
     simulate_ensemble,
@@ -105,8 +106,9 @@ def simulated_together(starts: list, stop_when: list | None = None) -> list[tupl
 
     Parameters
     ----------
-    starts : list of Scenario
-        The chunk's runs (other starts, constants, seeds; loop structures).
+    starts : list of Scenario or EnsembleRun
+        The chunk's runs (other starts, constants, seeds; loop structures): scenarios,
+        or runs made already (:func:`~vservo.diagrams.ensemble.ensemble_run`).
     stop_when : list, optional
         Per start, the runner's ``stop_when`` rule (or None): a run it decides stops
         there, its log the one :func:`~vservo.diagrams.runner.simulate` gives with it.
@@ -154,7 +156,9 @@ def _together(starts: list, rules: list, structures: int = 1) -> list[tuple]:
         When they cannot be one ensemble (:func:`MakeEnsembleDiagram`'s refusal).
 
     """
-    compiled, why = compiled_choice(starts[0].simulation.compiled)
+    first = starts[0]
+    scenario = first.setup.scenario if isinstance(first, EnsembleRun) else first
+    compiled, why = compiled_choice(scenario.simulation.compiled)
     ensemble = _ensemble_of(starts, compiled)
     try:
         logs = simulate_ensemble(ensemble, stop_when=rules)

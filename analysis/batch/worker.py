@@ -97,7 +97,8 @@ class Staged:
     row: dict
     """The figures known before the run (the whole row's, when there is no run)."""
     start: object = None
-    """The scenario to simulate, or None."""
+    """The scenario to simulate (or its run made already, an
+    :class:`~vservo.diagrams.ensemble.EnsembleRun`), or None."""
     finish: Callable = None
     """``finish(handle, log, note)``: the row's figures from its run (its handle, its
     :class:`~vservo.diagrams.runner.RunLog` and how it ran)."""
