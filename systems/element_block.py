@@ -8,6 +8,8 @@ Drake never converts it to symbolic form to look for algebraic loops. The kernel
 outputs are computed once for all ports (a cache entry of those prerequisites).
 """
 
+import sys
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
@@ -20,7 +22,8 @@ from vservo.systems.scalars import documented_template, to_float
 __all__ = ["ElementSystem", "ElementSystem_"]
 
 
-@TemplateSystem.define("ElementSystem_")
+# its module named, not found from the call stack (inspect.stack: a second per import)
+@TemplateSystem.define("ElementSystem_", scope=sys.modules[__name__])
 def ElementSystem_(T):
     """Scalar-generic element block; see :class:`ElementSystem`."""
 

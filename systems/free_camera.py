@@ -18,6 +18,8 @@ digits; the derivatives in AutoDiffXd stay finite at θ = 0). The pose is a pose
 generic: it converts to AutoDiffXd).
 """
 
+import sys
+
 import numpy as np
 import pydrake.math as drake_math
 from pydrake.common.value import AbstractValue
@@ -82,7 +84,8 @@ def advance_transform(X_WC, twist, T: float):
                                             drake_math))
 
 
-@TemplateSystem.define("FreeCamera_")
+# its module named, not found from the call stack (inspect.stack: a second per import)
+@TemplateSystem.define("FreeCamera_", scope=sys.modules[__name__])
 def FreeCamera_(T):
     """Scalar-generic free-flying camera; see :class:`FreeCamera`."""
 

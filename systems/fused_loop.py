@@ -13,6 +13,8 @@ Its state is laid out from the elements' labels (:meth:`Loop.layout`), so the ma
 reference diagram's state follows from the element list too.
 """
 
+import sys
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
@@ -30,7 +32,8 @@ COMPILED = "its step compiled (numba)"
 """A fused block's ``compiled_note`` when its step runs compiled."""
 
 
-@TemplateSystem.define("FusedLoop_")
+# its module named, not found from the call stack (inspect.stack: a second per import)
+@TemplateSystem.define("FusedLoop_", scope=sys.modules[__name__])
 def FusedLoop_(T):
     """Scalar-generic fused loop; see :class:`FusedLoop`."""
 
