@@ -44,6 +44,7 @@ control periods, the integrator and the duration.
 """
 
 import dataclasses as dc
+import math
 import time
 import types
 
@@ -233,6 +234,10 @@ class EnsembleDiagram:
     """What the plant holds of place r's robot (its parameters, friction, limits)."""
     duration: float = 0.0
     """How long its runs are simulated (s): each run's time alone."""
+    ports: dict = dc.field(default_factory=dict)
+    """The logged ports of every run at once, by the names of :attr:`columns`."""
+    alike: list = dc.field(default_factory=list)
+    """The runs in groups of one loop: the same constants and models (lists of runs)."""
 
     @property
     def places(self) -> int:
@@ -287,6 +292,7 @@ class EnsembleDiagram:
         """Make ``built``'s runs this ensemble's: their handles, its scenario."""
         self.scenario = built[0].setup.scenario
         self.runs = [_run_handle(self, r, run) for r, run in enumerate(built)]
+        self.alike = _alike([run.loop for run in built])
 
     def set_initial_state(self, context) -> None:
         """Put every run of the root ``context`` at its start; run the blocks' starts.
@@ -322,6 +328,29 @@ class EnsembleDiagram:
     def running(self, context) -> list[int]:
         """The runs still going in the root ``context``."""
         return self.block.running(self.block_context(context))
+
+    def signals_now(self, context, runs, names) -> dict[int, dict]:
+        """Run r's current values of its logged signals ``names``, for each r of ``runs``.
+
+        As each run's handle gives them (:meth:`ServoDiagram.signals_now`), with the
+        ports evaluated once for every run and each group of :attr:`alike` runs' signals
+        computed at once, its rows stacked.
+        """
+        now = np.array([context.get_time()])
+        raw = {"time": now, **{name: port.Eval(port.get_system().GetMyContextFromRoot(
+            context))[np.newaxis, :] for name, port in self.ports.items()}}
+        wanted, out = set(runs), {}
+        for group in self.alike:
+            members = [r for r in group if r in wanted]
+            if not members:
+                continue
+            rows = [self.run_signals(raw, r) for r in members]
+            stacked = {name: np.concatenate([row[name] for row in rows])
+                       for name in rows[0]}
+            derived = self.runs[members[0]].derive(stacked, names)
+            out.update({r: {name: derived[name][k] for name in names}
+                        for k, r in enumerate(members)})
+        return out
 
     def run_signals(self, raw: dict, run: int) -> dict:
         """Run ``run``'s entries of the ensemble's logged ports (``raw``: by port)."""
@@ -417,7 +446,7 @@ def MakeEnsembleDiagram(scenarios, *, outer_loop=None,
                                loggers=loggers, columns=columns, robot_names=names,
                                form_note=note, structure=structure, robots=robots,
                                built_robots=[_robot(run.setup) for run in built],
-                               duration=built[0].duration)
+                               duration=built[0].duration, ports=logged)
     ensemble._take(built)
     return ensemble
 
@@ -477,6 +506,40 @@ def loop_structure(scenario, outer_loop=None) -> tuple:
     no ensemble runs.
     """
     return tuple(_structure(ensemble_run(scenario, outer_loop)).items())
+
+
+def _alike(loops: list) -> list[list[int]]:
+    """The places of ``loops`` in groups of one loop: equal constants, the same models."""
+    programs = [loop.program(float) for loop in loops]
+    groups = []
+    for r, program in enumerate(programs):
+        group = next((g for g in groups if _same_program(programs[g[0]], program)), None)
+        if group is None:
+            groups.append([r])
+        else:
+            group.append(r)
+    return groups
+
+
+def _same_program(a, b) -> bool:
+    """Whether two programs of one structure compute the same: constants and models."""
+    return (all(x is y for x, y in zip(a.models, b.models, strict=True))
+            and all(_same(k.params, j.params) for k, j in zip(a.kernels, b.kernels,
+                                                               strict=True)))
+
+
+def _same(a, b) -> bool:
+    """Whether two kernels' constants are equal (arrays entry by entry, NaN unequal)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)
+                and a.shape == b.shape and a.dtype == b.dtype and bool(np.all(a == b)))
+    if isinstance(a, tuple | list):
+        return (type(a) is type(b) and len(a) == len(b)
+                and all(_same(x, y) for x, y in zip(a, b, strict=True)))
+    try:
+        return type(a) is type(b) and bool(a == b)
+    except (TypeError, ValueError):   # a constant that has no plain equality
+        return False
 
 
 def _structure(run: EnsembleRun) -> dict:
@@ -684,7 +747,7 @@ def simulate_ensemble(ensemble: EnsembleDiagram, duration: float | None = None, 
         for k in range(1, steps + 1):
             t = duration if k == steps else k * chunk
             simulator.AdvanceTo(t)
-            for r in ensemble.running(context):
+            for r in _suspects(ensemble, context, ensemble.running(context)):
                 why = divergence(ensemble.runs[r], context)
                 if why is not None:
                     verdicts[r] = f"diverged at t = {t:.3f} s: {why}"
@@ -704,6 +767,49 @@ def simulate_ensemble(ensemble: EnsembleDiagram, duration: float | None = None, 
     if interrupted:
         raise EnsembleInterrupted(log) from None
     return log
+
+
+IMAGE_SLACK = 1e-9
+"""The relative distance to the health's bound on the marker's image error within which a
+run is checked by :func:`~vservo.diagrams.health.divergence` itself (:func:`_suspects`:
+an image computed for several runs at once may differ from the run's own by rounding)."""
+
+
+def _suspects(ensemble: EnsembleDiagram, context, going: list[int]) -> list[int]:
+    """The runs of ``going`` that may have diverged now; :func:`divergence` clears the rest.
+
+    Checked for every run at once, as :func:`~vservo.diagrams.health.divergence` checks
+    one: the state finite, each joint within its limits and their margin and below the
+    speed bound, and the marker's true image within the health's distance of the target
+    (the runs' images computed at once, :meth:`EnsembleDiagram.signals_now`; one within
+    :data:`IMAGE_SLACK` of the bound is a suspect too). Each suspect is then judged by
+    :func:`divergence`, whose words its stop reason has.
+    """
+    if not going:
+        return []
+    plant_context = ensemble.plant.GetMyContextFromRoot(context)
+    x = ensemble.plant.get_state_output_port().Eval(plant_context)
+    index = ensemble.columns["plant_state"]
+    suspects = set()
+    for r in going:
+        run = ensemble.runs[r]
+        state = x[index[r]]
+        n = len(state) // 2
+        q, v = state[:n], state[n:]
+        health = run.scenario.simulation.health
+        lower, upper = run.params.joint_limits
+        margin = math.radians(health.joint_limit_margin_deg)
+        if not (np.all(np.isfinite(state)) and np.all(np.asarray(lower) - margin <= q)
+                and np.all(q <= np.asarray(upper) + margin)
+                and np.all(np.abs(v) <= health.max_joint_speed)):
+            suspects.add(r)
+    imaged = [r for r in going if r not in suspects and "target" in ensemble.runs[r].outputs]
+    for r, now in ensemble.signals_now(context, imaged, ["target", "feature_true"]).items():
+        error = float(np.linalg.norm(now["target"][:2] - now["feature_true"]))
+        bound = ensemble.runs[r].scenario.simulation.health.max_feature_error_px
+        if not error <= bound * (1 - IMAGE_SLACK):
+            suspects.add(r)
+    return sorted(suspects)
 
 
 def _decided(ensemble: EnsembleDiagram, context, rules: list) -> dict:

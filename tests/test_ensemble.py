@@ -205,3 +205,36 @@ def test_a_rule_per_run_or_none_nothing_else():
     ensemble = MakeEnsembleDiagram(_scenarios("python", [([], 1), ([], 2)]))
     with pytest.raises(ValueError, match="stop_when has 1 entries for 2 runs"):
         simulate_ensemble(ensemble, stop_when=[None])
+
+
+def test_the_runs_cleared_at_once_are_never_runs_divergence_finds_diverged():
+    """Every run is checked at once; only suspects go to divergence, whose words they get."""
+    from vservo.diagrams.ensemble import _suspects
+    from vservo.diagrams.health import divergence
+    from vservo.diagrams.runner import prepared_simulator, start_simulator
+
+    scenarios = _scenarios("compiled", [
+        (["robot.q0_deg=[10.0, 70.0]"], 1),   # converges
+        (["robot.q0_deg=[10.0, 70.0]", "controller.K=[100000.0, 100000.0]"], 2),
+        (["robot.q0_deg=[20.0, 60.0]", "simulation.health.max_joint_speed=0.2"], 3),
+        (["robot.q0_deg=[20.0, 60.0]", "simulation.health.max_feature_error_px=60.0"], 4),
+        (["robot.q0_deg=[-10.0, 80.0]"], 5),   # converges
+    ], extra=["simulation.duration=3.0"])
+    ensemble = MakeEnsembleDiagram(scenarios)
+    simulator = prepared_simulator(ensemble)
+    context = simulator.get_mutable_context()
+    start_simulator(ensemble, simulator)
+    diverged, cleared = {}, 0
+    for k in range(1, 31):
+        simulator.AdvanceTo(0.1 * k)
+        going = ensemble.running(context)
+        now = {r: why for r in going if (why := divergence(ensemble.runs[r], context))}
+        suspects = _suspects(ensemble, context, going)
+        assert set(now) <= set(suspects), f"t = {0.1 * k:.1f} s"
+        cleared += len(going) - len(suspects)
+        for r, why in now.items():
+            diverged[r] = why
+            ensemble.block.stop(ensemble.block_context(context), r)
+    assert sorted(diverged) == [1, 2, 3]
+    assert "faster than 0.2 rad/s" in diverged[2] and "beyond 60 px" in diverged[3]
+    assert cleared > 0
