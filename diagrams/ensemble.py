@@ -238,6 +238,8 @@ class EnsembleDiagram:
     """The logged ports of every run at once, by the names of :attr:`columns`."""
     alike: list = dc.field(default_factory=list)
     """The runs in groups of one loop: the same constants and models (lists of runs)."""
+    bounds: object = None
+    """Every run's health bounds as arrays (:class:`_Bounds`)."""
 
     @property
     def places(self) -> int:
@@ -293,6 +295,7 @@ class EnsembleDiagram:
         self.scenario = built[0].setup.scenario
         self.runs = [_run_handle(self, r, run) for r, run in enumerate(built)]
         self.alike = _alike([run.loop for run in built])
+        self.bounds = _Bounds.of(self)
 
     def set_initial_state(self, context) -> None:
         """Put every run of the root ``context`` at its start; run the blocks' starts.
@@ -344,9 +347,9 @@ class EnsembleDiagram:
             members = [r for r in group if r in wanted]
             if not members:
                 continue
-            rows = [self.run_signals(raw, r) for r in members]
-            stacked = {name: np.concatenate([row[name] for row in rows])
-                       for name in rows[0]}
+            stacked = {"time": np.repeat(now, len(members)),
+                       **{name: raw[name][0][np.stack([index[r] for r in members])]
+                          for name, index in self.columns.items()}}
             derived = self.runs[members[0]].derive(stacked, names)
             out.update({r: {name: derived[name][k] for name in names}
                         for k, r in enumerate(members)})
@@ -787,29 +790,53 @@ def _suspects(ensemble: EnsembleDiagram, context, going: list[int]) -> list[int]
     """
     if not going:
         return []
-    plant_context = ensemble.plant.GetMyContextFromRoot(context)
-    x = ensemble.plant.get_state_output_port().Eval(plant_context)
-    index = ensemble.columns["plant_state"]
-    suspects = set()
-    for r in going:
-        run = ensemble.runs[r]
-        state = x[index[r]]
-        n = len(state) // 2
-        q, v = state[:n], state[n:]
-        health = run.scenario.simulation.health
-        lower, upper = run.params.joint_limits
-        margin = math.radians(health.joint_limit_margin_deg)
-        if not (np.all(np.isfinite(state)) and np.all(np.asarray(lower) - margin <= q)
-                and np.all(q <= np.asarray(upper) + margin)
-                and np.all(np.abs(v) <= health.max_joint_speed)):
-            suspects.add(r)
-    imaged = [r for r in going if r not in suspects and "target" in ensemble.runs[r].outputs]
+    b, going = ensemble.bounds, np.asarray(going)
+    x = ensemble.plant.get_state_output_port().Eval(
+        ensemble.plant.GetMyContextFromRoot(context))[b.state[going]]
+    n = x.shape[1] // 2
+    q, v = x[:, :n], x[:, n:]
+    clear = (np.all(np.isfinite(x), axis=1) & np.all(b.lower[going] <= q, axis=1)
+             & np.all(q <= b.upper[going], axis=1)
+             & np.all(np.abs(v) <= b.speed[going, np.newaxis], axis=1))
+    suspects = set(going[~clear].tolist())
+    imaged = [r for r in going[clear & b.imaged[going]].tolist()]
     for r, now in ensemble.signals_now(context, imaged, ["target", "feature_true"]).items():
         error = float(np.linalg.norm(now["target"][:2] - now["feature_true"]))
-        bound = ensemble.runs[r].scenario.simulation.health.max_feature_error_px
-        if not error <= bound * (1 - IMAGE_SLACK):
+        if not error <= b.image[r] * (1 - IMAGE_SLACK):
             suspects.add(r)
     return sorted(suspects)
+
+
+@dc.dataclass(frozen=True)
+class _Bounds:
+    """Every run's health bounds, as :func:`~vservo.diagrams.health.divergence` has them."""
+
+    state: np.ndarray
+    """Run r's entries of the plant's whole state (N, 2n)."""
+    lower: np.ndarray
+    """Its joints' lower limits less the margin (N, n; rad)."""
+    upper: np.ndarray
+    """Its joints' upper limits plus the margin (N, n; rad)."""
+    speed: np.ndarray
+    """Its joints' speed bound (N; rad/s)."""
+    image: np.ndarray
+    """Its marker's image error bound (N; px)."""
+    imaged: np.ndarray
+    """Whether its loop has a target and the marker's true image (N; bool)."""
+
+    @classmethod
+    def of(cls, ensemble: "EnsembleDiagram") -> "_Bounds":
+        """The bounds of ``ensemble``'s runs."""
+        runs = ensemble.runs
+        health = [run.scenario.simulation.health for run in runs]
+        margin = np.array([[math.radians(h.joint_limit_margin_deg)] for h in health])
+        limits = [run.params.joint_limits for run in runs]
+        return cls(state=np.stack(ensemble.columns["plant_state"][:len(runs)]),
+                   lower=np.array([lo for lo, _ in limits], float) - margin,
+                   upper=np.array([hi for _, hi in limits], float) + margin,
+                   speed=np.array([h.max_joint_speed for h in health], float),
+                   image=np.array([h.max_feature_error_px for h in health], float),
+                   imaged=np.array(["target" in run.outputs for run in runs]))
 
 
 def _decided(ensemble: EnsembleDiagram, context, rules: list) -> dict:
