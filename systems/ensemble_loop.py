@@ -386,6 +386,43 @@ def _other_functions(programs, functions) -> str | None:
     return None
 
 
+_TYPES: dict = {}
+"""numba's types of the constants met, by :func:`_type_key`."""
+
+
+def _numba_type(value):
+    """``numba.typeof(value)``, found once per :func:`_type_key` (a millisecond each)."""
+    import numba
+
+    key = _type_key(value)
+    if key is None:
+        return numba.typeof(value)
+    if key not in _TYPES:
+        _TYPES[key] = numba.typeof(value)
+    return _TYPES[key]
+
+
+def _type_key(value):
+    """What numba's type of ``value`` depends on, as a key; None where not known here.
+
+    A tuple (named or not) by its class and items' keys, an array by its dtype, number of
+    dimensions, layout, whether it is writeable and aligned, a number or None by its type
+    (an int within int64's range); anything else has no key (numba is asked each time).
+    """
+    if isinstance(value, tuple):
+        keys = tuple(_type_key(item) for item in value)
+        return None if None in keys else (type(value), keys)
+    if isinstance(value, np.ndarray):
+        flags = value.flags
+        return (np.ndarray, value.dtype.str, value.ndim, flags.c_contiguous,
+                flags.f_contiguous, flags.writeable, flags.aligned)
+    if type(value) is int:
+        return int if -2 ** 63 <= value < 2 ** 63 else None
+    if value is None or type(value) in (float, bool, np.float64, np.int64, np.bool_):
+        return type(value)
+    return None
+
+
 class _CompiledEnsemble:
     """An ensemble's control instant compiled: one call steps every run still going.
 
@@ -460,7 +497,7 @@ class _CompiledEnsemble:
         for r, program in enumerate(programs):
             params = tuple(k.params for k in program.kernels)
             try:
-                kind = numba.typeof(params)
+                kind = _numba_type(params)
             except ValueError as error:   # a constant of a type numba has not
                 raise numba.core.errors.TypingError(f"run {r}'s constants: {error}") from None
             groups.setdefault(kind, []).append((r, params))
