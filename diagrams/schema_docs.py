@@ -14,6 +14,7 @@ import functools
 import inspect
 import textwrap
 import typing
+from pathlib import Path
 
 __all__ = ["field_docs", "documented_schema", "explain_scenario"]
 
@@ -37,17 +38,43 @@ def field_docs(schema: type) -> dict[str, str]:
     for klass in reversed(schema.__mro__):
         if not dc.is_dataclass(klass):
             continue
-        try:
-            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
-        except (OSError, TypeError):
+        node = _class_node(klass)
+        if node is None:
             continue
-        body = tree.body[0].body
+        body = node.body
         for node, after in zip(body, body[1:], strict=False):
             if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
                     and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
                     and isinstance(after.value.value, str)):
                 out[node.target.id] = " ".join(after.value.value.split())
     return out
+
+
+def _class_node(klass: type) -> ast.ClassDef | None:
+    """The definition of ``klass`` in its module's source, or None where there is none.
+
+    Each module's source is parsed once (``inspect.getsource`` parses a class's whole
+    module for every class it is asked for).
+    """
+    try:
+        tree = _module_tree(inspect.getsourcefile(klass))
+    except (OSError, TypeError, SyntaxError):
+        return None
+    node = tree
+    for name in klass.__qualname__.split("."):
+        node = next((n for n in getattr(node, "body", ())
+                     if isinstance(n, ast.ClassDef) and n.name == name), None)
+        if node is None:
+            return None
+    return node
+
+
+@functools.cache
+def _module_tree(path: str | None) -> ast.Module:
+    """A source file parsed (once)."""
+    if path is None:
+        raise OSError("no source file")
+    return ast.parse(Path(path).read_text(encoding="utf-8"))
 
 
 def documented_schema(schema: type) -> type:
