@@ -123,7 +123,6 @@ def _basin(args) -> int:
     if args.joints is not None and args.over not in ("joints", "velocity"):
         raise ValueError("--joints is for --over joints or velocity (the two joints a grid "
                          f"varies), not --over {args.over}")
-    from vservo.analysis.basin.report import describe
     from vservo.analysis.basin.starts import (
         FIRST_TWO,
         BasinSpec,
@@ -153,6 +152,8 @@ def _basin(args) -> int:
                        sampling=args.sampling, duration=args.duration, workers=args.workers,
                        scheduler=args.scheduler, progress=not args.json,
                        early_stop=not args.no_early_stop, ensemble=not args.no_ensemble)
+    from vservo.analysis.basin.report import describe  # matplotlib: once the runs are done
+
     with output_folder(out, "basin") as written:
         summary = describe(result.rows, scenario, spec, written.folder,
                            estimates=(not args.no_estimates and scenario.kind == "kelly"

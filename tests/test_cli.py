@@ -90,3 +90,14 @@ def test_a_command_on_a_local_cluster_starts_its_worker_server_before_drake(argv
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.stdout.strip().splitlines()[-1] == ("[False]" if starts else "[]"), \
         result.stderr
+
+
+def test_a_worker_imports_no_plotting_library():
+    """The worker server imports what a run needs: matplotlib only once a figure is drawn."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nimport vservo.analysis.basin.worker, vservo.analysis.batch.worker\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.stdout.strip().splitlines()[-1] == "[]", result.stderr

@@ -1,9 +1,8 @@
 """Figures of a hybrid run (CH §5): errors against time by phase, the image path, the 3-D path."""
 
 import numpy as np
-from matplotlib.figure import Figure
 
-from vservo.analysis.reporting.run_figures import mark_status, save_figure
+from vservo.analysis.reporting.run_figures import mark_status, new_figure, save_figure
 from vservo.diagrams.puma_hybrid import HybridRun, image_rows, true_depth
 from vservo.diagrams.resolve import resolve
 from vservo.diagrams.scenario_types import PumaHybridScenario
@@ -59,7 +58,7 @@ def save_hybrid_figures(run: HybridRun, out_dir, scenario: PumaHybridScenario) -
     ray_duration = scenario.hybrid.ray_duration_s
     paths = []
 
-    fig = Figure(figsize=(8, 5.2))
+    fig = new_figure((8, 5.2))
     ax_px, ax_d = fig.subplots(2, 1, sharex=True)
     ax_px.plot(t, s["feature"][:, 0] - target[0], label="I - I* (measured)")
     ax_px.plot(t, s["feature"][:, 1] - target[1], label="J - J* (measured)")
@@ -77,7 +76,7 @@ def save_hybrid_figures(run: HybridRun, out_dir, scenario: PumaHybridScenario) -
     paths.append(out_dir / "errors.png")
     save_figure(fig, paths[-1])
 
-    fig = Figure(figsize=(6, 5.4))
+    fig = new_figure((6, 5.4))
     ax = fig.subplots()
     ax.plot(s["feature_true"][:, 0], s["feature_true"][:, 1], lw=1, label="tool centre")
     ax.plot(*s["feature_true"][0], "o", color="C0")
@@ -91,7 +90,7 @@ def save_hybrid_figures(run: HybridRun, out_dir, scenario: PumaHybridScenario) -
     paths.append(out_dir / "image_path.png")
     save_figure(fig, paths[-1])
 
-    fig = Figure(figsize=(6, 5.4))
+    fig = new_figure((6, 5.4))
     ax = fig.add_subplot(projection="3d")
     p = s["tool_position"]
     ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1)

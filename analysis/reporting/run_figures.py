@@ -1,22 +1,33 @@
 """Figures of a Kelly run, as the paper's: error (Fig. 3), image path (Fig. 4), torques."""
 
+import typing
+
 import numpy as np
-from matplotlib.figure import Figure
 
 from vservo.analysis.run_summary import feature_error
 from vservo.diagrams.runner import RunLog
 from vservo.support.files import atomic_output
 
-__all__ = ["save_kelly_figures", "save_figure", "mark_status", "shade_blind"]
+if typing.TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = ["save_kelly_figures", "save_figure", "mark_status", "shade_blind", "new_figure"]
 
 
-def save_figure(fig: Figure, path) -> None:
+def new_figure(figsize: tuple[float, float]) -> "Figure":
+    """A matplotlib Figure of that size (in), matplotlib imported only when one is drawn."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize)
+
+
+def save_figure(fig: "Figure", path) -> None:
     """Write a figure as PNG, atomically."""
     with atomic_output(path) as handle:
         fig.savefig(handle, format="png", dpi=110)
 
 
-def mark_status(fig: Figure, log: RunLog) -> None:
+def mark_status(fig: "Figure", log: RunLog) -> None:
     """Say on a figure that its run is not ``ok`` (its status and why)."""
     if log.status != "ok":
         fig.suptitle(f"run {log.status}" + (f": {log.stop_reason}" if log.stop_reason else ""),
@@ -38,7 +49,7 @@ def save_kelly_figures(log: RunLog, out_dir, *, width: int, height: int,
     s, t = log.signals, log.signals["time"]
     paths = []
     e = feature_error(s)
-    fig = Figure(figsize=(7, 3.6))
+    fig = new_figure((7, 3.6))
     ax = fig.subplots()
     shade_blind(ax, log)
     ax.plot(t, e[:, 0], label=r"$\tilde u = u_d - u$")
@@ -51,7 +62,7 @@ def save_kelly_figures(log: RunLog, out_dir, *, width: int, height: int,
     paths.append(out_dir / "feature_error.png")
     save_figure(fig, paths[-1])
 
-    fig = Figure(figsize=(6, 4.8))
+    fig = new_figure((6, 4.8))
     ax = fig.subplots()
     ax.plot(s["target"][:, 0], s["target"][:, 1], "--", color="0.5", label="desired")
     ax.plot(s["feature_true"][:, 0], s["feature_true"][:, 1], label="tip")
@@ -64,7 +75,7 @@ def save_kelly_figures(log: RunLog, out_dir, *, width: int, height: int,
     paths.append(out_dir / "image_path.png")
     save_figure(fig, paths[-1])
 
-    fig = Figure(figsize=(7, 4.8))
+    fig = new_figure((7, 4.8))
     axes = fig.subplots(len(torque_limits), 1, sharex=True)
     for i, (ax, limit) in enumerate(zip(np.atleast_1d(axes), torque_limits, strict=True)):
         ax.plot(t, s["torque"][:, i], label="applied")
