@@ -10,6 +10,7 @@ from ensemble_checks import ENSEMBLE, same_rows
 
 from vservo.analysis.batch.chunks import ONLY_ONE
 from vservo.analysis.batch.worker import ALONE, run_samples
+from vservo.diagrams.ensemble import ENSEMBLE_KINDS, kelly_ensemble_run
 from vservo.diagrams.scenario import load_scenario, scenario_to_data
 
 pytest.importorskip("numba", reason="the ensemble's step is compiled (numba)")
@@ -37,3 +38,16 @@ def test_a_chunk_of_two_loop_structures_runs_as_two_ensembles_each_row_as_alone(
         assert "its chunk split into its 3 loop structures" in note, note
     assert notes[0] == notes[2] and notes[1] == notes[3]
     assert notes[4].startswith(f"{ALONE}: {ONLY_ONE} -- "), notes[4]
+
+
+def test_a_chunk_split_by_structure_makes_each_start_s_loop_once(monkeypatch):
+    made = []
+
+    def counted(scenario, outer_loop=None):
+        made.append(scenario.controller.K)
+        return kelly_ensemble_run(scenario, outer_loop)
+
+    monkeypatch.setitem(ENSEMBLE_KINDS, "kelly", counted)
+    rows = _rows(True)
+    assert all(row["form_note"].startswith(ENSEMBLE) for row in rows[:4])
+    assert sorted(made) == sorted([K, K] for _, K in MIXED)

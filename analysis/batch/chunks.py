@@ -26,8 +26,8 @@ import math
 
 from vservo.diagrams.ensemble import (
     EnsembleDiagram,
-    EnsembleRun,
     MakeEnsembleDiagram,
+    ensemble_run,
     loop_structure,
     simulate_ensemble,
 )
@@ -98,11 +98,11 @@ ONLY_ONE = "no other start of its chunk has its loop structure"
 def simulated_together(starts: list, stop_when: list | None = None) -> list[tuple]:
     """Simulate the scenarios ``starts`` as ensembles: per start (handle, log, note).
 
-    The starts run as one ensemble where they can; a chunk of several loop structures
-    is split by structure, each group of two or more one ensemble and a group of one by
+    Each start's run is made once (:func:`~vservo.diagrams.ensemble.ensemble_run`) and
+    the runs grouped by loop structure: a chunk of one structure is one ensemble, one of
+    several is split, each group of two or more one ensemble and a group of one by
     itself. An ensemble is one this process built before for its loop structure, given
-    these runs, or one built for them (kept for the next chunks). The chunk is grouped
-    only when it is refused as one: each start's loop is made once more then.
+    these runs, or one built for them (kept for the next chunks).
 
     Parameters
     ----------
@@ -122,49 +122,40 @@ def simulated_together(starts: list, stop_when: list | None = None) -> list[tupl
 
     """
     rules = list(stop_when or [None] * len(starts))
-    try:
-        return _together(starts, rules)
-    except ValueError:   # not one ensemble: of several structures, or refused
-        pass
     out, groups = [None] * len(starts), {}
     for k, start in enumerate(starts):
         try:
-            groups.setdefault(loop_structure(start), []).append(k)
+            run = ensemble_run(start)
         except ValueError as error:   # no ensemble runs it
             out[k] = (None, None, _text(error))
+            continue
+        groups.setdefault(loop_structure(run), []).append((k, run))
     for members in groups.values():
-        try:
-            ran = ([(None, None, ONLY_ONE)] if len(members) == 1 else
-                   _together([starts[k] for k in members], [rules[k] for k in members],
-                             structures=len(groups)))
-        except ValueError as error:
-            ran = [(None, None, _text(error))] * len(members)
-        for k, result in zip(members, ran, strict=True):
+        ran = ([(None, None, ONLY_ONE)] if len(members) == 1 else
+               _together([run for _, run in members], [rules[k] for k, _ in members],
+                         structures=len(groups)))
+        for (k, _), result in zip(members, ran, strict=True):
             out[k] = result
     return out
 
 
-def _together(starts: list, rules: list, structures: int = 1) -> list[tuple]:
-    """Per start (handle, log, note) of ``starts`` simulated as one ensemble.
+def _together(runs: list, rules: list, structures: int) -> list[tuple]:
+    """Per run (handle, log, note) of ``runs`` (of one structure) simulated as one ensemble.
 
-    ``structures``: how many loop structures their chunk has. A failed ensemble gives
-    every start (None, None, why): each run alone says why.
-
-    Raises
-    ------
-    ValueError
-        When they cannot be one ensemble (:func:`MakeEnsembleDiagram`'s refusal).
-
+    ``structures``: how many loop structures their chunk has. Runs refused as one
+    ensemble, or whose ensemble failed, give every run (None, None, why): each run alone
+    says why.
     """
-    first = starts[0]
-    scenario = first.setup.scenario if isinstance(first, EnsembleRun) else first
-    compiled, why = compiled_choice(scenario.simulation.compiled)
-    ensemble = _ensemble_of(starts, compiled)
+    compiled, why = compiled_choice(runs[0].setup.scenario.simulation.compiled)
+    try:
+        ensemble = _ensemble_of(runs, compiled)
+    except ValueError as error:
+        return [(None, None, _text(error))] * len(runs)
     try:
         logs = simulate_ensemble(ensemble, stop_when=rules)
-    except RuntimeError as error:   # the whole ensemble failed: each run alone says why
-        return [(None, None, f"the ensemble failed ({_text(error)})")] * len(starts)
-    used = f"{len(starts)} of its {ensemble.places} places" + (
+    except (RuntimeError, ValueError) as error:
+        return [(None, None, f"the ensemble failed ({_text(error)})")] * len(runs)
+    used = f"{len(runs)} of its {ensemble.places} places" + (
         f", its chunk split into its {structures} loop structures" if structures > 1 else "")
     note = f"{ensemble.form_note} ({used}" + (f"; {why})" if why else ")")
     return [(handle, log, note) for handle, log in zip(ensemble.runs, logs.runs, strict=True)]
