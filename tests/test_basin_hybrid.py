@@ -6,6 +6,7 @@ import pytest
 from ensemble_checks import ENSEMBLE, same_rows
 
 from vservo.analysis.basin.hybrid import budget_margin, hybrid_start
+from vservo.analysis.basin.outcome import CAUSES
 from vservo.analysis.basin.starts import BasinSpec
 from vservo.analysis.basin.worker import run_starts
 from vservo.diagrams.scenario import load_scenario, scenario_to_data
@@ -20,6 +21,13 @@ def test_a_miss_of_tens_of_pixels_and_centimetres_converges():
     assert row["outcome"] == "converged", row
     assert row["final_error_px"] < scenario.simulation.basin.tolerance_px
     assert row["final_depth_error_m"] < scenario.simulation.basin.tolerance_m
+
+
+def test_a_start_whose_marker_is_outside_the_image_is_outside_image_without_a_run():
+    scenario = load_scenario("puma-hybrid", SHORT)
+    row = hybrid_start(scenario, {"offset_px": 360.0, "depth_m": 0.0}, 30.0)
+    assert (row["outcome"], row["cause"]) == ("outside_image", CAUSES["outside_image"]), row
+    assert "outside the" in row["stop_reason"] and "status" not in row
 
 
 def test_the_margin_is_the_basin_over_the_budgets_largest_miss():
@@ -37,7 +45,8 @@ def test_a_chunk_of_offset_starts_runs_as_one_ensemble_each_row_as_alone():
     """A 3 x 2 grid of misses, one chunk: the rows of the starts run one at a time.
 
     The largest offset puts the marker outside the image at q(0): those two starts are
-    refused before any run, the four others run together for ``simulation.duration``.
+    ``outside_image`` without a run, the four others run together for
+    ``simulation.duration``.
     """
     scenario = load_scenario("puma-hybrid", ["simulation.duration=3.0",
                                              "simulation.basin.settle_s=1.25"])
@@ -53,5 +62,5 @@ def test_a_chunk_of_offset_starts_runs_as_one_ensemble_each_row_as_alone():
     assert all(row["simulated_s"] == pytest.approx(scenario.simulation.duration) for row in ran)
     assert all(row["form_note"].startswith(f"{ENSEMBLE}4 runs") for row in ran)
     assert not any((row["form_note"] or "").startswith(ENSEMBLE) for row in alone)
-    refused = [row for row in together if row["status"] is None]
-    assert len(refused) == 2 and all("outside the" in row["error"] for row in refused)
+    outside = [row for row in together if row["status"] is None]
+    assert len(outside) == 2 and all(row["outcome"] == "outside_image" for row in outside)

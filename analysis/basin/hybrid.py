@@ -23,7 +23,7 @@ import math
 import numpy as np
 from pydrake.math import RotationMatrix
 
-from vservo.analysis.basin.outcome import cause, classify
+from vservo.analysis.basin.outcome import CAUSES, cause, classify
 from vservo.analysis.basin.region import CONVERGED
 from vservo.analysis.batch.worker import Staged
 from vservo.analysis.stability import setup
@@ -31,7 +31,8 @@ from vservo.diagrams.ensemble import EnsembleRun
 from vservo.diagrams.puma_hybrid import hybrid_loop_of
 from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import simulate
-from vservo.diagrams.scenario import apply_overrides, scenario_to_data
+from vservo.diagrams.scenario import ScenarioError, apply_overrides, scenario_to_data
+from vservo.diagrams.scenario_types import MarkerNotInViewError
 from vservo.systems.open_loop import ch_open_loop_point
 from vservo.systems.tool_ik import UnreachableError, tool_ik
 
@@ -90,7 +91,10 @@ def hybrid_start(scenario, values: dict, direction_deg: float = 0.0) -> dict:
 
 
 def hybrid_staged(scenario, values: dict, direction_deg: float = 0.0) -> Staged:
-    """A start of CH's hybrid loop ready to run, or its row without a run (out of reach).
+    """A start of CH's hybrid loop ready to run, or its row without a run.
+
+    A start out of the tool's reach is ``unreachable``, one where the camera does not see
+    the marker ``outside_image`` (as a Kelly start's, not run).
 
     Its run (the :class:`Staged`'s ``start``) is the start's loop alone as an ensemble
     runs it (an :class:`~vservo.diagrams.ensemble.EnsembleRun`, the analytic camera,
@@ -104,7 +108,13 @@ def hybrid_staged(scenario, values: dict, direction_deg: float = 0.0) -> Staged:
     except ValueError as e:
         return Staged(row={"outcome": "unreachable", "cause": "workspace", "stop_reason": str(e)})
     degrees = ", ".join(repr(float(x)) for x in np.degrees(q))
-    start = apply_overrides(s.scenario, [f"robot.q0_deg=[{degrees}]", "robot.qdot0_deg=[]"])
+    try:
+        start = apply_overrides(s.scenario, [f"robot.q0_deg=[{degrees}]", "robot.qdot0_deg=[]"])
+    except ScenarioError as e:   # the camera does not see the marker there: no run
+        if not isinstance(e.reason, MarkerNotInViewError):
+            raise
+        return Staged(row={"outcome": "outside_image", "cause": CAUSES["outside_image"],
+                           "stop_reason": str(e)})
     duration = scenario.simulation.duration
     run = EnsembleRun(*hybrid_loop_of(start, s.task, camera="analytic", sampling=SAMPLING,
                                       phases=False), duration)
