@@ -17,7 +17,7 @@ by itself.
 times the largest miss the budget predicts fits inside the basin.
 """
 
-import json
+import dataclasses as dc
 import math
 
 import numpy as np
@@ -31,7 +31,7 @@ from vservo.diagrams.ensemble import EnsembleRun
 from vservo.diagrams.puma_hybrid import hybrid_loop_of
 from vservo.diagrams.resolve import resolve
 from vservo.diagrams.runner import simulate
-from vservo.diagrams.scenario import ScenarioError, apply_overrides, scenario_to_data
+from vservo.diagrams.scenario import ScenarioError, check_scenario
 from vservo.diagrams.scenario_types import MarkerNotInViewError
 from vservo.systems.open_loop import ch_open_loop_point
 from vservo.systems.tool_ik import UnreachableError, tool_ik
@@ -48,7 +48,7 @@ start ran by itself) its diagram, built once."""
 
 def _loop(scenario) -> dict:
     """The analysed loop of ``scenario``: ``setup``, and ``handle`` (None until built)."""
-    key = json.dumps(scenario_to_data(scenario), sort_keys=True)
+    key = repr(scenario)   # its fields' reprs, as resolve keeps a set-up
     if key not in _LOOPS:
         _LOOPS.clear()
         _LOOPS[key] = {"setup": setup(scenario), "handle": None}
@@ -107,9 +107,10 @@ def hybrid_staged(scenario, values: dict, direction_deg: float = 0.0) -> Staged:
         q = hybrid_placement(s, values["offset_px"], values["depth_m"], direction_deg)
     except ValueError as e:
         return Staged(row={"outcome": "unreachable", "cause": "workspace", "stop_reason": str(e)})
-    degrees = ", ".join(repr(float(x)) for x in np.degrees(q))
+    robot = dc.replace(s.scenario.robot, q0_deg=[float(x) for x in np.degrees(q)],
+                       qdot0_deg=[])
     try:
-        start = apply_overrides(s.scenario, [f"robot.q0_deg=[{degrees}]", "robot.qdot0_deg=[]"])
+        start = check_scenario(dc.replace(s.scenario, robot=robot)).scenario
     except ScenarioError as e:   # the camera does not see the marker there: no run
         if not isinstance(e.reason, MarkerNotInViewError):
             raise
