@@ -23,7 +23,7 @@ import math
 import numpy as np
 from pydrake.math import RotationMatrix
 
-from vservo.analysis.basin.outcome import CAUSES, cause, classify
+from vservo.analysis.basin.outcome import not_run, ran_row
 from vservo.analysis.basin.region import CONVERGED
 from vservo.analysis.batch.worker import Staged
 from vservo.analysis.stability import setup
@@ -106,7 +106,7 @@ def hybrid_staged(scenario, values: dict, direction_deg: float = 0.0) -> Staged:
     try:
         q = hybrid_placement(s, values["offset_px"], values["depth_m"], direction_deg)
     except ValueError as e:
-        return Staged(row={"outcome": "unreachable", "cause": "workspace", "stop_reason": str(e)})
+        return Staged(row=not_run("unreachable", e))
     robot = dc.replace(s.scenario.robot, q0_deg=[float(x) for x in np.degrees(q)],
                        qdot0_deg=[])
     try:
@@ -114,23 +114,18 @@ def hybrid_staged(scenario, values: dict, direction_deg: float = 0.0) -> Staged:
     except ScenarioError as e:   # the camera does not see the marker there: no run
         if not isinstance(e.reason, MarkerNotInViewError):
             raise
-        return Staged(row={"outcome": "outside_image", "cause": CAUSES["outside_image"],
-                           "stop_reason": str(e)})
+        return Staged(row=not_run("outside_image", e))
     duration = scenario.simulation.duration
     run = EnsembleRun(*hybrid_loop_of(start, s.task, camera="analytic", sampling=SAMPLING,
                                       phases=False), duration)
 
-    def finish(handle, log, note) -> dict:
-        row = {**classify(log, start), "form_note": note}
-        row["cause"] = cause(row, start)
-        return row
-
     def alone() -> dict:
         handle = _handle(loop)
         handle.scenario = start       # the cached diagram, started from this start's q(0)
-        return finish(handle, simulate(handle, duration), handle.form_note)
+        return ran_row(simulate(handle, duration), start, handle.form_note)
 
-    return Staged(row={}, start=run, finish=finish, alone=alone)
+    return Staged(row={}, start=run, finish=lambda handle, log, note: ran_row(log, start, note),
+                  alone=alone)
 
 
 def budget_margin(rows: list[dict], budget: dict) -> dict:

@@ -35,9 +35,9 @@ import numpy as np
 from vservo.diagrams.health import verdict
 from vservo.diagrams.resolve import resolve
 
-__all__ = ["classify", "cause", "held_at", "within_tolerance", "EarlyStop", "stop_rules",
-           "certified_set", "STOP_RULES", "CAUSES", "COLUMNS", "FIGURES", "start_columns",
-           "padded", "instants", "NEAR_SINGULAR", "REST_SPEED"]
+__all__ = ["classify", "cause", "ran_row", "not_run", "held_at", "within_tolerance",
+           "EarlyStop", "stop_rules", "certified_set", "STOP_RULES", "CAUSES", "COLUMNS",
+           "FIGURES", "start_columns", "padded", "instants", "NEAR_SINGULAR", "REST_SPEED"]
 
 NEAR_SINGULAR = 0.05
 """|sin q2| below which a diverged run of the planar arm counts as stopped by its singularity
@@ -252,6 +252,23 @@ def cause(row: dict, scenario) -> str | None:
     if "past its limits" in (row.get("stop_reason") or ""):
         return "joint limits"
     return "divergence"
+
+
+def ran_row(log, start, note: str, known: dict | None = None) -> dict:
+    """The row of a start that ran (its scenario ``start``), from its log.
+
+    ``known`` (its start's columns), its outcome and figures (:func:`classify`), how it
+    ran (``note``, its ``form_note``) and why it did not converge (:func:`cause`).
+    """
+    row = {**(known or {}), **classify(log, start), "form_note": note}
+    row["cause"] = cause(row, start)
+    return row
+
+
+def not_run(outcome: str, error: Exception, known: dict | None = None) -> dict:
+    """The row of a start not run (``unreachable``, ``outside_image``): ``known``, why."""
+    return {**(known or {}), "outcome": outcome, "cause": CAUSES[outcome],
+            "stop_reason": str(error)}
 
 
 STOP_RULES = {

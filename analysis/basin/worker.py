@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from vservo.analysis.basin.hybrid import hybrid_staged
-from vservo.analysis.basin.outcome import CAUSES, cause, classify, padded, stop_rules
+from vservo.analysis.basin.outcome import CAUSES, not_run, padded, ran_row, stop_rules
 from vservo.analysis.batch.worker import Staged, chunk_rows, run_overrides
 from vservo.analysis.equilibrium import kelly_equilibrium
 from vservo.analysis.schemes import scheme_for
@@ -170,28 +170,23 @@ def _kelly_staged(scenario, over: str, values: dict, *, early_stop: bool) -> Sta
     try:
         q, qdot = start_state(scenario, over, values)
     except ValueError as e:
-        return Staged(row={"outcome": "unreachable", "cause": "workspace",
-                           "stop_reason": str(e)})
+        return Staged(row=not_run("unreachable", e))
     state = {**_degrees("q", q), **(_degrees("qdot", qdot) if over == "velocity" else {})}
     try:
         start = start_scenario(scenario, q, qdot)
     except ScenarioError as e:   # the camera does not see the marker there: no run
         if not isinstance(e.reason, MarkerNotInViewError):
             raise
-        return Staged(row={**state, "outcome": "outside_image",
-                           "cause": CAUSES["outside_image"], "stop_reason": str(e)})
+        return Staged(row=not_run("outside_image", e, state))
     rule = stop_rules(scenario, start) if early_stop else None
-
-    def finish(handle, log, note) -> dict:
-        row = {**state, **classify(log, start), "form_note": note}
-        row["cause"] = cause(row, start)
-        return row
 
     def alone() -> dict:
         handle = scheme_for(start).build(start)
-        return finish(handle, simulate(handle, stop_when=rule), handle.form_note)
+        return ran_row(simulate(handle, stop_when=rule), start, handle.form_note, state)
 
-    return Staged(row=state, start=start, finish=finish, alone=alone, stop_when=rule)
+    return Staged(row=state, start=start,
+                  finish=lambda handle, log, note: ran_row(log, start, note, state),
+                  alone=alone, stop_when=rule)
 
 
 def run_starts(scenario_data: dict, samples: list[dict], options: dict) -> list[dict]:
