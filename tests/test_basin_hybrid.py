@@ -60,7 +60,8 @@ def test_a_chunk_of_offset_starts_runs_as_one_ensemble_each_row_as_alone():
     ran = [row for row in together if row["status"] is not None]
     assert [row["outcome"] for row in ran] == ["converged"] * 4
     assert all(row["simulated_s"] == pytest.approx(scenario.simulation.duration) for row in ran)
-    assert all(row["form_note"].startswith(f"{ENSEMBLE}4 runs") for row in ran)
+    assert all(row["form_note"].startswith(ENSEMBLE) and "(4 of its " in row["form_note"]
+               for row in ran)
     assert not any((row["form_note"] or "").startswith(ENSEMBLE) for row in alone)
     outside = [row for row in together if row["status"] is None]
     assert len(outside) == 2 and all(row["outcome"] == "outside_image" for row in outside)

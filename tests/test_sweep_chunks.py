@@ -34,7 +34,7 @@ def test_a_chunk_of_two_loop_structures_runs_as_two_ensembles_each_row_as_alone(
     assert all(row["error"] is None and row["status"] == "ok" for row in together)
     notes = [row["form_note"] for row in together]
     for note in notes[:4]:
-        assert note.startswith(ENSEMBLE) and "2 runs" in note, note
+        assert note.startswith(ENSEMBLE) and "(2 of its " in note, note
         assert "its chunk split into its 3 loop structures" in note, note
     assert notes[0] == notes[2] and notes[1] == notes[3]
     assert notes[4].startswith(f"{ALONE}: {ONLY_ONE} -- "), notes[4]
