@@ -40,7 +40,7 @@ def test_a_chunk_of_two_loop_structures_runs_as_two_ensembles_each_row_as_alone(
     assert notes[4].startswith(f"{ALONE}: {ONLY_ONE} -- "), notes[4]
 
 
-def test_a_chunk_split_by_structure_makes_each_start_s_loop_once(monkeypatch):
+def test_a_chunk_split_by_structure_makes_the_loop_of_each_start_once(monkeypatch):
     made = []
 
     def counted(scenario, outer_loop=None):
