@@ -224,7 +224,7 @@ class EnsembleDiagram:
     robot_names: tuple = ()
     """The name run r's robot has in a diagram of its own (Drake's messages name it)."""
     form_note: str = ""
-    """Which form runs and how."""
+    """Which form runs and how (its runs now: :meth:`set_runs` says it again)."""
     structure: dict = dc.field(default_factory=dict)
     """What every run of it has the same (:meth:`set_runs` refuses another): aspect ->
     its entries."""
@@ -293,6 +293,8 @@ class EnsembleDiagram:
     def _take(self, built: list) -> None:
         """Make ``built``'s runs this ensemble's: their handles, its scenario."""
         self.scenario = built[0].setup.scenario
+        self.form_note = (f"ensemble form: {len(built)} runs, their robots in one plant and "
+                          f"their loops in one block, {self.block.compiled_note}")
         self.runs = [_run_handle(self, r, run) for r, run in enumerate(built)]
         self.alike = _alike([run.loop for run in built])
         self.bounds = _Bounds.of(self)
@@ -442,12 +444,10 @@ def MakeEnsembleDiagram(scenarios, *, outer_loop=None,
     loggers = AddLoopLoggers(builder, logged, built[0].setup.scenario)
     diagram = builder.Build()
     diagram.set_name("ensemble")
-    note = (f"ensemble form: {len(built)} runs, their robots in one plant and their loops "
-            f"in one block, {block.compiled_note}")
     ensemble = EnsembleDiagram(diagram=diagram, scenario=built[0].setup.scenario, plant=plant,
                                scene_graph=scene_graph, block=block, runs=[], sources=sources,
                                loggers=loggers, columns=columns, robot_names=names,
-                               form_note=note, structure=structure, robots=robots,
+                               structure=structure, robots=robots,
                                built_robots=[_robot(run.setup) for run in built],
                                duration=built[0].duration, ports=logged)
     ensemble._take(built)

@@ -46,6 +46,8 @@ def test_an_ensemble_given_new_starts_runs_them_as_one_built_for_them(compiled):
         logs = simulate_ensemble(ensemble)
         fresh = simulate_ensemble(MakeEnsembleDiagram(chunk, compiled=compiled))
         assert len(logs) == len(chunk) == len(fresh)
+        assert ensemble.form_note.startswith(f"ensemble form: {len(chunk)} runs,")
+        assert {run.form_note for run in ensemble.runs} == {ensemble.form_note}
         for again, built in zip(logs.runs, fresh.runs, strict=True):
             same_run(built, again)
     assert [log.status for log in simulate_ensemble(
