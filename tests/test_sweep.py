@@ -19,9 +19,8 @@ import pytest
 from dask.distributed import Client, LocalCluster
 from tqdm import tqdm
 
-from vservo.analysis.batch import processes
+from vservo.analysis.batch import processes, sweep
 from vservo.analysis.batch import spec as sweep_spec
-from vservo.analysis.batch import sweep
 from vservo.analysis.batch.spec import (
     SweepSpec,
     SweepSpecError,
