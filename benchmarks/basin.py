@@ -67,8 +67,9 @@ def _command(grid: int) -> float:
         return time.perf_counter() - start
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def basin_arguments(description: str) -> tuple:
+    """(--rounds and --grid, the scenario, the basin's starts) of a basin benchmark."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--grid", type=int, default=N, help="starts per coordinate")
     args = parser.parse_args()
@@ -76,6 +77,11 @@ def main() -> None:
                                               "simulation.camera=analytic"])
     spec = BasinSpec(over="image", ranges=default_spec(scenario, "image").ranges,
                      n=(args.grid, args.grid))
+    return args, scenario, spec
+
+
+def main() -> None:
+    args, scenario, spec = basin_arguments(__doc__.splitlines()[0])
     times = {"run_basin": [], "vservo basin": [], "floor": [], "one core": []}
     rows = []
     pool = ProcessPoolExecutor(WORKERS)

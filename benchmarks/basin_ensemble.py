@@ -10,19 +10,15 @@ times to the ensembles' (medians of each round's ratio), and the outcomes. On a 
 other processes share, the wall time alone says little, the CPU time more.
 """
 
-import argparse
 import resource
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
-from vservo.analysis.basin.starts import BasinSpec, default_spec, run_basin, summarise
-from vservo.diagrams.scenario import load_scenario
+from basin import DURATION, WORKERS, basin_arguments
 
-N = 40
-DURATION = 5.0
-WORKERS = 2
+from vservo.analysis.basin.starts import run_basin, summarise
 
 
 def _children_cpu() -> float:
@@ -43,14 +39,7 @@ def _run(scenario, spec, ensemble: bool) -> tuple[float, float, list[dict]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rounds", type=int, default=3)
-    parser.add_argument("--grid", type=int, default=N, help="starts per coordinate")
-    args = parser.parse_args()
-    scenario = load_scenario("kelly-static", [f"simulation.duration={DURATION}",
-                                              "simulation.camera=analytic"])
-    spec = BasinSpec(over="image", ranges=default_spec(scenario, "image").ranges,
-                     n=(args.grid, args.grid))
+    args, scenario, spec = basin_arguments(__doc__.splitlines()[0])
     forms = {"ensembles": True, "one at a time": False}
     walls, cpus, rows = {f: [] for f in forms}, {f: [] for f in forms}, {}
     for _ in range(args.rounds):
