@@ -3,39 +3,40 @@
 5 s per start, analytic camera, early stopping as by default (``run_basin``, whose
 LocalCluster has two single-thread worker processes), in chunks run as ensembles and
 every start by itself (its floor), the two interleaved over ``--rounds`` rounds. Prints
-per form the wall time, the starts per second per worker, the workers' CPU seconds (their
-processes' whole lives, start-up and compilation included: this process's children's)
-and the starts per CPU second (medians), the ratios of the single runs' wall and CPU
-times to the ensembles' (medians of each round's ratio), and the outcomes. On a machine
-other processes share, the wall time alone says little, the CPU time more.
+per form the wall time, the starts per second per worker, the machine's CPU seconds
+during the run (the workers' whole lives, start-up and compilation included, and the
+client's: the workers are forked from the worker server, not this process's children, so
+their own counts are not this process's to read; run it on a quiet machine) and the
+starts per CPU second (medians), the ratios of the single runs' wall and CPU times to the
+ensembles' (medians of each round's ratio), and the outcomes.
 """
 
-import resource
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
+import psutil
 from basin import DURATION, WORKERS, basin_arguments
 
 from vservo.analysis.basin.starts import run_basin, summarise
 
 
-def _children_cpu() -> float:
-    """The CPU seconds of this process's children that have ended (the cluster's workers)."""
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
+def _machine_cpu() -> float:
+    """The CPU seconds the machine has spent in user and system time so far."""
+    times = psutil.cpu_times()
+    return times.user + times.system
 
 
 def _run(scenario, spec, ensemble: bool) -> tuple[float, float, list[dict]]:
-    """(wall time, the workers' CPU seconds, rows) of the basin run afresh."""
+    """(wall time, the machine's CPU seconds, rows) of the basin run afresh."""
     with tempfile.TemporaryDirectory() as folder:
-        children = _children_cpu()
+        before = _machine_cpu()
         start = time.perf_counter()
         result = run_basin(scenario, spec, Path(folder) / "basin.parquet",
                            scenario_ref="kelly-static", workers=WORKERS, progress=False,
                            ensemble=ensemble)
-        return time.perf_counter() - start, _children_cpu() - children, result.rows
+        return time.perf_counter() - start, _machine_cpu() - before, result.rows
 
 
 def main() -> None:
@@ -56,7 +57,7 @@ def main() -> None:
         notes = [r.get("form_note") for r in ran]
         in_ensembles = sum(bool(n) and n.startswith("ensemble") for n in notes)
         print(f"  {form:13s}: {wall:.1f} s wall, {count / wall / WORKERS:.2f} starts/s per "
-              f"worker; workers' CPU {cpu:.1f} s, {count / cpu:.2f} starts per CPU second "
+              f"worker; the machine's CPU {cpu:.1f} s, {count / cpu:.2f} starts per CPU second "
               f"({len(ran)} simulated, {in_ensembles} in ensembles, {count - len(ran)} out "
               "of reach or view)")
     for name, times in (("wall", walls), ("CPU", cpus)):
