@@ -44,6 +44,7 @@ control periods, the integrator and the duration.
 """
 
 import dataclasses as dc
+import functools
 import math
 import time
 import types
@@ -106,6 +107,11 @@ class EnsembleRun:
     ``task``)."""
     duration: float
     """How long it is simulated alone (s): ``simulation.duration``, or its phases' end."""
+
+    @functools.cached_property
+    def structure(self) -> dict:
+        """What every run of its ensemble has the same: aspect -> its entries (made once)."""
+        return _structure(self)
 
 
 def kelly_ensemble_run(scenario, outer_loop=None) -> EnsembleRun:
@@ -341,16 +347,15 @@ class EnsembleDiagram:
         ports evaluated once for every run and each group of :attr:`alike` runs' signals
         computed at once, its rows stacked.
         """
-        now = np.array([context.get_time()])
-        raw = {"time": now, **{name: port.Eval(port.get_system().GetMyContextFromRoot(
-            context))[np.newaxis, :] for name, port in self.ports.items()}}
+        whole = {name: port.Eval(port.get_system().GetMyContextFromRoot(context))
+                 for name, port in self.ports.items()}
         wanted, out = set(runs), {}
         for group in self.alike:
             members = [r for r in group if r in wanted]
             if not members:
                 continue
-            stacked = {"time": np.repeat(now, len(members)),
-                       **{name: raw[name][0][np.stack([index[r] for r in members])]
+            stacked = {"time": np.full(len(members), context.get_time()),
+                       **{name: whole[name][np.stack([index[r] for r in members])]
                           for name, index in self.columns.items()}}
             derived = self.runs[members[0]].derive(stacked, names)
             out.update({r: {name: derived[name][k] for name in names}
@@ -425,7 +430,7 @@ def MakeEnsembleDiagram(scenarios, *, outer_loop=None,
     if not scenarios:
         raise ValueError("an ensemble needs at least one scenario")
     built = [ensemble_run(scenario, outer_loop) for scenario in scenarios]
-    structure = _structure(built[0])
+    structure = built[0].structure
     _require_structure(structure, built[1:], "run 0", first=1)
     loops = [run.loop for run in built]
     builder = DiagramBuilder()
@@ -508,7 +513,7 @@ def loop_structure(scenario, outer_loop=None) -> tuple:
     one ensemble can run them. Raises :func:`ensemble_run`'s ValueError for a scenario
     no ensemble runs.
     """
-    return tuple(_structure(ensemble_run(scenario, outer_loop)).items())
+    return tuple(ensemble_run(scenario, outer_loop).structure.items())
 
 
 def _alike(loops: list) -> list[list[int]]:
@@ -597,7 +602,7 @@ def _require_structure(structure: dict, built: list, whose: str, first: int = 0)
     numbered from ``first``.
     """
     for r, run in enumerate(built, start=first):
-        for aspect, entries in _structure(run).items():
+        for aspect, entries in run.structure.items():
             if entries != structure[aspect]:
                 mine, theirs = next(((a, b) for a, b in zip(entries + ("nothing",),
                                                             structure[aspect] + ("nothing",),
@@ -799,7 +804,7 @@ def _suspects(ensemble: EnsembleDiagram, context, going: list[int]) -> list[int]
              & np.all(q <= b.upper[going], axis=1)
              & np.all(np.abs(v) <= b.speed[going, np.newaxis], axis=1))
     suspects = set(going[~clear].tolist())
-    imaged = [r for r in going[clear & b.imaged[going]].tolist()]
+    imaged = going[clear & b.imaged[going]].tolist()
     for r, now in ensemble.signals_now(context, imaged, ["target", "feature_true"]).items():
         error = float(np.linalg.norm(now["target"][:2] - now["feature_true"]))
         if not error <= b.image[r] * (1 - IMAGE_SLACK):

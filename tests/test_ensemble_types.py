@@ -51,7 +51,7 @@ def _typed(values) -> list:
     return out
 
 
-def test_values_of_different_types_are_kept_apart(monkeypatch):
+def test_values_of_one_key_are_of_one_type(monkeypatch):
     monkeypatch.setattr(ensemble_loop, "_TYPES", {})
     typed = _typed([*VALUES, _readonly()])
     assert [ensemble_loop._numba_type(v) for v in typed] == [numba.typeof(v) for v in typed]

@@ -51,3 +51,14 @@ def test_a_chunk_split_by_structure_makes_the_loop_of_each_start_once(monkeypatc
     rows = _rows(True)
     assert all(row["form_note"].startswith(ENSEMBLE) for row in rows[:4])
     assert sorted(made) == sorted([K, K] for _, K in MIXED)
+
+
+def test_a_chunk_split_by_structure_compares_each_starts_structure_once(monkeypatch):
+    from vservo.diagrams import ensemble
+
+    described = []
+    real = ensemble._structure
+    monkeypatch.setattr(ensemble, "_structure", lambda run: described.append(run) or real(run))
+    rows = _rows(True)
+    assert all(row["form_note"].startswith(ENSEMBLE) for row in rows[:4])
+    assert len(described) == len({id(run) for run in described}) == len(MIXED)

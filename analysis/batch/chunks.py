@@ -34,7 +34,7 @@ from vservo.diagrams.ensemble import (
 from vservo.diagrams.loop_diagram import compiled_choice
 
 __all__ = ["CHUNK_MAX", "TASKS_PER_WORKER", "KEPT_ENSEMBLES", "IDLE_PLACES", "ONLY_ONE",
-           "chunk_size", "chunked", "simulated_together"]
+           "chunk_size", "chunked", "simulated_together", "one_line"]
 
 CHUNK_MAX = 64
 """The most samples in one chunk: past it, a larger ensemble gains little and an
@@ -127,7 +127,7 @@ def simulated_together(starts: list, stop_when: list | None = None) -> list[tupl
         try:
             run = ensemble_run(start)
         except ValueError as error:   # no ensemble runs it
-            out[k] = (None, None, _text(error))
+            out[k] = (None, None, one_line(error))
             continue
         groups.setdefault(loop_structure(run), []).append((k, run))
     for members in groups.values():
@@ -150,17 +150,17 @@ def _together(runs: list, rules: list, structures: int) -> list[tuple]:
     try:
         ensemble = _ensemble_of(runs, compiled)
     except ValueError as error:
-        return [(None, None, _text(error))] * len(runs)
+        return [(None, None, one_line(error))] * len(runs)
     try:
         logs = simulate_ensemble(ensemble, stop_when=rules)
     except (RuntimeError, ValueError) as error:
-        return [(None, None, f"the ensemble failed ({_text(error)})")] * len(runs)
+        return [(None, None, f"the ensemble failed ({one_line(error)})")] * len(runs)
     used = f"{len(runs)} of its {ensemble.places} places" + (
         f", its chunk split into its {structures} loop structures" if structures > 1 else "")
     note = f"{ensemble.form_note} ({used}" + (f"; {why})" if why else ")")
     return [(handle, log, note) for handle, log in zip(ensemble.runs, logs.runs, strict=True)]
 
 
-def _text(error: Exception) -> str:
+def one_line(error: Exception) -> str:
     """An error's message on one line."""
     return " ".join(str(error).split())

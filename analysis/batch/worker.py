@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo.analysis.batch.chunks import simulated_together
+from vservo.analysis.batch.chunks import one_line, simulated_together
 from vservo.analysis.batch.spec import overrides_for
 from vservo.analysis.scheme import SchemeRun
 from vservo.analysis.schemes import scheme_for
@@ -185,7 +185,7 @@ def _measured(row: dict, failed, measure) -> None:
 
 def _refused(row: dict, failed, error: Exception) -> None:
     """``row`` with ``failed(message)``'s columns and the refusal's message as ``error``."""
-    message = " ".join(str(error).split())
+    message = one_line(error)
     row.update(failed(message), error=message)
 
 
